@@ -1,0 +1,146 @@
+//! `capwalk bench`: how long the controller tick takes. Figures are wall-clock nanoseconds on this
+//! machine, so they are reported, never asserted in tests.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::config::Config;
+use crate::controller::{Controller, ControllerError, Setup, WalkRequest};
+use crate::walking::command::Command;
+use crate::walking::events::Outcome;
+use crate::walking::feasibility::ZmpRegion;
+use crate::walking::walker::PhaseKind;
+
+/// Summary of a set of timings, ns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    pub median: u64,
+    pub p99: u64,
+    pub max: u64,
+    pub samples: usize,
+}
+
+impl Stats {
+    /// Summarises `ns` (sorted in place).
+    #[must_use]
+    pub fn of(ns: &mut [u64]) -> Stats {
+        ns.sort_unstable();
+        let at = |q: f64| {
+            if ns.is_empty() {
+                0
+            } else {
+                ns[((ns.len() - 1) as f64 * q).round() as usize]
+            }
+        };
+        Stats {
+            median: at(0.5),
+            p99: at(0.99),
+            max: ns.last().copied().unwrap_or(0),
+            samples: ns.len(),
+        }
+    }
+}
+
+/// The controller benchmark's result.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TickBench {
+    /// A steady forward walk, every tick.
+    pub tick_ns: Stats,
+    /// Ticks on which Algorithm 1 runs all N bisection iterations (an infeasible command in
+    /// the middle of a single support), IK included.
+    pub tick_infeasible_ns: Stats,
+    /// N.
+    pub bisection_iterations: u32,
+}
+
+/// Why the benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    #[error("the benchmark walk never reached {0}")]
+    NotReached(&'static str),
+    #[error("the infeasible-command tick did not run Algorithm 1 (outcome {0:?})")]
+    NotInfeasible(Outcome),
+}
+
+/// A forward walk of 4 cm steps.
+fn walking_command(config: &Config) -> Command {
+    let mut c = config.initial_command();
+    c.placement.forward = [0.04, 0.04];
+    c
+}
+
+/// Times `ticks` steady walking ticks and `infeasible` ticks that run Algorithm 1 fully.
+pub fn tick_bench(
+    config: &Config,
+    ticks: usize,
+    infeasible: usize,
+) -> Result<TickBench, BenchError> {
+    let setup = Setup {
+        region: ZmpRegion::REDUCED,
+        ..Setup::from_config(config)
+    };
+    let steady_setup = Setup::from_config(config);
+    let mut controller = Controller::new(config, &steady_setup)?;
+    let walk = WalkRequest {
+        walk: true,
+        command: walking_command(config),
+    };
+    // Warm up: start and a few steps.
+    for _ in 0..(3.0 / controller.dt_s()) as usize {
+        let m = controller.ideal_measurement();
+        controller.tick(&walk, &m);
+    }
+    let mut ns = Vec::with_capacity(ticks);
+    for _ in 0..ticks {
+        let m = controller.ideal_measurement();
+        let start = Instant::now();
+        controller.tick(&walk, &m);
+        ns.push(start.elapsed().as_nanos() as u64);
+    }
+    let tick_ns = Stats::of(&mut ns);
+
+    // In the middle of a single support, in the reduced region, ask for a long step: infeasible,
+    // so Algorithm 1 bisects N times.
+    let mut base = Controller::new(config, &setup)?;
+    let gentle = WalkRequest {
+        walk: true,
+        command: config.initial_command(),
+    };
+    let mut reached = false;
+    for _ in 0..(10.0 / base.dt_s()) as usize {
+        let m = base.ideal_measurement();
+        let out = base.tick(&gentle, &m);
+        if out.phase == PhaseKind::SingleSupport && out.step >= 2 && out.phase_elapsed_s > 0.1 {
+            reached = true;
+            break;
+        }
+    }
+    if !reached {
+        return Err(BenchError::NotReached("the middle of a single support"));
+    }
+    let mut bad = walking_command(config);
+    bad.placement.forward = [config.limits.max_forward; 2];
+    let push = WalkRequest {
+        walk: true,
+        command: bad,
+    };
+    let mut ns = Vec::with_capacity(infeasible);
+    for _ in 0..infeasible {
+        let mut c = base.clone();
+        let m = c.ideal_measurement();
+        let start = Instant::now();
+        let out = c.tick(&push, &m);
+        ns.push(start.elapsed().as_nanos() as u64);
+        if out.outcome == Outcome::AsCommanded {
+            return Err(BenchError::NotInfeasible(out.outcome));
+        }
+    }
+    Ok(TickBench {
+        tick_ns,
+        tick_infeasible_ns: Stats::of(&mut ns),
+        bisection_iterations: config.feasibility.bisection_iterations,
+    })
+}

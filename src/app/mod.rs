@@ -1,0 +1,6 @@
+//! The command-line tools, as library functions so that tests call exactly what users run.
+//! May use everything below it; prints nothing itself (`main.rs` does).
+
+pub mod bench;
+pub mod plan;
+pub mod script;

@@ -1,0 +1,132 @@
+//! Drives a controller from a scenario script: the scripted input shared by `plan` and the
+//! backends' scripted runs.
+
+use crate::controller::{Controller, Measurement, TickOutput, WalkRequest};
+use crate::scenario::{Progress, Scenario, ScriptPlayer};
+use crate::walking::events::WalkEvent;
+use crate::walking::walker::PhaseKind;
+
+/// Where a scripted run is: the script player and what it has seen of the walk.
+#[derive(Debug, Clone)]
+pub struct ScriptedRun {
+    player: ScriptPlayer,
+    landed: u32,
+    walked: bool,
+}
+
+impl ScriptedRun {
+    /// A run of `scenario` from its start.
+    #[must_use]
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            player: ScriptPlayer::new(scenario),
+            landed: 0,
+            walked: false,
+        }
+    }
+
+    /// The request for the next tick, given the last output.
+    pub fn request(&mut self, scenario: &Scenario, last: &TickOutput) -> WalkRequest {
+        let progress = Progress {
+            t_s: last.t_s,
+            landed: self.landed,
+            single_support: (last.phase == PhaseKind::SingleSupport)
+                .then_some((last.step, last.phase_elapsed_s)),
+        };
+        let (command, _) = self.player.command_at(scenario, &progress);
+        WalkRequest {
+            walk: !ScriptPlayer::wants_stop(scenario, &progress),
+            command,
+        }
+    }
+
+    /// Takes note of a tick's output. Returns `true` once the scenario is over: the robot stands
+    /// again after having walked.
+    pub fn observe(&mut self, out: &TickOutput) -> bool {
+        for e in out.events.iter() {
+            if matches!(e, WalkEvent::Landing { .. }) {
+                self.landed += 1;
+            }
+        }
+        if out.phase != PhaseKind::Standing {
+            self.walked = true;
+        }
+        self.walked && out.phase == PhaseKind::Standing
+    }
+
+    /// Steps landed so far.
+    #[must_use]
+    pub fn landed(&self) -> u32 {
+        self.landed
+    }
+}
+
+/// The ideal LIPM as a plant: its ZMP is exactly the desired ZMP p_d the controller asks for, held
+/// over the period, and its CP moves as the pendulum says, ξ ← p_d + e^{ΔT/Tc}(ξ − p_d).
+///
+/// This is what `capwalk plan` walks on. It starts on the nominal CP and, with the exact reference,
+/// stays on it (p_d is then the nominal ZMP). With the paper's reference it follows ξ_ref, which
+/// differs from the nominal CP by the approximation; copying the nominal CP into the measurement
+/// instead would turn that difference into p_d amplified by Tc/ΔT ≈ 28 (SPEC §3.9), a plant no
+/// robot is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdealLipm {
+    cp: [f64; 2],
+    zmp: [f64; 2],
+}
+
+impl IdealLipm {
+    /// The plant at the controller's nominal state.
+    #[must_use]
+    pub fn new(controller: &Controller) -> Self {
+        let m = controller.ideal_measurement();
+        Self {
+            cp: m.cp,
+            zmp: m.zmp.unwrap_or(m.cp),
+        }
+    }
+
+    /// What the plant's sensors read now.
+    #[must_use]
+    pub fn measurement(&self) -> Measurement {
+        Measurement {
+            cp: self.cp,
+            zmp: Some(self.zmp),
+        }
+    }
+
+    /// One period under the controller's output.
+    pub fn step(&mut self, out: &TickOutput, tc: f64, dt_s: f64) {
+        let e = (dt_s / tc).exp();
+        let p = out.desired_zmp;
+        self.cp = [
+            p[0] + e * (self.cp[0] - p[0]),
+            p[1] + e * (self.cp[1] - p[1]),
+        ];
+        self.zmp = p;
+    }
+}
+
+/// Runs a controller through a whole scenario on the [`IdealLipm`], calling `each` with every
+/// output. Returns the number of ticks, or `None` if the scenario did not end within its
+/// `max_duration`.
+pub fn run_ideal(
+    controller: &mut Controller,
+    scenario: &Scenario,
+    mut each: impl FnMut(&TickOutput),
+) -> Option<u64> {
+    let mut run = ScriptedRun::new(scenario);
+    let mut plant = IdealLipm::new(controller);
+    let (tc, dt) = (controller.lipm().tc(), controller.dt_s());
+    let max_ticks = (scenario.max_duration / dt).ceil() as u64;
+    for tick in 1..=max_ticks {
+        let request = run.request(scenario, controller.output());
+        let out = controller.tick(&request, &plant.measurement());
+        plant.step(out, tc, dt);
+        each(out);
+        if run.observe(out) {
+            return Some(tick);
+        }
+    }
+    None
+}

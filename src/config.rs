@@ -1,0 +1,283 @@
+//! The configuration file (TOML, SI units: m, s, rad, kg). `assets/config/default.toml` is the
+//! shipped one; every key is documented there. Bad values are rejected with a message that names
+//! the key.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::Side;
+use crate::walking::command::Command;
+use crate::walking::cp_control::ZmpControlGains;
+use crate::walking::feasibility::ZmpRegion;
+use crate::walking::reference_cp::ReferenceMode;
+
+/// The shipped default configuration.
+pub const DEFAULT_TOML: &str = include_str!("../assets/config/default.toml");
+
+/// Why a configuration could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: `{key}` {reason}")]
+    Invalid {
+        path: PathBuf,
+        key: &'static str,
+        reason: String,
+    },
+}
+
+/// The control loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlConfig {
+    /// Control period ΔT, s (the paper's 5 ms).
+    pub dt: f64,
+}
+
+/// The walking posture: where the torso is over the feet. Zc follows from it through the model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PostureConfig {
+    /// Torso origin above the sole plane while walking, m (straight legs: 0.3417).
+    pub torso_height: f64,
+    /// Lateral distance between the ankles when standing (S of stepping in place), m.
+    pub stance_width: f64,
+    /// Forward lean of the torso, rad.
+    pub torso_pitch: f64,
+    /// COM height Zc of this posture, m, as the model computes it. Stated so that people see it;
+    /// checked against the model when the controller is built (must agree to 1 mm).
+    pub zc: f64,
+}
+
+/// Feasibility limits (SPEC §3.5–3.6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeasibilityConfig {
+    /// Shortest remaining single-support time a manipulation may produce, s.
+    pub t_min: f64,
+    /// Longest, s.
+    pub t_max: f64,
+    /// Bisection iterations N of Algorithm 1.
+    pub bisection_iterations: u32,
+}
+
+/// Gait shape.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaitConfig {
+    /// Which leg swings first after standing (a scenario may override it).
+    pub first_swing: Side,
+    /// Start double support, s.
+    pub start_duration: f64,
+    /// Stop double support, s.
+    pub stop_duration: f64,
+    /// Swing foot height at mid-swing, m.
+    pub lift_height: f64,
+    /// `"paper"` or `"exact"` reference CP (SPEC §3.8).
+    pub reference: ReferenceMode,
+    /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
+    /// in s, m and rad.
+    pub initial_command: [f64; 10],
+}
+
+/// Limits of what a person may command (gamepad, keyboard, scenario).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandLimits {
+    /// Largest |F|, m.
+    pub max_forward: f64,
+    /// S range, m (feet must not collide).
+    pub min_side: f64,
+    pub max_side: f64,
+    /// Largest |θ|, rad.
+    pub max_turn: f64,
+    /// Single-support duration range, s.
+    pub min_single_support: f64,
+    pub max_single_support: f64,
+    /// Double-support duration range, s.
+    pub min_double_support: f64,
+    pub max_double_support: f64,
+}
+
+/// The whole configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub control: ControlConfig,
+    pub posture: PostureConfig,
+    /// Allowable ZMP region (SPEC §3.5), support foot frame, lateral measured outward, m.
+    pub region: ZmpRegion,
+    pub feasibility: FeasibilityConfig,
+    pub gait: GaitConfig,
+    /// ZMP controller (SPEC §3.9).
+    pub zmp_control: ZmpControlGains,
+    pub limits: CommandLimits,
+}
+
+impl Config {
+    /// The shipped default.
+    pub fn default_config() -> Result<Config, ConfigError> {
+        Config::from_toml_str(DEFAULT_TOML, Path::new("assets/config/default.toml"))
+    }
+
+    /// Reads and validates a file.
+    pub fn from_file(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Config::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates TOML text; `path` only names it in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+        config
+            .validate()
+            .map_err(|(key, reason)| ConfigError::Invalid {
+                path: path.to_owned(),
+                key,
+                reason,
+            })?;
+        Ok(config)
+    }
+
+    /// The initial command.
+    #[must_use]
+    pub fn initial_command(&self) -> Command {
+        Command::from_array(self.gait.initial_command)
+    }
+
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let positive = |key: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((key, format!("must be a positive number, is {v}")))
+            }
+        };
+        let non_negative = |key: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err((key, format!("must be a number ≥ 0, is {v}")))
+            }
+        };
+        let ordered = |key: &'static str, lo: f64, hi: f64| {
+            if lo <= hi {
+                Ok(())
+            } else {
+                Err((key, format!("({hi}) must not be below its minimum ({lo})")))
+            }
+        };
+        positive("control.dt", self.control.dt)?;
+        if self.control.dt > 0.05 {
+            return Err(("control.dt", "must be at most 0.05 s".into()));
+        }
+        positive("posture.torso_height", self.posture.torso_height)?;
+        positive("posture.stance_width", self.posture.stance_width)?;
+        positive("posture.zc", self.posture.zc)?;
+        if !self.posture.torso_pitch.is_finite() || self.posture.torso_pitch.abs() > 0.5 {
+            return Err(("posture.torso_pitch", "must be within ±0.5 rad".into()));
+        }
+        self.region
+            .validate()
+            .map_err(|reason| ("region", reason))?;
+        positive("feasibility.t_min", self.feasibility.t_min)?;
+        positive("feasibility.t_max", self.feasibility.t_max)?;
+        ordered(
+            "feasibility.t_max",
+            self.feasibility.t_min,
+            self.feasibility.t_max,
+        )?;
+        if !(1..=52).contains(&self.feasibility.bisection_iterations) {
+            return Err((
+                "feasibility.bisection_iterations",
+                "must be between 1 and 52".into(),
+            ));
+        }
+        positive("gait.start_duration", self.gait.start_duration)?;
+        positive("gait.stop_duration", self.gait.stop_duration)?;
+        non_negative("gait.lift_height", self.gait.lift_height)?;
+        if self.gait.lift_height > 0.1 {
+            return Err(("gait.lift_height", "must be at most 0.1 m".into()));
+        }
+        positive("zmp_control.leak_time_s", self.zmp_control.leak_time_s)?;
+        non_negative("zmp_control.kf_per_kg", self.zmp_control.kf_per_kg)?;
+        non_negative("zmp_control.bound_m", self.zmp_control.bound_m)?;
+        let l = &self.limits;
+        non_negative("limits.max_forward", l.max_forward)?;
+        positive("limits.min_side", l.min_side)?;
+        ordered("limits.max_side", l.min_side, l.max_side)?;
+        non_negative("limits.max_turn", l.max_turn)?;
+        positive("limits.min_single_support", l.min_single_support)?;
+        ordered(
+            "limits.max_single_support",
+            l.min_single_support,
+            l.max_single_support,
+        )?;
+        non_negative("limits.min_double_support", l.min_double_support)?;
+        ordered(
+            "limits.max_double_support",
+            l.min_double_support,
+            l.max_double_support,
+        )?;
+        let c = self.initial_command();
+        if let Err(reason) = l.check(&c) {
+            return Err(("gait.initial_command", reason));
+        }
+        Ok(())
+    }
+}
+
+impl CommandLimits {
+    /// `(min, max)` of field `i` of [`Command::to_array`], SI.
+    fn bounds(&self, i: usize) -> (f64, f64) {
+        match i {
+            0 | 1 => (self.min_single_support, self.max_single_support),
+            2 | 3 => (self.min_double_support, self.max_double_support),
+            4 | 5 => (-self.max_forward, self.max_forward),
+            6 | 7 => (self.min_side, self.max_side),
+            _ => (-self.max_turn, self.max_turn),
+        }
+    }
+
+    /// Whether a command respects the limits; the reason names the field.
+    pub fn check(&self, c: &Command) -> Result<(), String> {
+        const NAMES: [&str; 10] = [
+            "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
+        ];
+        for (i, v) in c.to_array().into_iter().enumerate() {
+            let (lo, hi) = self.bounds(i);
+            if !(v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12) {
+                return Err(format!(
+                    "{} = {v} is outside [{lo}, {hi}] (SI units)",
+                    NAMES[i]
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The nearest command within the limits (a non-finite field becomes its minimum).
+    #[must_use]
+    pub fn clamp(&self, c: &Command) -> Command {
+        let mut v = c.to_array();
+        for (i, x) in v.iter_mut().enumerate() {
+            let (lo, hi) = self.bounds(i);
+            *x = if x.is_finite() { x.clamp(lo, hi) } else { lo };
+        }
+        Command::from_array(v)
+    }
+}

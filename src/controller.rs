@@ -1,0 +1,519 @@
+//! The whole method for one control period: `Controller::tick(request, measurement)` →
+//! joint targets and everything worth showing (SPEC §3). Pure: no I/O, no clock, no allocation
+//! per tick. Backends, inputs and the viewer only call it and read its output.
+//!
+//! One tick at time t (ΔT = `control.dt`):
+//! 1. the request (walk/stand and the desired command) goes to the walker; a changed command in
+//!    single support is manipulated at once (SPEC §3.4, §3.6);
+//! 2. the nominal trajectory advances to t + ΔT (SPEC §3.7); ξ_t = ξ_ref(t + ΔT) (SPEC §3.8);
+//! 3. CP tracking: p_d from ξ_t and the measured CP ξ_c(t), clipped to the support polygon;
+//!    the ZMP controller turns p_d − p_c into a COM correction (SPEC §3.9);
+//! 4. target COM = nominal COM + correction at height Zc; feet from the walker (SPEC §3.10);
+//!    whole-body IK places the torso so the model's COM meets the target (SPEC §3.11).
+
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+use crate::Side;
+use crate::config::Config;
+use crate::model::leg_ik::Reach;
+use crate::model::{
+    BodyTarget, JointId, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver,
+};
+use crate::walking::command::Command;
+use crate::walking::cp_control::{Correction, ZmpController, desired_zmp};
+use crate::walking::events::{Events, Outcome, WalkEvent};
+use crate::walking::feasibility::{Limits, ZmpRegion};
+use crate::walking::geometry::{Pose2, Rect};
+use crate::walking::lipm::Lipm;
+use crate::walking::manipulation::ZmpPlan;
+use crate::walking::polygon::ConvexPolygon;
+use crate::walking::reference_cp::ReferenceMode;
+use crate::walking::walker::{Nominal, PhaseKind, Walker, WalkerParams};
+
+/// Samples of the reference-CP curve over the current phase in each output.
+pub const REFERENCE_CURVE_SAMPLES: usize = 24;
+
+/// Why a controller could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    #[error("robot model: {0}")]
+    Model(#[from] ModelError),
+    #[error(
+        "config `posture.zc` = {stated:.4} m, but the model's COM in that posture is {derived:.4} m \
+         high (torso_height {torso_height} m): set posture.zc = {derived:.4}"
+    )]
+    ZcMismatch {
+        stated: f64,
+        derived: f64,
+        torso_height: f64,
+    },
+    #[error("the model has no collision box under the {0} sole")]
+    NoSole(Side),
+    #[error("the walking posture is out of reach of the legs (torso_height too high or too low)")]
+    PostureUnreachable,
+}
+
+/// What a run sets beside the configuration (a scenario's choices, command-line flags).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Setup {
+    pub first_swing: Side,
+    pub region: ZmpRegion,
+    pub reference: ReferenceMode,
+}
+
+impl Setup {
+    /// The configuration's own choices.
+    #[must_use]
+    pub fn from_config(config: &Config) -> Self {
+        Self {
+            first_swing: config.gait.first_swing,
+            region: config.region,
+            reference: config.gait.reference,
+        }
+    }
+}
+
+/// This tick's request: walk or stand, and the desired command (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkRequest {
+    pub walk: bool,
+    pub command: Command,
+}
+
+/// What the estimation layer measured, world frame, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Measured capture point ξ_c.
+    pub cp: [f64; 2],
+    /// Measured ZMP p_c (`None` when no foot is loaded).
+    pub zmp: Option<[f64; 2]>,
+}
+
+/// Everything one tick decided, for backends, viewers and tests. World frame, SI.
+#[derive(Debug, Clone)]
+pub struct TickOutput {
+    /// Tick number, from 0.
+    pub tick: u64,
+    /// Time this output is for (t + ΔT), s.
+    pub t_s: f64,
+    pub phase: PhaseKind,
+    /// Current (or last) step, from 1; 0 before the first.
+    pub step: u32,
+    pub swing: Option<Side>,
+    /// Which feet bear weight, `[left, right]`.
+    pub contacts: [bool; 2],
+    pub phase_elapsed_s: f64,
+    pub phase_remaining_s: f64,
+    /// Feet on the ground (world poses of the foot frames; the swing foot's is its lift-off pose).
+    pub footholds: [Pose2; 2],
+    /// Current foot poses (x, y, yaw) and heights z, m: the swing foot in the air.
+    pub feet: [(Pose2, f64); 2],
+    /// Where the swing foot lands now.
+    pub swing_target: Option<Pose2>,
+    /// ZMP functions in force, support foot frame.
+    pub plan: Option<ZmpPlan>,
+    /// The feasibility blend of the last decision (1 = as commanded) and its outcome.
+    pub lambda: f64,
+    pub outcome: Outcome,
+    /// Desired (after a stop request: in place) and applied commands.
+    pub desired: Command,
+    pub applied: Command,
+    /// Nominal trajectory and reference CP at `t_s`.
+    pub nominal: Nominal,
+    /// ξ_t = ξ_ref(t + ΔT), the CP target of this tick, m.
+    pub cp_target: [f64; 2],
+    /// The measured CP this tick used, m.
+    pub cp_measured: [f64; 2],
+    /// p_d before and after clipping to the support polygon, m.
+    pub desired_zmp_raw: [f64; 2],
+    pub desired_zmp: [f64; 2],
+    pub zmp_clipped: bool,
+    /// The measured ZMP this tick used, m.
+    pub zmp_measured: Option<[f64; 2]>,
+    pub correction: Correction,
+    /// Target COM (nominal + correction, at Zc), m.
+    pub target_com: [f64; 3],
+    /// Allowable ZMP region of the support foot (the frame foot in double support), world.
+    pub region: [[f64; 2]; 4],
+    pub support_polygon: ConvexPolygon,
+    /// ξ_ref over the current phase, world.
+    pub reference_curve: [[f64; 2]; REFERENCE_CURVE_SAMPLES],
+    /// Joint targets, servo convention, rad.
+    pub joints: Joints<f64>,
+    /// Torso pose of the IK solution.
+    pub world_from_torso: Isometry3<f64>,
+    /// COM of the IK solution minus the target, m.
+    pub com_error: [f64; 3],
+    pub events: Events,
+}
+
+/// The capture-point walking controller.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    walker: Walker,
+    zmp_control: ZmpController,
+    body: WholeBodySolver,
+    upper_body: UpperBody,
+    lipm: Lipm,
+    dt_s: f64,
+    torso_pitch: f64,
+    region: ZmpRegion,
+    torso_guess: Vector3<f64>,
+    clipping: bool,
+    ik_clamped: [bool; 2],
+    output: TickOutput,
+}
+
+impl Controller {
+    /// A controller for the shipped DARwIn-OP model.
+    pub fn new(config: &Config, setup: &Setup) -> Result<Self, ControllerError> {
+        Self::with_model(RobotModel::darwin_op()?, config, setup)
+    }
+
+    /// A controller for `model`. Derives Zc from the model in the walking posture and checks it
+    /// against `posture.zc`.
+    pub fn with_model(
+        model: RobotModel,
+        config: &Config,
+        setup: &Setup,
+    ) -> Result<Self, ControllerError> {
+        let sole = Side::BOTH.map(|s| sole_rect(&model, s));
+        let sole_left = sole[0].ok_or(ControllerError::NoSole(Side::Left))?;
+        let mass = model.total_mass();
+        let mut body = WholeBodySolver::new(model);
+        let upper_body = UpperBody::walk_ready();
+        let posture = body.standing_posture(
+            config.posture.torso_height,
+            config.posture.stance_width,
+            &upper_body,
+        );
+        if posture.solution.leg_clamp.iter().any(|c| c.any()) {
+            return Err(ControllerError::PostureUnreachable);
+        }
+        let derived = posture.com_height_m;
+        if (derived - config.posture.zc).abs() > 1e-3 {
+            return Err(ControllerError::ZcMismatch {
+                stated: config.posture.zc,
+                derived,
+                torso_height: config.posture.torso_height,
+            });
+        }
+        let lipm = Lipm::new(derived).ok_or(ControllerError::PostureUnreachable)?;
+        let params = WalkerParams {
+            lipm,
+            limits: Limits {
+                region: setup.region,
+                t_min_s: config.feasibility.t_min,
+                t_max_s: config.feasibility.t_max,
+                bisection_iterations: config.feasibility.bisection_iterations,
+            },
+            stance_width_m: config.posture.stance_width,
+            start_duration_s: config.gait.start_duration,
+            stop_duration_s: config.gait.stop_duration,
+            first_swing: setup.first_swing,
+            reference: setup.reference,
+            sole: sole_left,
+            lift_height_m: config.gait.lift_height,
+        };
+        let walker = Walker::new(params, config.initial_command());
+        let torso_guess = posture.solution.world_from_torso.translation.vector;
+        let mut controller = Self {
+            walker,
+            zmp_control: ZmpController::new(config.zmp_control, mass, derived),
+            body,
+            upper_body,
+            lipm,
+            dt_s: config.control.dt,
+            torso_pitch: config.posture.torso_pitch,
+            region: setup.region,
+            torso_guess,
+            clipping: false,
+            ik_clamped: [false; 2],
+            output: TickOutput::placeholder(config.initial_command()),
+        };
+        controller.output = controller.compose_output(0, None, None, [0.0; 2], false);
+        let mut events = Events::default();
+        controller.solve_body(&mut events);
+        controller.output.events = events;
+        Ok(controller)
+    }
+
+    /// The LIPM in use (Zc from the model).
+    #[must_use]
+    pub fn lipm(&self) -> &Lipm {
+        &self.lipm
+    }
+
+    /// The control period ΔT, s.
+    #[must_use]
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+
+    /// The walker (phases, footsteps, nominal trajectory).
+    #[must_use]
+    pub fn walker(&self) -> &Walker {
+        &self.walker
+    }
+
+    /// The robot model.
+    #[must_use]
+    pub fn model(&self) -> &RobotModel {
+        self.body.model()
+    }
+
+    /// The last output (before the first tick: the standing posture).
+    #[must_use]
+    pub fn output(&self) -> &TickOutput {
+        &self.output
+    }
+
+    /// The measurement a perfect robot would give now: the nominal CP and ZMP (for `plan` and
+    /// tests of the method alone).
+    #[must_use]
+    pub fn ideal_measurement(&self) -> Measurement {
+        let n = self.walker.nominal();
+        Measurement {
+            cp: n.cp,
+            zmp: Some(n.zmp),
+        }
+    }
+
+    /// One control period.
+    pub fn tick(&mut self, request: &WalkRequest, measurement: &Measurement) -> &TickOutput {
+        let mut events = Events::default();
+        self.walker
+            .request(request.walk, &request.command, &mut events);
+        self.walker.advance(self.dt_s, &mut events);
+        let nominal = self.walker.nominal();
+        // ξ_t = ξ_ref(t + ΔT): the walker is now at t + ΔT.
+        let cp_target = nominal.reference_cp;
+        let raw = desired_zmp(cp_target, measurement.cp, self.lipm.tc(), self.dt_s);
+        let polygon = self.walker.support_polygon();
+        let clipped = polygon.clip(raw);
+        let by = ((clipped[0] - raw[0]).powi(2) + (clipped[1] - raw[1]).powi(2)).sqrt();
+        let is_clipping = by > 1e-9;
+        if is_clipping && !self.clipping {
+            events.push(WalkEvent::ZmpClipped {
+                t_s: self.walker.time_s(),
+                by_m: by,
+            });
+        }
+        self.clipping = is_clipping;
+        let was_bounded = self.zmp_control.correction().bounded;
+        let correction = if self.walker.phase() == PhaseKind::Standing && !request.walk {
+            self.zmp_control.reset();
+            self.zmp_control.correction()
+        } else {
+            let error = measurement
+                .zmp
+                .map_or([0.0; 2], |p| [clipped[0] - p[0], clipped[1] - p[1]]);
+            self.zmp_control.update(error, self.dt_s)
+        };
+        if correction.bounded && !was_bounded {
+            events.push(WalkEvent::CorrectionBounded {
+                t_s: self.walker.time_s(),
+            });
+        }
+        let tick = self.output.tick + 1;
+        let mut out = self.compose_output(tick, Some(measurement), Some(raw), clipped, is_clipping);
+        std::mem::swap(&mut self.output, &mut out);
+        self.solve_body(&mut events);
+        self.output.events = events;
+        &self.output
+    }
+
+    /// Fills everything but the body solution and the events.
+    fn compose_output(
+        &self,
+        tick: u64,
+        measurement: Option<&Measurement>,
+        raw: Option<[f64; 2]>,
+        clipped: [f64; 2],
+        zmp_clipped: bool,
+    ) -> TickOutput {
+        let w = &self.walker;
+        let nominal = w.nominal();
+        let correction = self.zmp_control.correction();
+        let swing_foot = w.swing_foot();
+        let footholds = w.feet();
+        let feet = Side::BOTH.map(|s| {
+            if w.swing() == Some(s) {
+                (swing_foot.pose(), swing_foot.z.p)
+            } else {
+                (footholds[s.index()], 0.0)
+            }
+        });
+        let frame_pose = w.frame_pose();
+        let region = self
+            .region
+            .corners(w.frame_foot())
+            .map(|c| frame_pose.transform_point(c));
+        let mut reference_curve = [[0.0; 2]; REFERENCE_CURVE_SAMPLES];
+        w.reference_curve(&mut reference_curve);
+        let (lambda, outcome) = w.decision();
+        let zc = self.lipm.zc();
+        TickOutput {
+            tick,
+            t_s: w.time_s(),
+            phase: w.phase(),
+            step: w.step(),
+            swing: w.swing(),
+            contacts: w.contacts(),
+            phase_elapsed_s: w.phase_elapsed_s(),
+            phase_remaining_s: w.phase_remaining_s(),
+            footholds,
+            feet,
+            swing_target: w.swing_target(),
+            plan: w.plan(),
+            lambda,
+            outcome,
+            desired: *w.desired(),
+            applied: *w.applied(),
+            nominal,
+            cp_target: nominal.reference_cp,
+            cp_measured: measurement.map_or(nominal.cp, |m| m.cp),
+            desired_zmp_raw: raw.unwrap_or(nominal.zmp),
+            desired_zmp: if raw.is_some() { clipped } else { nominal.zmp },
+            zmp_clipped,
+            zmp_measured: measurement.and_then(|m| m.zmp),
+            correction,
+            target_com: [
+                nominal.com[0] + correction.offset[0],
+                nominal.com[1] + correction.offset[1],
+                zc,
+            ],
+            region,
+            support_polygon: w.support_polygon(),
+            reference_curve,
+            joints: self.output.joints,
+            world_from_torso: self.output.world_from_torso,
+            com_error: self.output.com_error,
+            events: Events::default(),
+        }
+    }
+
+    /// Whole-body IK for the output's target COM and feet (SPEC §3.11).
+    fn solve_body(&mut self, events: &mut Events) {
+        let out = &self.output;
+        let foot = |s: Side| {
+            let (pose, z) = out.feet[s.index()];
+            Isometry3::new(
+                Vector3::new(pose.x, pose.y, z),
+                Vector3::new(0.0, 0.0, pose.yaw),
+            )
+        };
+        let yaw = mean_angle(out.feet[0].0.yaw, out.feet[1].0.yaw);
+        let torso_rotation = UnitQuaternion::from_euler_angles(0.0, self.torso_pitch, yaw);
+        let target = BodyTarget {
+            com_world: Vector3::from(out.target_com),
+            torso_rotation,
+            world_from_left_sole: foot(Side::Left),
+            world_from_right_sole: foot(Side::Right),
+            upper_body: self.upper_body,
+        };
+        let solution = self.body.solve(&target, &self.torso_guess);
+        self.torso_guess = solution.world_from_torso.translation.vector;
+        for side in Side::BOTH {
+            let clamp = solution.leg_clamp[side.index()];
+            let clamped = clamp.any();
+            if clamped && !self.ik_clamped[side.index()] {
+                events.push(WalkEvent::IkClamped {
+                    t_s: self.walker.time_s(),
+                    side,
+                    out_of_reach: clamp.reach != Reach::Reachable,
+                    joint: clamp.limited.iter().position(|&l| l).map(|j| j as u8),
+                });
+            }
+            self.ik_clamped[side.index()] = clamped;
+        }
+        let out = &mut self.output;
+        out.joints = solution.joints;
+        out.world_from_torso = solution.world_from_torso;
+        out.com_error = [
+            -solution.com_error.x,
+            -solution.com_error.y,
+            -solution.com_error.z,
+        ];
+    }
+}
+
+impl TickOutput {
+    fn placeholder(command: Command) -> Self {
+        Self {
+            tick: 0,
+            t_s: 0.0,
+            phase: PhaseKind::Standing,
+            step: 0,
+            swing: None,
+            contacts: [true; 2],
+            phase_elapsed_s: 0.0,
+            phase_remaining_s: 0.0,
+            footholds: [Pose2::default(); 2],
+            feet: [(Pose2::default(), 0.0); 2],
+            swing_target: None,
+            plan: None,
+            lambda: 1.0,
+            outcome: Outcome::AsCommanded,
+            desired: command,
+            applied: command,
+            nominal: Nominal::default(),
+            cp_target: [0.0; 2],
+            cp_measured: [0.0; 2],
+            desired_zmp_raw: [0.0; 2],
+            desired_zmp: [0.0; 2],
+            zmp_clipped: false,
+            zmp_measured: None,
+            correction: Correction::default(),
+            target_com: [0.0; 3],
+            region: [[0.0; 2]; 4],
+            support_polygon: ConvexPolygon::hull(&[]),
+            reference_curve: [[0.0; 2]; REFERENCE_CURVE_SAMPLES],
+            joints: Joints::default(),
+            world_from_torso: Isometry3::identity(),
+            com_error: [0.0; 3],
+            events: Events::default(),
+        }
+    }
+
+    /// A joint target by id, rad.
+    #[must_use]
+    pub fn joint(&self, id: JointId) -> f64 {
+        self.joints[id]
+    }
+}
+
+/// The mean of two angles, rad (the torso faces between the feet).
+fn mean_angle(a: f64, b: f64) -> f64 {
+    a + 0.5 * crate::walking::geometry::wrap_angle(b - a)
+}
+
+/// The sole rectangle of `side` in its foot frame, from the collision boxes of the link that
+/// carries the sole frame (the ankle-roll link). The rectangle is the boxes' footprint.
+fn sole_rect(model: &RobotModel, side: Side) -> Option<Rect> {
+    let links = model.links();
+    let sole = &links[model.sole_link(side)];
+    let parent = &links[sole.parent?];
+    let sole_from_parent = sole.parent_from_joint.inverse();
+    let mut rect: Option<Rect> = None;
+    for b in &parent.collision_boxes {
+        let h = b.half_extents;
+        for corner in 0..8 {
+            let sx = if corner & 1 == 0 { -h.x } else { h.x };
+            let sy = if corner & 2 == 0 { -h.y } else { h.y };
+            let sz = if corner & 4 == 0 { -h.z } else { h.z };
+            let p = sole_from_parent * b.link_from_box * nalgebra::Point3::new(sx, sy, sz);
+            let r = rect.get_or_insert(Rect {
+                x_min: p.x,
+                x_max: p.x,
+                y_min: p.y,
+                y_max: p.y,
+            });
+            r.x_min = r.x_min.min(p.x);
+            r.x_max = r.x_max.max(p.x);
+            r.y_min = r.y_min.min(p.y);
+            r.y_max = r.y_max.max(p.y);
+        }
+    }
+    rect
+}

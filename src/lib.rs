@@ -1,0 +1,20 @@
+//! capwalk: drive a DARwIn-OP humanoid live while a capture-point walking controller keeps it
+//! upright. See `ARCHITECTURE.md` for the layers and the data flow of one control tick.
+//!
+//! | module | layer |
+//! |---|---|
+//! | [`walking`] | the walking method, pure math (SPEC §3.1–3.10) |
+//! | [`model`] | robot description, FK, closed-form leg IK, whole-body COM (SPEC §3.11) |
+//! | [`controller`] | the method for one control period: request + measurement → joint targets |
+//! | [`config`], [`scenario`] | the configuration and scenario files |
+//! | [`app`] | the command-line tools: `plan`, `bench` |
+
+pub mod app;
+pub mod config;
+pub mod controller;
+pub mod model;
+pub mod scenario;
+pub mod side;
+pub mod walking;
+
+pub use side::Side;

@@ -1,0 +1,326 @@
+//! Scenario files (TOML): a command script with triggers, for `capwalk plan`, headless runs and
+//! tests. The paper's two scenarios ship in `assets/scenarios/`.
+//!
+//! ```toml
+//! name = "paper-1"
+//! units = "paper"            # commands in cm, degrees and s ("si": m, rad, s)
+//! first_swing = "right"
+//! region = "paper"           # "paper", "reduced", or { p_min = …, p_max = …, q_min = …, q_max = … } in `units`
+//! initial = [0.4, 0.4, 0.4, 0.4, 4, 4, 7.4, 7.4, 0, 0]
+//! stop_after_step = 12       # request standing once step 12 has landed
+//!
+//! [[command]]
+//! after_step = 2             # once step 2 has landed
+//! c = [0.4, 0.4, 0.4, 0.4, 8, 8, 6.4, 7.4, 0, 0]
+//!
+//! [[command]]
+//! step = 3                   # 0.2 s into step 3's single support
+//! into_single_support = 0.2
+//! c = [...]
+//!
+//! [[command]]
+//! time = 4.0                 # at 4 s after the start
+//! c = [...]
+//! ```
+//! A malformed file fails with its path, line and reason.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::Side;
+use crate::walking::command::Command;
+use crate::walking::feasibility::ZmpRegion;
+
+/// Why a scenario could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {reason}")]
+    Invalid {
+        path: PathBuf,
+        line: usize,
+        reason: String,
+    },
+}
+
+/// When a scripted command takes effect.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Trigger {
+    /// Once step `k` has landed.
+    AfterStep(u32),
+    /// `s` seconds into step `k`'s single support.
+    IntoSingleSupport { step: u32, seconds: f64 },
+    /// At this time after the run's start, s.
+    Time(f64),
+}
+
+/// One scripted command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptedCommand {
+    pub trigger: Trigger,
+    /// SI.
+    pub command: Command,
+    /// Line of the entry in the file (for messages).
+    pub line: usize,
+}
+
+/// A whole scenario, SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub first_swing: Side,
+    pub region: ZmpRegion,
+    pub initial: Command,
+    pub commands: Vec<ScriptedCommand>,
+    /// Request standing once this step has landed.
+    pub stop_after_step: Option<u32>,
+    /// Longest the run may last, s (a safety net for scripted runs).
+    pub max_duration: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    units: toml::Spanned<String>,
+    first_swing: Side,
+    region: toml::Spanned<RawRegion>,
+    initial: toml::Spanned<[f64; 10]>,
+    #[serde(default)]
+    stop_after_step: Option<u32>,
+    #[serde(default = "default_max_duration")]
+    max_duration: f64,
+    #[serde(default)]
+    command: Vec<toml::Spanned<RawCommand>>,
+}
+
+fn default_max_duration() -> f64 {
+    120.0
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum RawRegion {
+    Named(String),
+    Bounds(ZmpRegion),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCommand {
+    #[serde(default)]
+    after_step: Option<u32>,
+    #[serde(default)]
+    step: Option<u32>,
+    #[serde(default)]
+    into_single_support: Option<f64>,
+    #[serde(default)]
+    time: Option<f64>,
+    c: [f64; 10],
+}
+
+/// Line number (from 1) of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+impl Scenario {
+    /// Reads a scenario file.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        Scenario::from_toml_str(&text, path)
+    }
+
+    /// Parses scenario text; `path` only names it in errors.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let invalid = |line: usize, reason: String| ScenarioError::Invalid {
+            path: path.to_owned(),
+            line,
+            reason,
+        };
+        let raw: RawScenario = toml::from_str(text).map_err(|e| {
+            let line = e.span().map_or(1, |s| line_of(text, s.start));
+            invalid(line, e.message().to_owned())
+        })?;
+        let units_line = line_of(text, raw.units.span().start);
+        let to_si: fn([f64; 10]) -> Command = match raw.units.get_ref().as_str() {
+            "paper" => Command::from_paper_units,
+            "si" => Command::from_array,
+            other => {
+                return Err(invalid(
+                    units_line,
+                    format!(
+                        "units must be \"paper\" (cm, deg, s) or \"si\" (m, rad, s), not {other:?}"
+                    ),
+                ));
+            }
+        };
+        let length_scale = if raw.units.get_ref() == "paper" {
+            0.01
+        } else {
+            1.0
+        };
+        let region_line = line_of(text, raw.region.span().start);
+        let region = match raw.region.into_inner() {
+            RawRegion::Named(n) if n == "paper" => ZmpRegion::PAPER,
+            RawRegion::Named(n) if n == "reduced" => ZmpRegion::REDUCED,
+            RawRegion::Named(n) => {
+                return Err(invalid(
+                    region_line,
+                    format!(
+                        "region must be \"paper\", \"reduced\" or a table of bounds, not {n:?}"
+                    ),
+                ));
+            }
+            RawRegion::Bounds(b) => ZmpRegion {
+                p_min: b.p_min * length_scale,
+                p_max: b.p_max * length_scale,
+                q_min: b.q_min * length_scale,
+                q_max: b.q_max * length_scale,
+            },
+        };
+        region
+            .validate()
+            .map_err(|r| invalid(region_line, format!("region: {r}")))?;
+        let initial_line = line_of(text, raw.initial.span().start);
+        let initial = to_si(raw.initial.into_inner());
+        check_command(&initial).map_err(|r| invalid(initial_line, format!("initial: {r}")))?;
+        if !(raw.max_duration.is_finite() && raw.max_duration > 0.0) {
+            return Err(invalid(
+                1,
+                "max_duration must be a positive number of seconds".into(),
+            ));
+        }
+        let mut commands = Vec::with_capacity(raw.command.len());
+        for entry in raw.command {
+            let line = line_of(text, entry.span().start);
+            let c = entry.into_inner();
+            let trigger = match (c.after_step, c.step, c.into_single_support, c.time) {
+                (Some(k), None, None, None) => Trigger::AfterStep(k),
+                (None, Some(step), Some(seconds), None)
+                    if seconds.is_finite() && seconds >= 0.0 =>
+                {
+                    Trigger::IntoSingleSupport { step, seconds }
+                }
+                (None, None, None, Some(t)) if t.is_finite() && t >= 0.0 => Trigger::Time(t),
+                _ => {
+                    return Err(invalid(
+                        line,
+                        "a command needs exactly one trigger: `after_step = k`, \
+                         `step = k` with `into_single_support = s` (s ≥ 0), or `time = t` (t ≥ 0)"
+                            .into(),
+                    ));
+                }
+            };
+            let command = to_si(c.c);
+            check_command(&command).map_err(|r| invalid(line, r))?;
+            commands.push(ScriptedCommand {
+                trigger,
+                command,
+                line,
+            });
+        }
+        Ok(Scenario {
+            name: raw.name,
+            first_swing: raw.first_swing,
+            region,
+            initial,
+            commands,
+            stop_after_step: raw.stop_after_step,
+            max_duration: raw.max_duration,
+        })
+    }
+}
+
+/// Basic sanity of a scripted command (the configured limits are checked where they are known).
+fn check_command(c: &Command) -> Result<(), String> {
+    if !c.is_finite() {
+        return Err("every value of c must be a finite number".into());
+    }
+    if c.timing.single_support.iter().any(|&t| t <= 0.0) {
+        return Err("single-support times (T_lss, T_rss) must be positive".into());
+    }
+    if c.timing.double_support.iter().any(|&t| t < 0.0) {
+        return Err("double-support times (T_lds, T_rds) must not be negative".into());
+    }
+    if c.placement.side.iter().any(|&s| s <= 0.0) {
+        return Err(
+            "side steps (S_l, S_r) are distances between the ankles and must be positive".into(),
+        );
+    }
+    Ok(())
+}
+
+/// Plays a scenario's commands against the walker's progress.
+#[derive(Debug, Clone)]
+pub struct ScriptPlayer {
+    fired: Vec<bool>,
+    current: Command,
+}
+
+/// Where the walk is, as the script needs to know it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Time since the start, s.
+    pub t_s: f64,
+    /// Steps landed so far.
+    pub landed: u32,
+    /// The step in single support now and its elapsed time, s.
+    pub single_support: Option<(u32, f64)>,
+}
+
+impl ScriptPlayer {
+    /// A player for `scenario`, starting with its initial command.
+    #[must_use]
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            fired: vec![false; scenario.commands.len()],
+            current: scenario.initial,
+        }
+    }
+
+    /// The command in force at `progress`, firing every trigger that has come due (in file order).
+    /// Returns the command and whether it changed.
+    pub fn command_at(&mut self, scenario: &Scenario, progress: &Progress) -> (Command, bool) {
+        let mut changed = false;
+        for (entry, fired) in scenario.commands.iter().zip(self.fired.iter_mut()) {
+            if *fired || !due(&entry.trigger, progress) {
+                continue;
+            }
+            *fired = true;
+            changed |= entry.command != self.current;
+            self.current = entry.command;
+        }
+        (self.current, changed)
+    }
+
+    /// Whether the scenario asks to stand now.
+    #[must_use]
+    pub fn wants_stop(scenario: &Scenario, progress: &Progress) -> bool {
+        scenario
+            .stop_after_step
+            .is_some_and(|k| progress.landed >= k)
+    }
+}
+
+/// Whether a trigger has come due. Times compare with 1 µs slack so that "0.2 s in" fires on the
+/// tick that is 0.2 s in, not one later because of rounding.
+fn due(trigger: &Trigger, p: &Progress) -> bool {
+    const SLACK_S: f64 = 1e-6;
+    match *trigger {
+        Trigger::AfterStep(k) => p.landed >= k,
+        Trigger::IntoSingleSupport { step, seconds } => match p.single_support {
+            Some((s, elapsed)) => s > step || (s == step && elapsed + SLACK_S >= seconds),
+            None => p.landed >= step,
+        },
+        Trigger::Time(t) => p.t_s + SLACK_S >= t,
+    }
+}

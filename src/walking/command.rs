@@ -1,0 +1,223 @@
+//! The command state c = [T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r] (SPEC §3.2).
+//!
+//! A *step of leg L*: the other foot supports for `T_Lss` while L swings; L lands at
+//! `(F_L, ±S_L, θ_L)` in the support foot's frame (+S for the left leg, −S for the right leg, so S is
+//! the lateral distance between the ankles); then double support for `T_Lds`.
+//! Everything is SI (s, m, rad); cm and degrees exist only at the user's edge.
+
+use serde::{Deserialize, Serialize};
+
+use super::geometry::Pose2;
+use crate::Side;
+
+/// The timing part of the command, s. Indexed by the *stepping* leg.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// `[T_lss, T_rss]`: single-support duration while that leg swings, s.
+    pub single_support: [f64; 2],
+    /// `[T_lds, T_rds]`: double-support duration after that leg lands, s.
+    pub double_support: [f64; 2],
+}
+
+impl Timing {
+    /// Single-support duration of a step of `leg`, s.
+    #[must_use]
+    pub fn ss(&self, leg: Side) -> f64 {
+        self.single_support[leg.index()]
+    }
+
+    /// Double-support duration after `leg` lands, s.
+    #[must_use]
+    pub fn ds(&self, leg: Side) -> f64 {
+        self.double_support[leg.index()]
+    }
+}
+
+/// The placement part f = [F_l, F_r, S_l, S_r, θ_l, θ_r] (m, m, rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Placement {
+    /// `[F_l, F_r]`: forward distance of the landing foot from the support foot, m.
+    pub forward: [f64; 2],
+    /// `[S_l, S_r]`: lateral distance between the ankles after landing, m (positive apart).
+    pub side: [f64; 2],
+    /// `[θ_l, θ_r]`: yaw of the landing foot relative to the support foot, rad (left positive).
+    pub turn: [f64; 2],
+}
+
+impl Placement {
+    /// Where `leg` lands, in the frame of the support foot (the other one).
+    #[must_use]
+    pub fn landing(&self, leg: Side) -> Pose2 {
+        let i = leg.index();
+        Pose2::new(self.forward[i], leg.outward() * self.side[i], self.turn[i])
+    }
+
+    /// `a + λ·(b − a)`, field by field.
+    #[must_use]
+    pub fn lerp(a: &Placement, b: &Placement, lambda: f64) -> Placement {
+        let l = |x: [f64; 2], y: [f64; 2]| {
+            [x[0] + lambda * (y[0] - x[0]), x[1] + lambda * (y[1] - x[1])]
+        };
+        Placement {
+            forward: l(a.forward, b.forward),
+            side: l(a.side, b.side),
+            turn: l(a.turn, b.turn),
+        }
+    }
+
+    /// Feet side by side `stance_width_m` apart: the placement of standing and stepping in place.
+    #[must_use]
+    pub fn in_place(stance_width_m: f64) -> Placement {
+        Placement {
+            forward: [0.0; 2],
+            side: [stance_width_m; 2],
+            turn: [0.0; 2],
+        }
+    }
+
+    /// The field values in the order of SPEC §3.2: `[F_l, F_r, S_l, S_r, θ_l, θ_r]`.
+    #[must_use]
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.forward[0],
+            self.forward[1],
+            self.side[0],
+            self.side[1],
+            self.turn[0],
+            self.turn[1],
+        ]
+    }
+
+    /// Field names in the order of [`Placement::to_array`].
+    pub const NAMES: [&'static str; 6] = ["F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r"];
+}
+
+/// The whole command c: timing and placement.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Command {
+    pub timing: Timing,
+    pub placement: Placement,
+}
+
+impl Command {
+    /// The command from the ten numbers of SPEC §3.2 in SI units:
+    /// `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]` (s, s, s, s, m, m, m, m, rad, rad).
+    #[must_use]
+    pub fn from_array(c: [f64; 10]) -> Command {
+        Command {
+            timing: Timing {
+                single_support: [c[0], c[1]],
+                double_support: [c[2], c[3]],
+            },
+            placement: Placement {
+                forward: [c[4], c[5]],
+                side: [c[6], c[7]],
+                turn: [c[8], c[9]],
+            },
+        }
+    }
+
+    /// The command in the paper's units: lengths in cm, angles in degrees, times in s (SPEC §7).
+    #[must_use]
+    pub fn from_paper_units(c: [f64; 10]) -> Command {
+        let cm = 0.01;
+        let deg = std::f64::consts::PI / 180.0;
+        Command::from_array([
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            c[4] * cm,
+            c[5] * cm,
+            c[6] * cm,
+            c[7] * cm,
+            c[8] * deg,
+            c[9] * deg,
+        ])
+    }
+
+    /// The ten numbers of SPEC §3.2, SI.
+    #[must_use]
+    pub fn to_array(&self) -> [f64; 10] {
+        let t = &self.timing;
+        let f = self.placement.to_array();
+        [
+            t.single_support[0],
+            t.single_support[1],
+            t.double_support[0],
+            t.double_support[1],
+            f[0],
+            f[1],
+            f[2],
+            f[3],
+            f[4],
+            f[5],
+        ]
+    }
+
+    /// This command with another placement.
+    #[must_use]
+    pub fn with_placement(&self, placement: Placement) -> Command {
+        Command {
+            timing: self.timing,
+            placement,
+        }
+    }
+
+    /// Whether every number is finite.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+/// Which parts of a placement changed between two commands (for the reference CP, SPEC §3.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Change {
+    /// A forward step, a turn or a timing changed.
+    pub sagittal: bool,
+    /// The side step of the swinging leg (or a turn or a timing) changed.
+    pub lateral_swing: bool,
+    /// Only the side step of the other leg changed.
+    pub lateral_other: bool,
+}
+
+impl Change {
+    /// What changed from `before` to `after` for a step of `swing`.
+    #[must_use]
+    pub fn between(before: &Command, after: &Command, swing: Side) -> Change {
+        let (b, a) = (&before.placement, &after.placement);
+        let timing = before.timing != after.timing;
+        let turn = b.turn != a.turn;
+        let s = swing.index();
+        let o = swing.other().index();
+        let lateral_swing = timing || turn || b.side[s] != a.side[s];
+        Change {
+            sagittal: timing || turn || b.forward != a.forward,
+            lateral_swing,
+            lateral_other: !lateral_swing && b.side[o] != a.side[o],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_units_convert() {
+        let c = Command::from_paper_units([0.4, 0.4, 0.1, 0.1, 4.0, 4.0, 7.4, 7.4, 10.0, 0.0]);
+        assert!((c.placement.forward[0] - 0.04).abs() < 1e-15);
+        assert!((c.placement.side[1] - 0.074).abs() < 1e-15);
+        assert!((c.placement.turn[0] - 10f64.to_radians()).abs() < 1e-15);
+        let round = Command::from_array(c.to_array());
+        assert_eq!(round, c);
+    }
+
+    #[test]
+    fn landing_sign_follows_leg() {
+        let f = Placement::in_place(0.074);
+        assert!((f.landing(Side::Left).y - 0.074).abs() < 1e-15);
+        assert!((f.landing(Side::Right).y + 0.074).abs() < 1e-15);
+    }
+}

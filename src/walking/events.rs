@@ -1,0 +1,330 @@
+//! What the walking method reports as it goes: plain `Copy` values, formatted for people only at
+//! the edge (the [`std::fmt::Display`] impls use cm and degrees).
+
+use arrayvec::ArrayVec;
+
+use super::command::Placement;
+use super::geometry::Pose2;
+use super::manipulation::ZmpPlan;
+use crate::Side;
+
+/// Why a manipulation happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ManipulationReason {
+    /// At the start of a single support.
+    SsStart,
+    /// The desired command changed during a single support.
+    CommandChange,
+}
+
+impl ManipulationReason {
+    /// `"ss_start"` or `"command_change"`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ManipulationReason::SsStart => "ss_start",
+            ManipulationReason::CommandChange => "command_change",
+        }
+    }
+}
+
+/// What Algorithm 1 did with the desired command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// Applied as commanded (λ = 1).
+    AsCommanded,
+    /// Placement modified (0 < λ < 1).
+    Modified,
+    /// No blend feasible: the previous command stays (λ = 0).
+    KeptPrevious,
+    /// Not even the previous command fits the region from this state; it is applied anyway.
+    PreviousOutsideRegion,
+    /// The manipulation has no solution at all; the ZMP stays at the foot origin for T_ss.
+    NoSolution,
+}
+
+/// One manipulation (SPEC §3.4) and the feasibility decision behind it (SPEC §3.6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Manipulation {
+    pub t_s: f64,
+    pub step: u32,
+    pub swing: Side,
+    pub reason: ManipulationReason,
+    /// Remaining single-support time of the plan in force before, s.
+    pub remaining_before_s: f64,
+    /// The plan in force after (the previous one if the command was kept).
+    pub plan: ZmpPlan,
+    /// How far along f_pre → f_d the applied placement is (1 = as commanded).
+    pub lambda: f64,
+    pub outcome: Outcome,
+    pub commanded: Placement,
+    pub applied: Placement,
+}
+
+impl Manipulation {
+    /// Whether the desired command was applied unmodified.
+    #[must_use]
+    pub fn feasible(&self) -> bool {
+        self.outcome == Outcome::AsCommanded
+    }
+}
+
+/// An event of the walking method.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WalkEvent {
+    /// Walking started: the COM shifts onto the first support foot.
+    Started {
+        t_s: f64,
+        first_swing: Side,
+    },
+    Manipulation(Manipulation),
+    /// A foot landed (world pose of the foot frame).
+    Landing {
+        t_s: f64,
+        step: u32,
+        foot: Side,
+        pose: Pose2,
+    },
+    /// The final double support towards standing began.
+    Stopping {
+        t_s: f64,
+    },
+    /// The robot stands still again.
+    Stopped {
+        t_s: f64,
+    },
+    /// A stop was requested but the COM cannot be brought to rest in this double support: one more
+    /// step in place.
+    StopDeferred {
+        t_s: f64,
+    },
+    /// Walking could not start from standing (no start double support fits the feet).
+    StartImpossible {
+        t_s: f64,
+    },
+    /// A desired command with a non-finite number or a non-positive duration was ignored.
+    CommandRejected {
+        t_s: f64,
+    },
+    /// The desired ZMP left the support polygon and was clipped (logged when clipping begins).
+    ZmpClipped {
+        t_s: f64,
+        by_m: f64,
+    },
+    /// The ZMP correction reached its bound (logged when it begins).
+    CorrectionBounded {
+        t_s: f64,
+    },
+    /// A leg target was clamped by the IK (logged when it begins): beyond the leg's reach, or a
+    /// joint (chain index 0 = hip yaw … 5 = ankle roll) at its limit.
+    IkClamped {
+        t_s: f64,
+        side: Side,
+        out_of_reach: bool,
+        joint: Option<u8>,
+    },
+}
+
+impl WalkEvent {
+    /// When it happened, s.
+    #[must_use]
+    pub fn t_s(&self) -> f64 {
+        match *self {
+            WalkEvent::Manipulation(m) => m.t_s,
+            WalkEvent::Started { t_s, .. }
+            | WalkEvent::Landing { t_s, .. }
+            | WalkEvent::Stopping { t_s }
+            | WalkEvent::Stopped { t_s }
+            | WalkEvent::StopDeferred { t_s }
+            | WalkEvent::StartImpossible { t_s }
+            | WalkEvent::CommandRejected { t_s }
+            | WalkEvent::ZmpClipped { t_s, .. }
+            | WalkEvent::CorrectionBounded { t_s }
+            | WalkEvent::IkClamped { t_s, .. } => t_s,
+        }
+    }
+
+    /// Whether a person should see it as a warning.
+    #[must_use]
+    pub fn is_warning(&self) -> bool {
+        match self {
+            WalkEvent::Manipulation(m) => !m.feasible(),
+            WalkEvent::StartImpossible { .. }
+            | WalkEvent::CommandRejected { .. }
+            | WalkEvent::ZmpClipped { .. }
+            | WalkEvent::CorrectionBounded { .. }
+            | WalkEvent::IkClamped { .. }
+            | WalkEvent::StopDeferred { .. } => true,
+            _ => false,
+        }
+    }
+}
+
+/// Most events one tick can produce.
+pub const MAX_EVENTS_PER_TICK: usize = 16;
+
+/// The events of one tick (fixed capacity: no allocation; overflow is counted, not lost silently).
+#[derive(Debug, Clone, Default)]
+pub struct Events {
+    items: ArrayVec<WalkEvent, MAX_EVENTS_PER_TICK>,
+    dropped: u32,
+}
+
+impl Events {
+    /// Adds an event (counted as dropped if the tick is full).
+    pub fn push(&mut self, e: WalkEvent) {
+        if self.items.try_push(e).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    /// Empties the buffer.
+    pub fn clear(&mut self) {
+        self.items.clear();
+        self.dropped = 0;
+    }
+
+    /// The events, in order.
+    pub fn iter(&self) -> impl Iterator<Item = &WalkEvent> {
+        self.items.iter()
+    }
+
+    /// How many did not fit.
+    #[must_use]
+    pub fn dropped(&self) -> u32 {
+        self.dropped
+    }
+}
+
+fn cm(m: f64) -> f64 {
+    m * 100.0
+}
+
+impl std::fmt::Display for WalkEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            WalkEvent::Started { first_swing, .. } => {
+                write!(f, "walking starts: {first_swing} leg swings first")
+            }
+            WalkEvent::Manipulation(m) => write!(f, "{m}"),
+            WalkEvent::Landing {
+                step, foot, pose, ..
+            } => write!(
+                f,
+                "step {step}: {foot} foot lands at ({:.1}, {:.1}) cm, yaw {:.1}°",
+                cm(pose.x),
+                cm(pose.y),
+                pose.yaw.to_degrees()
+            ),
+            WalkEvent::Stopping { .. } => write!(f, "stopping: COM back between the feet"),
+            WalkEvent::Stopped { .. } => write!(f, "standing"),
+            WalkEvent::StopDeferred { .. } => {
+                write!(f, "stop deferred: one more step in place to slow the COM")
+            }
+            WalkEvent::StartImpossible { .. } => {
+                write!(f, "cannot start: no start double support fits the feet")
+            }
+            WalkEvent::CommandRejected { .. } => {
+                write!(
+                    f,
+                    "command rejected: non-finite value or non-positive duration"
+                )
+            }
+            WalkEvent::ZmpClipped { by_m, .. } => write!(
+                f,
+                "desired ZMP clipped to the support polygon (by {:.2} cm)",
+                cm(*by_m)
+            ),
+            WalkEvent::CorrectionBounded { .. } => write!(f, "ZMP correction at its bound"),
+            WalkEvent::IkClamped {
+                side,
+                out_of_reach,
+                joint,
+                ..
+            } => {
+                const CHAIN: [&str; 6] = [
+                    "hip yaw",
+                    "hip roll",
+                    "hip pitch",
+                    "knee",
+                    "ankle pitch",
+                    "ankle roll",
+                ];
+                if *out_of_reach {
+                    write!(f, "{side} foot target out of reach: clamped")
+                } else {
+                    let name = joint
+                        .and_then(|j| CHAIN.get(j as usize))
+                        .unwrap_or(&"joint");
+                    write!(f, "{side} {name} at its limit: foot target clamped")
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for Manipulation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "step {} ({} swing, {}): P {:.2} cm, Q {:.2} cm, T {:.3} s, Tsw {:.3} s",
+            self.step,
+            self.swing,
+            self.reason.name(),
+            cm(self.plan.p),
+            cm(self.plan.q),
+            self.plan.duration_s,
+            self.plan.switch_s
+        )?;
+        match self.outcome {
+            Outcome::AsCommanded => Ok(()),
+            Outcome::Modified => {
+                write!(f, "; infeasible (λ = {:.3}):", self.lambda)?;
+                write_changes(f, &self.commanded, &self.applied)
+            }
+            Outcome::KeptPrevious => write!(f, "; infeasible: previous command kept"),
+            Outcome::PreviousOutsideRegion => {
+                write!(
+                    f,
+                    "; infeasible: previous command applied outside the region"
+                )
+            }
+            Outcome::NoSolution => write!(f, "; no solution: ZMP held at the foot origin"),
+        }
+    }
+}
+
+/// Writes " F 6.0 → 3.1 cm, S_r 10.4 → 9.6 cm" for the fields that differ.
+fn write_changes(
+    f: &mut std::fmt::Formatter<'_>,
+    commanded: &Placement,
+    applied: &Placement,
+) -> std::fmt::Result {
+    let (c, a) = (commanded.to_array(), applied.to_array());
+    let mut first = true;
+    for i in 0..6 {
+        if (c[i] - a[i]).abs() < 1e-12 {
+            continue;
+        }
+        let sep = if first { " " } else { ", " };
+        first = false;
+        if i >= 4 {
+            write!(
+                f,
+                "{sep}{} {:.1} → {:.1}°",
+                Placement::NAMES[i],
+                c[i].to_degrees(),
+                a[i].to_degrees()
+            )?;
+        } else {
+            write!(
+                f,
+                "{sep}{} {:.1} → {:.1} cm",
+                Placement::NAMES[i],
+                cm(c[i]),
+                cm(a[i])
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,126 @@
+//! Planar poses of feet on the ground: x, y (m) and yaw (rad) in a parent frame.
+
+use serde::{Deserialize, Serialize};
+
+/// A pose on the ground plane: `parent_from_child` with translation `(x, y)` in m and `yaw` in rad.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose2 {
+    pub x: f64,
+    pub y: f64,
+    pub yaw: f64,
+}
+
+impl Pose2 {
+    /// The pose `(x, y, yaw)`.
+    #[must_use]
+    pub const fn new(x: f64, y: f64, yaw: f64) -> Self {
+        Self { x, y, yaw }
+    }
+
+    /// `parent_from_other = self ∘ child_from_other`.
+    #[must_use]
+    pub fn compose(&self, child_from_other: &Pose2) -> Pose2 {
+        let [x, y] = self.transform_point([child_from_other.x, child_from_other.y]);
+        Pose2::new(x, y, self.yaw + child_from_other.yaw)
+    }
+
+    /// A point given in the child frame, expressed in the parent frame.
+    #[must_use]
+    pub fn transform_point(&self, p: [f64; 2]) -> [f64; 2] {
+        let [x, y] = self.rotate(p);
+        [x + self.x, y + self.y]
+    }
+
+    /// A point given in the parent frame, expressed in the child frame.
+    #[must_use]
+    pub fn inverse_transform_point(&self, p: [f64; 2]) -> [f64; 2] {
+        self.inverse_rotate([p[0] - self.x, p[1] - self.y])
+    }
+
+    /// A vector given in the child frame, rotated into the parent frame.
+    #[must_use]
+    pub fn rotate(&self, v: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.yaw.sin_cos();
+        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+    }
+
+    /// A vector given in the parent frame, rotated into the child frame.
+    #[must_use]
+    pub fn inverse_rotate(&self, v: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.yaw.sin_cos();
+        [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
+    }
+
+    /// `child_from_parent`.
+    #[must_use]
+    pub fn inverse(&self) -> Pose2 {
+        let [x, y] = self.inverse_rotate([-self.x, -self.y]);
+        Pose2::new(x, y, -self.yaw)
+    }
+}
+
+/// Wraps an angle to (−π, π], rad.
+#[must_use]
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    if w <= -std::f64::consts::PI {
+        w + std::f64::consts::TAU
+    } else {
+        w
+    }
+}
+
+/// An axis-aligned rectangle in a foot frame: `x` in `[x_min, x_max]`, `y` in `[y_min, y_max]`, m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rect {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+}
+
+impl Rect {
+    /// The corners, counter-clockwise from `(x_min, y_min)`.
+    #[must_use]
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        [
+            [self.x_min, self.y_min],
+            [self.x_max, self.y_min],
+            [self.x_max, self.y_max],
+            [self.x_min, self.y_max],
+        ]
+    }
+
+    /// Whether `p` lies inside or on the border (with `tol_m` slack).
+    #[must_use]
+    pub fn contains(&self, p: [f64; 2], tol_m: f64) -> bool {
+        p[0] >= self.x_min - tol_m
+            && p[0] <= self.x_max + tol_m
+            && p[1] >= self.y_min - tol_m
+            && p[1] <= self.y_max + tol_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compose_and_inverse_round_trip() {
+        let a = Pose2::new(0.1, -0.2, 0.7);
+        let b = Pose2::new(-0.03, 0.05, -0.2);
+        let ab = a.compose(&b);
+        let back = a.inverse().compose(&ab);
+        assert!((back.x - b.x).abs() < 1e-15 && (back.y - b.y).abs() < 1e-15);
+        assert!((back.yaw - b.yaw).abs() < 1e-15);
+        let p = [0.3, 0.4];
+        let q = a.inverse_transform_point(a.transform_point(p));
+        assert!((q[0] - p[0]).abs() < 1e-15 && (q[1] - p[1]).abs() < 1e-15);
+    }
+
+    #[test]
+    fn wraps_angles() {
+        assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-15);
+    }
+}

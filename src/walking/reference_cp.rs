@@ -1,0 +1,153 @@
+//! The reference capture point (SPEC §3.8).
+//!
+//! Single support (the paper's eq. 8–10): from a manipulation instant t_m,
+//! ξ_ref(t) = e^{(t−t_m)/Tc}·ξ0 + (1 − e^{(t−t_m)/Tc})·p_m with the modifiable ZMP p_m.
+//! Double support (eq. 11–12): a cubic from (ξ_ref, ξ̇_ref) at the end of single support to the CP
+//! of the nominal COM at the end of double support, where ξ̇ = ẋ (constant velocity).
+//! The *exact* reference is the CP of the nominal trajectory itself, step function included.
+//!
+//! Decisions where the paper is silent (also in README):
+//! - ξ0 is the nominal CP at the start of a single support (where the double-support cubic ends
+//!   on it, so the reference is continuous); at a mid-step manipulation ξ0 is the current value of
+//!   the reference, not the nominal CP: restarting from the nominal CP would make the reference
+//!   jump by the paper approximation's error, which a tracking controller turns into a ZMP spike.
+//! - p_m = (P, ·) if a forward step, a turn or a timing changed from the previously applied
+//!   command, else 0; p_m = (·, Q) if the swinging leg's side step (or a turn or a timing) changed
+//!   — Q is the ZMP that acts first, the one that moves this step's CP — or (·, −Q) if only the
+//!   other leg's side step changed — −Q is the ZMP that acts last, the one that prepares the next
+//!   step — else 0.
+
+use serde::{Deserialize, Serialize};
+
+use super::command::Change;
+use super::manipulation::ZmpPlan;
+
+/// Which reference CP the tracker follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceMode {
+    /// The paper's constant-p_m approximation in single support (eq. 8–10).
+    #[default]
+    Paper,
+    /// The CP of the nominal trajectory itself.
+    Exact,
+}
+
+/// The modifiable ZMP p_m of SPEC §3.8 for a plan and what changed, support foot frame, m.
+#[must_use]
+pub fn modifiable_zmp(plan: &ZmpPlan, change: &Change) -> [f64; 2] {
+    let x = if change.sagittal { plan.p } else { 0.0 };
+    let y = if change.lateral_swing {
+        plan.q
+    } else if change.lateral_other {
+        -plan.q
+    } else {
+        0.0
+    };
+    [x, y]
+}
+
+/// The single-support reference from one manipulation instant, in the support foot's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ExponentialReference {
+    /// ξ0 at the manipulation instant, m.
+    pub xi0: [f64; 2],
+    /// p_m, m.
+    pub p_m: [f64; 2],
+}
+
+impl ExponentialReference {
+    /// ξ_ref and ξ̇_ref (m, m/s) `tau_s` after the manipulation instant.
+    #[must_use]
+    pub fn at(&self, tc: f64, tau_s: f64) -> ([f64; 2], [f64; 2]) {
+        let e = (tau_s / tc).exp();
+        let xi = [
+            e * self.xi0[0] + (1.0 - e) * self.p_m[0],
+            e * self.xi0[1] + (1.0 - e) * self.p_m[1],
+        ];
+        let rate = [(xi[0] - self.p_m[0]) / tc, (xi[1] - self.p_m[1]) / tc];
+        (xi, rate)
+    }
+}
+
+/// A cubic Hermite curve per axis on `[0, duration_s]` between two positions and velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CubicReference {
+    /// Coefficients `[c0, c1, c2, c3]` per axis: ξ(τ) = c0 + c1·τ + c2·τ² + c3·τ³.
+    pub coefficients: [[f64; 4]; 2],
+    pub duration_s: f64,
+}
+
+impl CubicReference {
+    /// The cubic from `(xi0, rate0)` at τ = 0 to `(xi1, rate1)` at τ = `duration_s` (m, m/s).
+    #[must_use]
+    pub fn new(
+        xi0: [f64; 2],
+        rate0: [f64; 2],
+        xi1: [f64; 2],
+        rate1: [f64; 2],
+        duration_s: f64,
+    ) -> Self {
+        let t = duration_s.max(1e-9);
+        let axis = |p0: f64, v0: f64, p1: f64, v1: f64| {
+            let d = p1 - p0;
+            [
+                p0,
+                v0,
+                (3.0 * d - (2.0 * v0 + v1) * t) / (t * t),
+                (-2.0 * d + (v0 + v1) * t) / (t * t * t),
+            ]
+        };
+        Self {
+            coefficients: [
+                axis(xi0[0], rate0[0], xi1[0], rate1[0]),
+                axis(xi0[1], rate0[1], xi1[1], rate1[1]),
+            ],
+            duration_s,
+        }
+    }
+
+    /// ξ and ξ̇ at `tau_s` (m, m/s). Beyond the end the cubic is extrapolated.
+    #[must_use]
+    pub fn at(&self, tau_s: f64) -> ([f64; 2], [f64; 2]) {
+        let eval = |c: [f64; 4]| {
+            let t = tau_s;
+            (
+                c[0] + t * (c[1] + t * (c[2] + t * c[3])),
+                c[1] + t * (2.0 * c[2] + 3.0 * t * c[3]),
+            )
+        };
+        let (x, vx) = eval(self.coefficients[0]);
+        let (y, vy) = eval(self.coefficients[1]);
+        ([x, y], [vx, vy])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cubic_meets_its_end_conditions() {
+        let c = CubicReference::new([0.01, -0.02], [0.1, 0.3], [0.05, 0.01], [-0.2, 0.05], 0.4);
+        let (p0, v0) = c.at(0.0);
+        let (p1, v1) = c.at(0.4);
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(close(p0, [0.01, -0.02]) && close(v0, [0.1, 0.3]));
+        assert!(close(p1, [0.05, 0.01]) && close(v1, [-0.2, 0.05]));
+    }
+
+    #[test]
+    fn exponential_reference_is_the_lipm_cp() {
+        let r = ExponentialReference {
+            xi0: [0.02, -0.01],
+            p_m: [0.005, 0.0],
+        };
+        let tc = 0.153;
+        let (xi, rate) = r.at(tc, 0.2);
+        let e = (0.2_f64 / tc).exp();
+        assert!((xi[0] - (0.005 + e * (0.02 - 0.005))).abs() < 1e-15);
+        assert!((rate[1] - xi[1] / tc).abs() < 1e-15);
+    }
+}

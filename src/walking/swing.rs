@@ -1,0 +1,189 @@
+//! The swing foot (SPEC §3.10): from lift-off to landing in the current T, towards a target that
+//! may change in mid-swing, with no jump in position, velocity or acceleration.
+//!
+//! Every period the trajectory is re-planned as a quintic from the foot's current position,
+//! velocity and acceleration to the target (zero velocity and acceleration) at the remaining time.
+//! A quintic is fixed by its six boundary conditions, so re-planning from a point on the previous
+//! quintic towards the same target at the same time reproduces it exactly: nothing changes unless
+//! the target or T does. Height: a quintic up to the lift height at the middle of the swing
+//! (zero vertical velocity and acceleration there), then one down to the ground at landing.
+
+use super::geometry::Pose2;
+
+/// A quintic on `[0, duration]` per coordinate: q(τ) = Σ c_k τ^k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quintic {
+    c: [f64; 6],
+}
+
+/// Position, velocity and acceleration of one coordinate (m, m/s, m/s² or rad, rad/s, rad/s²).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kinematic {
+    pub p: f64,
+    pub v: f64,
+    pub a: f64,
+}
+
+impl Quintic {
+    /// The quintic from `start` to `end` in `duration_s` (> 0).
+    #[must_use]
+    pub fn new(start: Kinematic, end: Kinematic, duration_s: f64) -> Self {
+        let t = duration_s;
+        let (t2, t3) = (t * t, t * t * t);
+        let (t4, t5) = (t3 * t, t3 * t2);
+        let (p0, v0, a0) = (start.p, start.v, start.a);
+        let (p1, v1, a1) = (end.p, end.v, end.a);
+        let c3 =
+            (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * t - (3.0 * a0 - a1) * t2) / (2.0 * t3);
+        let c4 = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * t + (3.0 * a0 - 2.0 * a1) * t2)
+            / (2.0 * t4);
+        let c5 = (12.0 * (p1 - p0) - (6.0 * v1 + 6.0 * v0) * t - (a0 - a1) * t2) / (2.0 * t5);
+        Self {
+            c: [p0, v0, 0.5 * a0, c3, c4, c5],
+        }
+    }
+
+    /// The state at `tau_s`.
+    #[must_use]
+    pub fn at(&self, tau_s: f64) -> Kinematic {
+        let c = &self.c;
+        let t = tau_s;
+        Kinematic {
+            p: c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5])))),
+            v: c[1] + t * (2.0 * c[2] + t * (3.0 * c[3] + t * (4.0 * c[4] + t * 5.0 * c[5]))),
+            a: 2.0 * c[2] + t * (6.0 * c[3] + t * (12.0 * c[4] + t * 20.0 * c[5])),
+        }
+    }
+}
+
+/// Shortest remaining time a quintic is planned over, s (avoids dividing by ~0 at landing).
+const MIN_PLAN_TIME_S: f64 = 1e-4;
+
+/// The swing foot's state in the world frame: x, y, z (m) and yaw (rad), each with its rates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SwingFoot {
+    pub x: Kinematic,
+    pub y: Kinematic,
+    pub z: Kinematic,
+    pub yaw: Kinematic,
+}
+
+impl SwingFoot {
+    /// A foot at rest on the ground at `pose`.
+    #[must_use]
+    pub fn at_rest(pose: Pose2) -> Self {
+        let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
+        Self {
+            x: rest(pose.x),
+            y: rest(pose.y),
+            z: rest(0.0),
+            yaw: rest(pose.yaw),
+        }
+    }
+
+    /// The foot's pose on the ground plane (its height is `self.z.p`).
+    #[must_use]
+    pub fn pose(&self) -> Pose2 {
+        Pose2::new(self.x.p, self.y.p, self.yaw.p)
+    }
+
+    /// Advances the foot by `dt_s` towards `target` (world), to land `remaining_s` from now, after
+    /// `elapsed_s` of swing; `lift_m` is the height at mid-swing. If `remaining_s <= dt_s` the foot
+    /// lands on the target exactly.
+    pub fn advance(
+        &mut self,
+        target: Pose2,
+        elapsed_s: f64,
+        remaining_s: f64,
+        dt_s: f64,
+        lift_m: f64,
+    ) {
+        if remaining_s <= dt_s {
+            *self = Self::at_rest(target);
+            return;
+        }
+        let tr = remaining_s.max(MIN_PLAN_TIME_S);
+        let goal = |p| Kinematic { p, v: 0.0, a: 0.0 };
+        self.x = Quintic::new(self.x, goal(target.x), tr).at(dt_s);
+        self.y = Quintic::new(self.y, goal(target.y), tr).at(dt_s);
+        let yaw_goal = self.yaw.p + super::geometry::wrap_angle(target.yaw - self.yaw.p);
+        self.yaw = Quintic::new(self.yaw, goal(yaw_goal), tr).at(dt_s);
+        self.z = height_after(self.z, elapsed_s, remaining_s, dt_s, lift_m);
+    }
+}
+
+/// The height `dt_s` later: rise to `lift_m` at mid-swing, then descend to 0 at landing.
+fn height_after(
+    z: Kinematic,
+    elapsed_s: f64,
+    remaining_s: f64,
+    dt_s: f64,
+    lift_m: f64,
+) -> Kinematic {
+    let to_apex = 0.5 * (elapsed_s + remaining_s) - elapsed_s;
+    let apex = Kinematic {
+        p: lift_m,
+        v: 0.0,
+        a: 0.0,
+    };
+    let ground = Kinematic::default();
+    if to_apex > dt_s {
+        Quintic::new(z, apex, to_apex).at(dt_s)
+    } else if to_apex > 0.0 {
+        let after_apex = dt_s - to_apex;
+        Quintic::new(apex, ground, (remaining_s - to_apex).max(MIN_PLAN_TIME_S)).at(after_apex)
+    } else {
+        Quintic::new(z, ground, remaining_s.max(MIN_PLAN_TIME_S)).at(dt_s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quintic_meets_boundary_conditions() {
+        let s = Kinematic {
+            p: 0.1,
+            v: -0.3,
+            a: 2.0,
+        };
+        let e = Kinematic {
+            p: -0.05,
+            v: 0.2,
+            a: -1.0,
+        };
+        let q = Quintic::new(s, e, 0.37);
+        let (a, b) = (q.at(0.0), q.at(0.37));
+        for (x, y) in [(a, s), (b, e)] {
+            assert!(
+                (x.p - y.p).abs() < 1e-12 && (x.v - y.v).abs() < 1e-10 && (x.a - y.a).abs() < 1e-8
+            );
+        }
+    }
+
+    #[test]
+    fn replanning_towards_the_same_target_changes_nothing() {
+        let target = Pose2::new(0.08, 0.074, 0.1);
+        let (dt, total) = (0.005, 0.4);
+        let mut foot = SwingFoot::at_rest(Pose2::new(-0.04, 0.074, 0.0));
+        let start = foot;
+        let mut t = 0.0;
+        for _ in 0..20 {
+            foot.advance(target, t, total - t, dt, 0.03);
+            t += dt;
+        }
+        let direct = Quintic::new(
+            start.x,
+            Kinematic {
+                p: target.x,
+                v: 0.0,
+                a: 0.0,
+            },
+            total,
+        )
+        .at(t);
+        assert!((foot.x.p - direct.p).abs() < 1e-12);
+        assert!((foot.x.v - direct.v).abs() < 1e-10);
+    }
+}

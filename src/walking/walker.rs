@@ -1,0 +1,908 @@
+//! The walking pattern generator's phases (SPEC §3.7): the nominal COM trajectory, the footsteps,
+//! the manipulations and the reference CP, advanced in exact closed form.
+//!
+//! Standing → Starting (double support: the COM shifts onto the first support foot) →
+//! SingleSupport (nominal ZMP from the manipulation, remaining time T) → DoubleSupport (constant
+//! COM velocity, ZMP = COM, T_ds) → support exchange → SingleSupport … → Stopping (double support:
+//! the COM comes to rest between the feet) → Standing.
+//!
+//! Start and stop (designed here, SPEC leaves them open): both are double supports of fixed
+//! duration whose ZMP is a step function around the feet's midpoint (the same closed form as the
+//! lateral manipulation, [`solve_step_function`]), so the nominal trajectory stays an exact LIPM
+//! solution. Starting aims at the state the in-place gait has at the start of the first single
+//! support; the first step then manipulates from there and Algorithm 1 shortens a first step that
+//! is too ambitious from near rest. A stop request makes the desired placement "in place"; once a
+//! foot lands in place beside the other, the stopping double support brings the COM to rest
+//! between them (or, if its ZMP would leave the feet, one more step in place is taken).
+//!
+//! Phase boundaries fall between ticks: [`Walker::advance`] splits a period at every boundary, so
+//! each single support ends exactly at its T.
+
+use super::command::{Change, Command, Placement};
+use super::desired_state::{DesiredStates, change_frame, double_support};
+use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
+use super::feasibility::{Decision, Limits, Situation, decide, feasible_plan, plan_for};
+use super::geometry::{Pose2, Rect};
+use super::lipm::{AxisState, Lipm, PlanarState};
+use super::manipulation::{StepFunction, ZmpPlan, solve_step_function};
+use super::polygon::ConvexPolygon;
+use super::reference_cp::{CubicReference, ExponentialReference, ReferenceMode, modifiable_zmp};
+use super::swing::SwingFoot;
+use crate::Side;
+
+/// Margin inside the feet's hull that the start and stop ZMP must keep, m.
+const DS_MARGIN_M: f64 = 0.005;
+/// Times below this are treated as elapsed, s.
+const TIME_EPS_S: f64 = 1e-12;
+/// How many times a start double support is lengthened (×1.5) before giving up.
+const START_ATTEMPTS: u32 = 4;
+
+/// Everything the walker needs to know that does not change while walking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkerParams {
+    pub lipm: Lipm,
+    pub limits: Limits,
+    /// Lateral distance between the ankles when standing and stepping in place, m.
+    pub stance_width_m: f64,
+    /// Duration of the start double support, s.
+    pub start_duration_s: f64,
+    /// Duration of the stop double support, s.
+    pub stop_duration_s: f64,
+    /// Which leg swings first after standing.
+    pub first_swing: Side,
+    pub reference: ReferenceMode,
+    /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
+    pub sole: Rect,
+    /// Swing foot height at mid-swing, m.
+    pub lift_height_m: f64,
+}
+
+impl WalkerParams {
+    /// The sole rectangle of `side` in its foot frame.
+    #[must_use]
+    pub fn sole_of(&self, side: Side) -> Rect {
+        match side {
+            Side::Left => self.sole,
+            Side::Right => Rect {
+                x_min: self.sole.x_min,
+                x_max: self.sole.x_max,
+                y_min: -self.sole.y_max,
+                y_max: -self.sole.y_min,
+            },
+        }
+    }
+}
+
+/// The kind of phase, for people and plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhaseKind {
+    Standing,
+    Starting,
+    SingleSupport,
+    DoubleSupport,
+    Stopping,
+}
+
+impl PhaseKind {
+    /// Lower-case name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            PhaseKind::Standing => "standing",
+            PhaseKind::Starting => "starting",
+            PhaseKind::SingleSupport => "single_support",
+            PhaseKind::DoubleSupport => "double_support",
+            PhaseKind::Stopping => "stopping",
+        }
+    }
+}
+
+/// A double support whose ZMP is a step function per axis (start and stop).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ShiftPlan {
+    x: StepFunction,
+    y: StepFunction,
+    w0: PlanarState,
+    reference: CubicReference,
+}
+
+impl ShiftPlan {
+    fn duration(&self) -> f64 {
+        self.x.duration_s
+    }
+
+    fn state_at(&self, lipm: &Lipm, t: f64) -> PlanarState {
+        PlanarState {
+            x: self.x.propagate(lipm, self.w0.x, t),
+            y: self.y.propagate(lipm, self.w0.y, t),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Standing,
+    Starting {
+        elapsed: f64,
+        shift: ShiftPlan,
+    },
+    Single {
+        swing: Side,
+        elapsed: f64,
+        /// `elapsed` at the last manipulation instant t_m.
+        since: f64,
+        /// Nominal state at t_m.
+        w_m: PlanarState,
+        plan: ZmpPlan,
+        reference: ExponentialReference,
+    },
+    Double {
+        landed: Side,
+        elapsed: f64,
+        duration: f64,
+        w0: PlanarState,
+        reference: CubicReference,
+    },
+    Stopping {
+        elapsed: f64,
+        shift: ShiftPlan,
+    },
+}
+
+/// The walking pattern generator.
+#[derive(Debug, Clone)]
+pub struct Walker {
+    params: WalkerParams,
+    phase: Phase,
+    /// World poses of both feet's last ground placement (the swing foot's lift-off pose in SS).
+    feet: [Pose2; 2],
+    swing_foot: SwingFoot,
+    /// The foot whose frame the nominal state is expressed in.
+    frame: Side,
+    /// Nominal state while standing (the other phases carry their own), frame `frame`.
+    rest: PlanarState,
+    /// Last feasible (applied) command, c_pre.
+    applied: Command,
+    /// The desired command of the previous request (to detect changes).
+    desired: Command,
+    walk_requested: bool,
+    time_s: f64,
+    step: u32,
+    lambda: f64,
+    outcome: Outcome,
+}
+
+/// A snapshot of the nominal trajectory and the reference, world frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Nominal {
+    /// Nominal COM `[x, y]`, m.
+    pub com: [f64; 2],
+    /// Nominal COM velocity, m/s.
+    pub com_velocity: [f64; 2],
+    /// Nominal CP, m.
+    pub cp: [f64; 2],
+    /// Nominal ZMP, m.
+    pub zmp: [f64; 2],
+    /// Reference CP ξ_ref, m.
+    pub reference_cp: [f64; 2],
+    /// Modifiable ZMP p_m (single support; the nominal ZMP otherwise), m.
+    pub modifiable_zmp: [f64; 2],
+}
+
+impl Walker {
+    /// A robot standing with its feet `stance_width_m` apart around the world origin, facing +x.
+    #[must_use]
+    pub fn new(params: WalkerParams, initial: Command) -> Self {
+        let half = 0.5 * params.stance_width_m;
+        let feet = [Pose2::new(0.0, half, 0.0), Pose2::new(0.0, -half, 0.0)];
+        let frame = params.first_swing.other();
+        let mid = feet[frame.index()].inverse_transform_point([0.0, 0.0]);
+        let applied = initial.with_placement(Placement::in_place(params.stance_width_m));
+        Self {
+            params,
+            phase: Phase::Standing,
+            feet,
+            swing_foot: SwingFoot::at_rest(feet[params.first_swing.index()]),
+            frame,
+            rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
+            applied,
+            desired: applied,
+            walk_requested: false,
+            time_s: 0.0,
+            step: 0,
+            lambda: 1.0,
+            outcome: Outcome::AsCommanded,
+        }
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &WalkerParams {
+        &self.params
+    }
+
+    /// Time since the walker was created, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    /// Number of the current (or last) step; steps count from 1.
+    #[must_use]
+    pub fn step(&self) -> u32 {
+        self.step
+    }
+
+    /// The command in force (c_pre).
+    #[must_use]
+    pub fn applied(&self) -> &Command {
+        &self.applied
+    }
+
+    /// The desired command of the last request, after a stop request turned it in place.
+    #[must_use]
+    pub fn desired(&self) -> &Command {
+        &self.desired
+    }
+
+    /// λ and the outcome of the last feasibility decision.
+    #[must_use]
+    pub fn decision(&self) -> (f64, Outcome) {
+        (self.lambda, self.outcome)
+    }
+
+    /// The phase kind.
+    #[must_use]
+    pub fn phase(&self) -> PhaseKind {
+        match self.phase {
+            Phase::Standing => PhaseKind::Standing,
+            Phase::Starting { .. } => PhaseKind::Starting,
+            Phase::Single { .. } => PhaseKind::SingleSupport,
+            Phase::Double { .. } => PhaseKind::DoubleSupport,
+            Phase::Stopping { .. } => PhaseKind::Stopping,
+        }
+    }
+
+    /// The swinging leg in single support.
+    #[must_use]
+    pub fn swing(&self) -> Option<Side> {
+        match self.phase {
+            Phase::Single { swing, .. } => Some(swing),
+            _ => None,
+        }
+    }
+
+    /// Time spent in the current phase, s.
+    #[must_use]
+    pub fn phase_elapsed_s(&self) -> f64 {
+        match self.phase {
+            Phase::Standing => 0.0,
+            Phase::Starting { elapsed, .. }
+            | Phase::Single { elapsed, .. }
+            | Phase::Double { elapsed, .. }
+            | Phase::Stopping { elapsed, .. } => elapsed,
+        }
+    }
+
+    /// Time left in the current phase, s (0 while standing).
+    #[must_use]
+    pub fn phase_remaining_s(&self) -> f64 {
+        match self.phase {
+            Phase::Standing => 0.0,
+            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
+                shift.duration() - elapsed
+            }
+            Phase::Single {
+                elapsed,
+                since,
+                plan,
+                ..
+            } => plan.duration_s - (elapsed - since),
+            Phase::Double {
+                elapsed, duration, ..
+            } => duration - elapsed,
+        }
+    }
+
+    /// The ZMP functions in force in single support.
+    #[must_use]
+    pub fn plan(&self) -> Option<ZmpPlan> {
+        match self.phase {
+            Phase::Single { plan, .. } => Some(plan),
+            _ => None,
+        }
+    }
+
+    /// World poses of the feet on the ground (the swing foot's is its lift-off pose).
+    #[must_use]
+    pub fn feet(&self) -> [Pose2; 2] {
+        self.feet
+    }
+
+    /// The swing foot (at rest on its ground pose outside single support).
+    #[must_use]
+    pub fn swing_foot(&self) -> &SwingFoot {
+        &self.swing_foot
+    }
+
+    /// Which feet bear weight: `[left, right]`.
+    #[must_use]
+    pub fn contacts(&self) -> [bool; 2] {
+        match self.phase {
+            Phase::Single { swing, .. } => {
+                let mut c = [true; 2];
+                c[swing.index()] = false;
+                c
+            }
+            _ => [true; 2],
+        }
+    }
+
+    /// The support foot's world pose (the frame of the nominal state).
+    #[must_use]
+    pub fn frame_pose(&self) -> Pose2 {
+        self.feet[self.frame.index()]
+    }
+
+    /// The support foot whose frame the state is in.
+    #[must_use]
+    pub fn frame_foot(&self) -> Side {
+        self.frame
+    }
+
+    /// Where the swing foot lands now (world), in single support.
+    #[must_use]
+    pub fn swing_target(&self) -> Option<Pose2> {
+        self.swing().map(|swing| self.landing_target(swing))
+    }
+
+    fn landing_target(&self, swing: Side) -> Pose2 {
+        self.feet[swing.other().index()].compose(&self.applied.placement.landing(swing))
+    }
+
+    /// The support polygon now (world): the support sole, or the hull of both.
+    #[must_use]
+    pub fn support_polygon(&self) -> ConvexPolygon {
+        let mut pts = [[0.0; 2]; 8];
+        let mut n = 0;
+        for side in Side::BOTH {
+            if !self.contacts()[side.index()] {
+                continue;
+            }
+            let pose = self.feet[side.index()];
+            for c in self.params.sole_of(side).corners() {
+                pts[n] = pose.transform_point(c);
+                n += 1;
+            }
+        }
+        ConvexPolygon::hull(&pts[..n])
+    }
+
+    /// The nominal state now, in the frame of [`Walker::frame_foot`].
+    #[must_use]
+    pub fn state(&self) -> PlanarState {
+        let lipm = &self.params.lipm;
+        match self.phase {
+            Phase::Standing => self.rest,
+            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
+                shift.state_at(lipm, elapsed)
+            }
+            Phase::Single {
+                elapsed,
+                since,
+                w_m,
+                plan,
+                ..
+            } => plan.propagate(lipm, w_m, elapsed - since),
+            Phase::Double { elapsed, w0, .. } => double_support(lipm, w0, elapsed),
+        }
+    }
+
+    /// The nominal ZMP now, in the frame of [`Walker::frame_foot`].
+    fn zmp_local(&self) -> [f64; 2] {
+        match self.phase {
+            Phase::Standing | Phase::Double { .. } => self.state().position(),
+            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
+                [shift.x.at(elapsed), shift.y.at(elapsed)]
+            }
+            Phase::Single {
+                elapsed,
+                since,
+                plan,
+                ..
+            } => plan.zmp_at(elapsed - since),
+        }
+    }
+
+    /// Reference CP and its rate now, frame of [`Walker::frame_foot`] (m, m/s).
+    fn reference_local(&self) -> ([f64; 2], [f64; 2]) {
+        let lipm = &self.params.lipm;
+        let exact = || {
+            let w = self.state();
+            let zmp = self.zmp_local();
+            let rate = [
+                (w.x.cp() - zmp[0]) / lipm.tc(),
+                (w.y.cp() - zmp[1]) / lipm.tc(),
+            ];
+            (w.cp(), rate)
+        };
+        match (self.phase, self.params.reference) {
+            (Phase::Standing, _) => exact(),
+            (Phase::Single { .. }, ReferenceMode::Exact) => exact(),
+            (
+                Phase::Single {
+                    elapsed,
+                    since,
+                    reference,
+                    ..
+                },
+                ReferenceMode::Paper,
+            ) => reference.at(lipm.tc(), elapsed - since),
+            (
+                Phase::Double {
+                    elapsed, reference, ..
+                },
+                _,
+            ) => reference.at(elapsed),
+            (Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift }, _) => {
+                shift.reference.at(elapsed)
+            }
+        }
+    }
+
+    /// The nominal trajectory and the reference now, world frame.
+    #[must_use]
+    pub fn nominal(&self) -> Nominal {
+        let pose = self.frame_pose();
+        let w = self.state();
+        let tc = self.params.lipm.tc();
+        let v = pose.rotate(w.tc_velocity());
+        let zmp = pose.transform_point(self.zmp_local());
+        let p_m = match self.phase {
+            Phase::Single { reference, .. } => pose.transform_point(reference.p_m),
+            _ => zmp,
+        };
+        Nominal {
+            com: pose.transform_point(w.position()),
+            com_velocity: [v[0] / tc, v[1] / tc],
+            cp: pose.transform_point(w.cp()),
+            zmp,
+            reference_cp: pose.transform_point(self.reference_local().0),
+            modifiable_zmp: p_m,
+        }
+    }
+
+    /// Samples ξ_ref (world) over the current phase into `out`, from its start to its end.
+    pub fn reference_curve(&self, out: &mut [[f64; 2]]) {
+        let n = out.len();
+        if n == 0 {
+            return;
+        }
+        let pose = self.frame_pose();
+        let mut probe = self.clone();
+        let (start, end) = (-self.phase_elapsed_s(), self.phase_remaining_s().max(0.0));
+        for (i, slot) in out.iter_mut().enumerate() {
+            let frac = if n > 1 {
+                i as f64 / (n - 1) as f64
+            } else {
+                1.0
+            };
+            probe.set_phase_elapsed(self.phase_elapsed_s() + start + frac * (end - start));
+            *slot = pose.transform_point(probe.reference_local().0);
+        }
+    }
+
+    fn set_phase_elapsed(&mut self, t: f64) {
+        match &mut self.phase {
+            Phase::Standing => {}
+            Phase::Starting { elapsed, .. }
+            | Phase::Single { elapsed, .. }
+            | Phase::Double { elapsed, .. }
+            | Phase::Stopping { elapsed, .. } => *elapsed = t,
+        }
+    }
+
+    /// The walking request of this tick: walk or stand, and the desired command. Applies at once:
+    /// a changed command in single support is manipulated now (SPEC §3.4).
+    pub fn request(&mut self, walk: bool, desired: &Command, events: &mut Events) {
+        if !valid(desired) {
+            if *desired != self.desired {
+                events.push(WalkEvent::CommandRejected { t_s: self.time_s });
+            }
+            return;
+        }
+        let mut effective = *desired;
+        if !walk {
+            effective.placement = Placement::in_place(self.params.stance_width_m);
+        }
+        let changed = effective != self.desired;
+        self.desired = effective;
+        self.walk_requested = walk;
+        match self.phase {
+            Phase::Standing if walk => self.begin_start(events),
+            Phase::Starting { .. } if !walk => self.begin_stop_now(events),
+            Phase::Single { .. } if changed => {
+                self.manipulate(ManipulationReason::CommandChange, events);
+            }
+            _ => {}
+        }
+    }
+
+    /// Advances the nominal trajectory by `dt_s`, through any phase boundaries on the way.
+    pub fn advance(&mut self, dt_s: f64, events: &mut Events) {
+        let mut left = dt_s;
+        // Each pass either consumes `left` or reaches a boundary; bound the passes for safety.
+        for _ in 0..16 {
+            let to_end = match self.phase {
+                Phase::Standing => {
+                    self.time_s += left;
+                    return;
+                }
+                _ => self.phase_remaining_s().max(0.0),
+            };
+            let h = left.min(to_end);
+            self.advance_within(h);
+            self.time_s += h;
+            left -= h;
+            if to_end - h <= TIME_EPS_S {
+                self.finish_phase(events);
+            }
+            if left <= TIME_EPS_S {
+                return;
+            }
+        }
+        self.time_s += left;
+    }
+
+    fn advance_within(&mut self, h: f64) {
+        if let Phase::Single { swing, .. } = self.phase {
+            let target = self.landing_target(swing);
+            let (elapsed, remaining) = (self.phase_elapsed_s(), self.phase_remaining_s());
+            self.swing_foot
+                .advance(target, elapsed, remaining, h, self.params.lift_height_m);
+        }
+        let t = self.phase_elapsed_s() + h;
+        self.set_phase_elapsed(t);
+    }
+
+    fn finish_phase(&mut self, events: &mut Events) {
+        let lipm = self.params.lipm;
+        match self.phase {
+            Phase::Standing => {}
+            Phase::Starting { shift, .. } => {
+                let w = shift.state_at(&lipm, shift.duration());
+                self.begin_single(self.params.first_swing, w, events);
+            }
+            Phase::Single { swing, .. } => self.land(swing, events),
+            Phase::Double {
+                landed,
+                duration,
+                w0,
+                ..
+            } => {
+                let w = double_support(&lipm, w0, duration);
+                let landing = self
+                    .frame_pose()
+                    .inverse()
+                    .compose(&self.feet[landed.index()]);
+                let w = change_frame(w, &landing);
+                self.frame = landed;
+                self.begin_single(landed.other(), w, events);
+            }
+            Phase::Stopping { shift, .. } => {
+                self.rest = shift.state_at(&lipm, shift.duration());
+                self.rest.x.v = 0.0;
+                self.rest.y.v = 0.0;
+                self.phase = Phase::Standing;
+                events.push(WalkEvent::Stopped { t_s: self.time_s });
+                if self.walk_requested {
+                    self.begin_start(events);
+                }
+            }
+        }
+    }
+
+    /// The start double support: from standing to the in-place gait's state at the start of the
+    /// first single support.
+    fn begin_start(&mut self, events: &mut Events) {
+        let lipm = self.params.lipm;
+        let first = self.params.first_swing;
+        let support = first.other();
+        // Express the resting state in the first support foot's frame.
+        let rel = self.feet[self.frame.index()]
+            .inverse()
+            .compose(&self.feet[support.index()]);
+        let w0 = change_frame(self.state(), &rel);
+        let in_place = self
+            .desired
+            .with_placement(Placement::in_place(self.params.stance_width_m));
+        let Some(target) =
+            DesiredStates::of(&lipm, &in_place).map(|d| d.start_of_swing(&lipm, &in_place, first))
+        else {
+            events.push(WalkEvent::StartImpossible { t_s: self.time_s });
+            return;
+        };
+        self.frame = support;
+        let mut duration = self.params.start_duration_s;
+        for _ in 0..START_ATTEMPTS {
+            if let Some(shift) = self.shift_plan(w0, target, duration, None) {
+                self.applied = in_place;
+                self.phase = Phase::Starting {
+                    elapsed: 0.0,
+                    shift,
+                };
+                events.push(WalkEvent::Started {
+                    t_s: self.time_s,
+                    first_swing: first,
+                });
+                return;
+            }
+            duration *= 1.5;
+        }
+        events.push(WalkEvent::StartImpossible { t_s: self.time_s });
+    }
+
+    /// A double support from `w0` to `target` (frame `self.frame`) with a step-function ZMP around
+    /// the feet's midpoint that stays inside both soles' hull. `reference_start` is the reference
+    /// CP and rate at its beginning (the nominal CP at rest if `None`).
+    fn shift_plan(
+        &self,
+        w0: PlanarState,
+        target: PlanarState,
+        duration: f64,
+        reference_start: Option<([f64; 2], [f64; 2])>,
+    ) -> Option<ShiftPlan> {
+        let lipm = &self.params.lipm;
+        let frame = self.frame_pose();
+        let other = frame
+            .inverse()
+            .compose(&self.feet[self.frame.other().index()]);
+        let mid = [0.5 * other.x, 0.5 * other.y];
+        let x = solve_step_function(lipm, w0.x, target.x, mid[0], duration)?;
+        let y = solve_step_function(lipm, w0.y, target.y, mid[1], duration)?;
+        let hull = self.both_soles_local();
+        for zx in [x.centre + x.amplitude, x.centre - x.amplitude] {
+            for zy in [y.centre + y.amplitude, y.centre - y.amplitude] {
+                if !deep_inside(&hull, [zx, zy]) {
+                    return None;
+                }
+            }
+        }
+        let end = PlanarState {
+            x: x.propagate(lipm, w0.x, duration),
+            y: y.propagate(lipm, w0.y, duration),
+        };
+        let rate_end = [lipm.velocity(end.x), lipm.velocity(end.y)];
+        let (xi0, rate0) = reference_start.unwrap_or((w0.cp(), [0.0, 0.0]));
+        Some(ShiftPlan {
+            x,
+            y,
+            w0,
+            reference: CubicReference::new(xi0, rate0, end.cp(), rate_end, duration),
+        })
+    }
+
+    /// The hull of both soles in the frame of `self.frame`.
+    fn both_soles_local(&self) -> ConvexPolygon {
+        let frame = self.frame_pose();
+        let mut pts = [[0.0; 2]; 8];
+        for (k, side) in Side::BOTH.into_iter().enumerate() {
+            let rel = frame.inverse().compose(&self.feet[side.index()]);
+            for (j, c) in self.params.sole_of(side).corners().into_iter().enumerate() {
+                pts[4 * k + j] = rel.transform_point(c);
+            }
+        }
+        ConvexPolygon::hull(&pts)
+    }
+
+    /// Stops from wherever the COM is now (used when a stop comes during the start).
+    fn begin_stop_now(&mut self, events: &mut Events) {
+        let (w0, reference) = (self.state(), self.reference_local());
+        if !self.try_begin_stop(w0, reference, events) {
+            // The start keeps going; the stop happens after the first in-place step.
+            events.push(WalkEvent::StopDeferred { t_s: self.time_s });
+        }
+    }
+
+    /// The stop double support, if its ZMP fits the feet. Returns whether it began.
+    fn try_begin_stop(
+        &mut self,
+        w0: PlanarState,
+        reference_start: ([f64; 2], [f64; 2]),
+        events: &mut Events,
+    ) -> bool {
+        let frame = self.frame_pose();
+        let other = frame
+            .inverse()
+            .compose(&self.feet[self.frame.other().index()]);
+        let rest = PlanarState {
+            x: AxisState::new(0.5 * other.x, 0.0),
+            y: AxisState::new(0.5 * other.y, 0.0),
+        };
+        let duration = self.params.stop_duration_s;
+        match self.shift_plan(w0, rest, duration, Some(reference_start)) {
+            Some(shift) => {
+                self.phase = Phase::Stopping {
+                    elapsed: 0.0,
+                    shift,
+                };
+                events.push(WalkEvent::Stopping { t_s: self.time_s });
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The swing foot lands: footprint, event, then double support (or the stop).
+    fn land(&mut self, swing: Side, events: &mut Events) {
+        let target = self.landing_target(swing);
+        self.feet[swing.index()] = target;
+        self.swing_foot = SwingFoot::at_rest(target);
+        events.push(WalkEvent::Landing {
+            t_s: self.time_s,
+            step: self.step,
+            foot: swing,
+            pose: target,
+        });
+        let in_place = Placement::in_place(self.params.stance_width_m).landing(swing);
+        let landed_in_place = self.applied.placement.landing(swing) == in_place;
+        let (reference, rate) = self.reference_local();
+        let w0 = self.state();
+        if !self.walk_requested && landed_in_place {
+            // The state stays in the old support frame, between the feet.
+            if self.try_begin_stop(w0, (reference, rate), events) {
+                return;
+            }
+            events.push(WalkEvent::StopDeferred { t_s: self.time_s });
+        }
+        let lipm = self.params.lipm;
+        let duration = self.applied.timing.ds(swing);
+        let end = double_support(&lipm, w0, duration);
+        let rate_end = [lipm.velocity(end.x), lipm.velocity(end.y)];
+        self.phase = Phase::Double {
+            landed: swing,
+            elapsed: 0.0,
+            duration,
+            w0,
+            reference: CubicReference::new(reference, rate, end.cp(), rate_end, duration),
+        };
+    }
+
+    /// A new single support of `swing` from state `w` (frame `self.frame`, the support foot).
+    fn begin_single(&mut self, swing: Side, w: PlanarState, events: &mut Events) {
+        self.step += 1;
+        self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
+        let plan = ZmpPlan {
+            p: 0.0,
+            q: 0.0,
+            duration_s: self.applied.timing.ss(swing),
+            switch_s: 0.5 * self.applied.timing.ss(swing),
+        };
+        self.phase = Phase::Single {
+            swing,
+            elapsed: 0.0,
+            since: 0.0,
+            w_m: w,
+            plan,
+            reference: ExponentialReference {
+                xi0: w.cp(),
+                p_m: [0.0; 2],
+            },
+        };
+        self.manipulate(ManipulationReason::SsStart, events);
+    }
+
+    /// Manipulation now (SPEC §3.4) with the feasibility decision (SPEC §3.6).
+    fn manipulate(&mut self, reason: ManipulationReason, events: &mut Events) {
+        let Phase::Single {
+            swing,
+            elapsed,
+            plan: old_plan,
+            ..
+        } = self.phase
+        else {
+            return;
+        };
+        let lipm = self.params.lipm;
+        let limits = self.params.limits;
+        let w = self.state();
+        let situation = Situation {
+            state: w,
+            swing,
+            elapsed_s: elapsed,
+        };
+        let remaining_before = self.phase_remaining_s();
+        let previous = self.applied;
+        let decision = decide(&lipm, &limits, &situation, &previous, &self.desired);
+        let (command, plan, lambda, outcome) = match decision {
+            Decision::AsCommanded { plan } => (self.desired, plan, 1.0, Outcome::AsCommanded),
+            Decision::Modified {
+                command,
+                plan,
+                lambda,
+            } => (command, plan, lambda, Outcome::Modified),
+            Decision::KeepPrevious => match reason {
+                ManipulationReason::CommandChange => {
+                    (previous, old_plan, 0.0, Outcome::KeptPrevious)
+                }
+                ManipulationReason::SsStart => self.fallback(&situation, &previous),
+            },
+        };
+        self.applied = command;
+        self.lambda = lambda;
+        self.outcome = outcome;
+        let replanned = !(outcome == Outcome::KeptPrevious);
+        if replanned {
+            let xi0 = match reason {
+                ManipulationReason::SsStart => w.cp(),
+                ManipulationReason::CommandChange => self.reference_local().0,
+            };
+            let change = Change::between(&previous, &command, swing);
+            self.phase = Phase::Single {
+                swing,
+                elapsed,
+                since: elapsed,
+                w_m: w,
+                plan,
+                reference: ExponentialReference {
+                    xi0,
+                    p_m: modifiable_zmp(&plan, &change),
+                },
+            };
+        }
+        events.push(WalkEvent::Manipulation(Manipulation {
+            t_s: self.time_s,
+            step: self.step,
+            swing,
+            reason,
+            remaining_before_s: remaining_before,
+            plan,
+            lambda,
+            outcome,
+            commanded: self.desired.placement,
+            applied: command.placement,
+        }));
+    }
+
+    /// At the start of a single support with no feasible blend: the previous command, inside the
+    /// region if possible, else as it comes, else the ZMP at the foot origin.
+    fn fallback(
+        &self,
+        situation: &Situation,
+        previous: &Command,
+    ) -> (Command, ZmpPlan, f64, Outcome) {
+        let lipm = &self.params.lipm;
+        if let Some(plan) = feasible_plan(lipm, &self.params.limits, situation, previous) {
+            return (*previous, plan, 0.0, Outcome::KeptPrevious);
+        }
+        if let Some(plan) = plan_for(lipm, situation, previous) {
+            return (*previous, plan, 0.0, Outcome::PreviousOutsideRegion);
+        }
+        let t = previous.timing.ss(situation.swing);
+        let plan = ZmpPlan {
+            p: 0.0,
+            q: 0.0,
+            duration_s: t,
+            switch_s: 0.5 * t,
+        };
+        (*previous, plan, 0.0, Outcome::NoSolution)
+    }
+}
+
+/// Whether `p` keeps [`DS_MARGIN_M`] from every edge of `hull`.
+fn deep_inside(hull: &ConvexPolygon, p: [f64; 2]) -> bool {
+    let v = hull.vertices();
+    (0..v.len()).all(|i| {
+        let (a, b) = (v[i], v[(i + 1) % v.len()]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let len = (ex * ex + ey * ey).sqrt();
+        len == 0.0 || (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / len >= DS_MARGIN_M
+    })
+}
+
+/// A command the walker can use: finite, positive single supports, non-negative double supports.
+fn valid(c: &Command) -> bool {
+    c.is_finite()
+        && c.timing.single_support.iter().all(|&t| t > 0.0)
+        && c.timing.double_support.iter().all(|&t| t >= 0.0)
+}

@@ -1,0 +1,731 @@
+//! The walking method end to end: SPEC §3.3–3.10 properties, the paper's scenarios through
+//! `capwalk plan`, the shipped files, and no allocation in the control tick.
+
+#![allow(clippy::unwrap_used)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+
+use proptest::prelude::*;
+
+use capwalk::Side;
+use capwalk::app::plan::{PlanEvent, plan};
+use capwalk::app::script::run_ideal;
+use capwalk::config::{Config, ConfigError};
+use capwalk::controller::{Controller, Setup, WalkRequest};
+use capwalk::scenario::{Scenario, ScenarioError};
+use capwalk::walking::command::{Command, Placement};
+use capwalk::walking::desired_state::{DesiredStates, change_frame};
+use capwalk::walking::events::{Events, Outcome, WalkEvent};
+use capwalk::walking::feasibility::{
+    Decision, Limits, Situation, ZmpRegion, decide, feasible_plan,
+};
+use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
+use capwalk::walking::manipulation::{ZmpPlan, manipulate};
+use capwalk::walking::reference_cp::ReferenceMode;
+use capwalk::walking::swing::SwingFoot;
+use capwalk::walking::walker::PhaseKind;
+
+// ---------------------------------------------------------------------------------------------
+// Allocation counting (per thread, so parallel tests do not disturb each other).
+
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Helpers.
+
+fn config() -> Config {
+    Config::default_config().expect("the shipped config is valid")
+}
+
+fn lipm() -> Lipm {
+    Lipm::new(config().posture.zc).unwrap()
+}
+
+fn scenario(name: &str) -> Scenario {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenarios")
+        .join(name);
+    Scenario::from_file(&path).expect("shipped scenario parses")
+}
+
+fn limits(region: ZmpRegion) -> Limits {
+    let c = config();
+    Limits {
+        region,
+        t_min_s: c.feasibility.t_min,
+        t_max_s: c.feasibility.t_max,
+        bisection_iterations: c.feasibility.bisection_iterations,
+    }
+}
+
+/// Integrates ẍ = (x − p)/Tc² with RK4 (independent of the closed forms).
+fn rk4_axis(lipm: &Lipm, w: AxisState, zmp: impl Fn(f64) -> f64, tau: f64, n: usize) -> AxisState {
+    let tc = lipm.tc();
+    let h = tau / n as f64;
+    let (mut x, mut xd) = (w.x, w.v / tc);
+    let mut t = 0.0;
+    for _ in 0..n {
+        let f = |t: f64, x: f64, xd: f64| (xd, (x - zmp(t)) / (tc * tc));
+        let k1 = f(t, x, xd);
+        let k2 = f(t + 0.5 * h, x + 0.5 * h * k1.0, xd + 0.5 * h * k1.1);
+        let k3 = f(t + 0.5 * h, x + 0.5 * h * k2.0, xd + 0.5 * h * k2.1);
+        let k4 = f(t + h, x + h * k3.0, xd + h * k3.1);
+        x += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+        xd += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+        t += h;
+    }
+    AxisState::new(x, xd * tc)
+}
+
+/// One step of `leg` simulated independently: constant-velocity DS, frame change, then the other
+/// leg's SS with the ZMP at the foot origin by RK4.
+fn simulated_step(lipm: &Lipm, c: &Command, leg: Side, w: PlanarState) -> PlanarState {
+    let tds = c.timing.ds(leg);
+    let ds = |a: AxisState| AxisState::new(a.x + a.v / lipm.tc() * tds, a.v);
+    let w = PlanarState {
+        x: ds(w.x),
+        y: ds(w.y),
+    };
+    let w = change_frame(w, &c.placement.landing(leg));
+    let tss = c.timing.ss(leg.other());
+    PlanarState {
+        x: rk4_axis(lipm, w.x, |_| 0.0, tss, 4000),
+        y: rk4_axis(lipm, w.y, |_| 0.0, tss, 4000),
+    }
+}
+
+fn command_strategy() -> impl Strategy<Value = Command> {
+    (
+        (0.2..0.8f64, 0.2..0.8f64, 0.0..0.5f64, 0.0..0.5f64),
+        (-0.1..0.1f64, -0.1..0.1f64, 0.05..0.14f64, 0.05..0.14f64),
+        (-0.4..0.4f64, -0.4..0.4f64),
+    )
+        .prop_map(|((a, b, c, d), (e, f, g, h), (i, j))| {
+            Command::from_array([a, b, c, d, e, f, g, h, i, j])
+        })
+}
+
+/// Steps a plan tick by tick (ΔT = 5 ms) with the exact LIPM, splitting at Tsw and at T.
+fn integrate_by_ticks(lipm: &Lipm, plan: &ZmpPlan, w0: PlanarState) -> PlanarState {
+    let dt = 0.005;
+    let mut w = w0;
+    let mut t = 0.0;
+    while t < plan.duration_s - 1e-15 {
+        let mut end = (t + dt).min(plan.duration_s);
+        if t < plan.switch_s && end > plan.switch_s {
+            end = plan.switch_s;
+        }
+        let zmp = plan.zmp_at(t);
+        w = lipm.propagate_planar(w, zmp, end - t);
+        t = end;
+    }
+    w
+}
+
+// ---------------------------------------------------------------------------------------------
+// SPEC §3.3: the desired walking state is a fixed point of two steps.
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn desired_state_is_a_two_step_fixed_point(c in command_strategy()) {
+        let lipm = lipm();
+        let d = DesiredStates::of(&lipm, &c).expect("a periodic gait exists");
+        for first in Side::BOTH {
+            let x0 = d.end_of_swing(first);
+            let x1 = simulated_step(&lipm, &c, first, x0);
+            prop_assert!(x1.distance(&d.end_of_swing(first.other())) < 1e-8, "{x1:?}");
+            let x2 = simulated_step(&lipm, &c, first.other(), x1);
+            prop_assert!(x2.distance(&x0) < 1e-8, "{x2:?} vs {x0:?}");
+        }
+    }
+
+    // SPEC §3.4: manipulation lands the nominal state on the desired one at T.
+    #[test]
+    fn manipulation_lands_on_the_desired_state(
+        x0 in -0.05..0.05f64, v0 in -0.06..0.06f64, y0 in -0.06..0.06f64, vy0 in -0.06..0.06f64,
+        xd in -0.05..0.05f64, vd in -0.06..0.06f64, yd in -0.06..0.06f64, vyd in -0.06..0.06f64,
+        remaining in 0.05..0.8f64,
+    ) {
+        let lipm = lipm();
+        let w0 = PlanarState::from_array([x0, v0, y0, vy0]);
+        let wd = PlanarState::from_array([xd, vd, yd, vyd]);
+        if let Some(plan) = manipulate(&lipm, w0, wd, remaining) {
+            for v in [plan.p, plan.q, plan.duration_s, plan.switch_s] {
+                prop_assert!(v.is_finite());
+            }
+            prop_assert!(plan.duration_s > 0.0);
+            prop_assert!(plan.switch_s >= 0.0 && plan.switch_s <= plan.duration_s);
+            let landed = integrate_by_ticks(&lipm, &plan, w0);
+            prop_assert!(landed.distance(&wd) < 1e-9, "{landed:?} vs {wd:?}");
+        }
+    }
+
+    // SPEC §3.6: Algorithm 1's guarantees.
+    #[test]
+    fn algorithm_1_applies_the_last_feasible_blend(
+        previous in command_strategy(),
+        desired in command_strategy(),
+        elapsed in 0.0..0.15f64,
+        reduced in any::<bool>(),
+    ) {
+        let lipm = lipm();
+        let region = if reduced { ZmpRegion::REDUCED } else { ZmpRegion::PAPER };
+        let limits = limits(region);
+        let mut desired = desired;
+        desired.timing = previous.timing;
+        // A state on the previous command's periodic gait, `elapsed` into the right leg's swing.
+        let d = DesiredStates::of(&lipm, &previous).unwrap();
+        let start = d.start_of_swing(&lipm, &previous, Side::Right);
+        let state = PlanarState {
+            x: lipm.propagate(start.x, 0.0, elapsed),
+            y: lipm.propagate(start.y, 0.0, elapsed),
+        };
+        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed };
+        let blend = |l: f64| desired.with_placement(Placement::lerp(&previous.placement, &desired.placement, l));
+        let n = limits.bisection_iterations;
+        match decide(&lipm, &limits, &situation, &previous, &desired) {
+            Decision::AsCommanded { plan } => {
+                prop_assert!(feasible_plan(&lipm, &limits, &situation, &desired) == Some(plan));
+            }
+            Decision::Modified { command, lambda, plan } => {
+                prop_assert!(lambda > 0.0 && lambda < 1.0);
+                prop_assert_eq!(command, blend(lambda));
+                prop_assert!(limits.region.contains_plan(Side::Left, &plan));
+                prop_assert!(feasible_plan(&lipm, &limits, &situation, &command).is_some());
+                let further = lambda + 0.5f64.powi(n as i32);
+                prop_assert!(feasible_plan(&lipm, &limits, &situation, &blend(further)).is_none());
+            }
+            Decision::KeepPrevious => {
+                for k in 1..=n {
+                    let l = 0.5f64.powi(k as i32);
+                    prop_assert!(feasible_plan(&lipm, &limits, &situation, &blend(l)).is_none());
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn infeasible_manipulations_return_none_not_nan() {
+    let lipm = lipm();
+    let mut none = 0;
+    let mut some = 0;
+    // A grid of states, including absurd ones.
+    for i in 0..9 {
+        for j in 0..9 {
+            let a = (i as f64 - 4.0) * 0.05;
+            let b = (j as f64 - 4.0) * 0.05;
+            let w0 = PlanarState::from_array([a, b, b, a]);
+            let wd = PlanarState::from_array([b, -a, a, b]);
+            match manipulate(&lipm, w0, wd, 0.3) {
+                Some(p) => {
+                    some += 1;
+                    assert!(p.p.is_finite() && p.q.is_finite() && p.duration_s.is_finite());
+                }
+                None => none += 1,
+            }
+        }
+    }
+    assert!(none > 0 && some > 0, "{none} none, {some} some");
+    // Degenerate: stepping in place, xd = x0, vd = v0 → P = 0 and T as commanded.
+    let w = PlanarState::from_array([0.0, 0.0, 0.0, 0.0]);
+    let plan = manipulate(&lipm, w, w, 0.37).unwrap();
+    assert_eq!(plan.p, 0.0);
+    assert!((plan.duration_s - 0.37).abs() < 1e-15);
+    assert_eq!(plan.q, 0.0);
+    // Non-finite input.
+    let bad = PlanarState::from_array([f64::NAN, 0.0, 0.0, 0.0]);
+    assert!(manipulate(&lipm, bad, w, 0.3).is_none());
+}
+
+#[test]
+fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_previous() {
+    let lipm = lipm();
+    let reduced = limits(ZmpRegion::REDUCED);
+    let limits = limits(ZmpRegion::PAPER);
+    let previous = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 4.0, 4.0, 7.4, 7.4, 0.0, 0.0]);
+    let d = DesiredStates::of(&lipm, &previous).unwrap();
+    let state = d.start_of_swing(&lipm, &previous, Side::Left);
+    let situation = Situation {
+        state,
+        swing: Side::Left,
+        elapsed_s: 0.0,
+    };
+    // The same command from its own periodic state: feasible, P = Q = 0.
+    match decide(&lipm, &limits, &situation, &previous, &previous) {
+        Decision::AsCommanded { plan } => {
+            assert!(plan.p.abs() < 1e-9 && plan.q.abs() < 1e-9);
+            assert!((plan.duration_s - 0.4).abs() < 1e-9);
+        }
+        other => panic!("expected as commanded, got {other:?}"),
+    }
+    // Pushed sideways hard, in the reduced region: no blend is feasible, the previous command stays.
+    let mut pushed = situation;
+    pushed.state.y.v += 0.05;
+    let mut far = previous;
+    far.placement.forward = [0.10, 0.10];
+    far.placement.side = [0.14, 0.14];
+    assert!(feasible_plan(&lipm, &reduced, &pushed, &previous).is_none());
+    assert_eq!(
+        decide(&lipm, &reduced, &pushed, &previous, &far),
+        Decision::KeepPrevious
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The walker: every single support lands on the desired state; reference CP continuity.
+
+/// Runs scenario 1's controller step by step and checks the nominal state at every landing.
+#[test]
+fn every_single_support_ends_on_the_desired_state() {
+    let config = config();
+    let scenario = scenario("paper-1.toml");
+    let setup = Setup {
+        first_swing: scenario.first_swing,
+        region: scenario.region,
+        reference: ReferenceMode::Paper,
+    };
+    let mut controller = Controller::new(&config, &setup).unwrap();
+    let lipm = *controller.lipm();
+    let mut checked = 0;
+    let mut last_single: Option<(capwalk::walking::walker::Walker, Side)> = None;
+    let mut run = capwalk::app::script::ScriptedRun::new(&scenario);
+    for _ in 0..20_000 {
+        let request = run.request(&scenario, controller.output());
+        let m = controller.ideal_measurement();
+        let out = controller.tick(&request, &m).clone();
+        if let Some((walker, swing)) = last_single.take()
+            && (out.phase != PhaseKind::SingleSupport || out.swing != Some(swing))
+        {
+            {
+                // The landing happened in this tick: replay the previous walker to the instant.
+                let mut w = walker;
+                let mut events = Events::default();
+                let remaining = w.phase_remaining_s();
+                w.advance(remaining, &mut events);
+                assert!(
+                    events
+                        .iter()
+                        .any(|e| matches!(e, WalkEvent::Landing { .. }))
+                );
+                let desired = DesiredStates::of(&lipm, w.applied())
+                    .unwrap()
+                    .end_of_swing(swing);
+                let end = w.state();
+                assert!(
+                    end.distance(&desired) < 1e-9,
+                    "step {}: {end:?} vs {desired:?}",
+                    w.step()
+                );
+                checked += 1;
+            }
+        }
+        if out.phase == PhaseKind::SingleSupport {
+            last_single = Some((controller.walker().clone(), out.swing.unwrap()));
+        }
+        if run.observe(&out) {
+            break;
+        }
+    }
+    assert!(checked >= 12, "checked {checked} landings");
+}
+
+#[test]
+fn reference_cp_is_continuous_across_phases_and_command_changes() {
+    for reference in [ReferenceMode::Paper, ReferenceMode::Exact] {
+        let config = config();
+        let scenario = scenario("paper-1.toml");
+        let setup = Setup {
+            first_swing: scenario.first_swing,
+            region: scenario.region,
+            reference,
+        };
+        let mut controller = Controller::new(&config, &setup).unwrap();
+        let mut previous: Option<[f64; 2]> = None;
+        let mut largest = 0.0f64;
+        let mut phases = 0;
+        let mut last_phase = PhaseKind::Standing;
+        run_ideal(&mut controller, &scenario, |out| {
+            let r = out.nominal.reference_cp;
+            if let Some(p) = previous {
+                let jump = ((r[0] - p[0]).powi(2) + (r[1] - p[1]).powi(2)).sqrt();
+                largest = largest.max(jump);
+            }
+            if out.phase != last_phase {
+                phases += 1;
+                last_phase = out.phase;
+            }
+            previous = Some(r);
+        })
+        .expect("scenario ends");
+        // A CP moving at under 1 m/s moves under 5 mm per 5 ms tick; a jump would show above it.
+        assert!(
+            largest < 0.005,
+            "{reference:?}: largest change per tick {largest} m"
+        );
+        assert!(phases > 20);
+    }
+}
+
+#[test]
+fn reference_cp_has_no_jump_at_boundaries_or_mid_step_changes() {
+    let config = config();
+    let setup = Setup::from_config(&config);
+    let mut controller = Controller::new(&config, &setup).unwrap();
+    let walk = WalkRequest {
+        walk: true,
+        command: Command::from_paper_units([0.4, 0.4, 0.2, 0.2, 4.0, 4.0, 7.4, 7.4, 0.0, 0.0]),
+    };
+    // Walk to the middle of step 2.
+    while !(controller.output().step == 2 && controller.output().phase_elapsed_s > 0.2) {
+        let m = controller.ideal_measurement();
+        controller.tick(&walk, &m);
+    }
+    let mut walker = controller.walker().clone();
+    let before = walker.nominal().reference_cp;
+    let mut changed = walk.command;
+    changed.placement.forward = [0.07, 0.07];
+    changed.placement.side = [0.064, 0.084];
+    let mut events = Events::default();
+    walker.request(true, &changed, &mut events);
+    assert!(
+        events
+            .iter()
+            .any(|e| matches!(e, WalkEvent::Manipulation(_)))
+    );
+    let after = walker.nominal().reference_cp;
+    assert!((before[0] - after[0]).abs() < 1e-12 && (before[1] - after[1]).abs() < 1e-12);
+    // Across SS → DS and DS → SS: approach each boundary to within 0.1 µs and step over it.
+    for boundary in 0..2 {
+        let remaining = walker.phase_remaining_s();
+        walker.advance(remaining - 1e-7, &mut events);
+        let a = walker.nominal().reference_cp;
+        let phase = walker.phase();
+        walker.advance(2e-7, &mut events);
+        assert_ne!(walker.phase(), phase, "boundary {boundary}");
+        let b = walker.nominal().reference_cp;
+        let jump = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        assert!(jump < 1e-5, "boundary {boundary} ({phase:?}): jump {jump}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The paper's scenarios through `capwalk plan`.
+
+fn manipulations(events: &[PlanEvent]) -> Vec<&PlanEvent> {
+    events
+        .iter()
+        .filter(|e| matches!(e, PlanEvent::Manipulation { .. }))
+        .collect()
+}
+
+#[test]
+fn scenario_1_mid_step_change_shortens_the_step() {
+    let (report, _) = plan(&config(), &scenario("paper-1.toml"), ReferenceMode::Paper).unwrap();
+    let change = manipulations(&report.events)
+        .into_iter()
+        .find_map(|e| match e {
+            PlanEvent::Manipulation {
+                step: 3,
+                reason: "command_change",
+                remaining_before,
+                T,
+                feasible,
+                ..
+            } => Some((*remaining_before, *T, *feasible)),
+            _ => None,
+        })
+        .expect("a command_change manipulation in step 3");
+    let (before, after, _feasible) = change;
+    assert!(
+        (before - 0.2).abs() < 0.006,
+        "change 0.2 s into step 3: remaining before {before}"
+    );
+    assert!(after < before, "T after ({after}) < T before ({before})");
+    // Every landing comes from the plan, and the walk ends standing.
+    assert!(report.steps >= 13);
+}
+
+#[test]
+fn scenario_2_third_footstep_is_modified_and_the_rest_applied_as_given() {
+    let (report, _) = plan(&config(), &scenario("paper-2.toml"), ReferenceMode::Paper).unwrap();
+    let at_start: Vec<_> = manipulations(&report.events)
+        .into_iter()
+        .filter_map(|e| match e {
+            PlanEvent::Manipulation {
+                step,
+                reason: "ss_start",
+                lambda,
+                feasible,
+                commanded,
+                applied,
+                ..
+            } => Some((*step, *lambda, *feasible, *commanded, *applied)),
+            _ => None,
+        })
+        .collect();
+    let third = at_start.iter().find(|m| m.0 == 3).expect("step 3");
+    assert!(third.1 > 0.0 && third.1 < 1.0, "λ of step 3 = {}", third.1);
+    assert!(!third.2);
+    assert_ne!(third.3, third.4);
+    for m in at_start.iter().filter(|m| m.0 != 3) {
+        assert!(m.2, "step {} not applied as commanded: λ = {}", m.0, m.1);
+        assert_eq!(m.3, m.4);
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Swing foot: no jump when the target or T changes mid-swing.
+
+#[test]
+fn swing_foot_has_no_jump_when_target_or_time_changes() {
+    let dt = 0.005;
+    let mut foot = SwingFoot::at_rest(capwalk::walking::geometry::Pose2::new(-0.04, -0.074, 0.0));
+    let target_a = capwalk::walking::geometry::Pose2::new(0.04, -0.074, 0.0);
+    let target_b = capwalk::walking::geometry::Pose2::new(0.09, -0.1, 0.2);
+    let mut t = 0.0;
+    for _ in 0..30 {
+        foot.advance(target_a, t, 0.4 - t, dt, 0.03);
+        t += dt;
+    }
+    let before = foot;
+    // New target and a shorter step.
+    foot.advance(target_b, t, 0.3 - t, dt, 0.03);
+    let jerk_bound = 5000.0; // m/s³: generous for a 0.15 s re-plan
+    for (b, a) in [
+        (before.x, foot.x),
+        (before.y, foot.y),
+        (before.z, foot.z),
+        (before.yaw, foot.yaw),
+    ] {
+        let predicted_p = b.p + b.v * dt + 0.5 * b.a * dt * dt;
+        assert!((a.p - predicted_p).abs() <= jerk_bound * dt.powi(3) / 6.0 + 1e-12);
+        assert!((a.v - (b.v + b.a * dt)).abs() <= jerk_bound * dt * dt / 2.0 + 1e-12);
+    }
+    // It still lands on the new target at the new time.
+    t += dt;
+    while t < 0.3 - 1e-9 {
+        foot.advance(target_b, t, 0.3 - t, dt, 0.03);
+        t += dt;
+    }
+    assert!(
+        (foot.x.p - 0.09).abs() < 1e-9 && (foot.y.p + 0.1).abs() < 1e-9 && foot.z.p.abs() < 1e-9
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Start and stop.
+
+#[test]
+fn walks_from_standing_and_stops_to_standing_smoothly() {
+    let config = config();
+    let scenario = scenario("paper-1.toml");
+    let setup = Setup {
+        first_swing: scenario.first_swing,
+        region: scenario.region,
+        reference: ReferenceMode::Paper,
+    };
+    let mut controller = Controller::new(&config, &setup).unwrap();
+    let mut worst_outside = 0.0f64;
+    let mut last_com = None;
+    let mut largest_com_step = 0.0f64;
+    run_ideal(&mut controller, &scenario, |out| {
+        // The nominal ZMP never leaves the support polygon.
+        let z = out.nominal.zmp;
+        let c = out.support_polygon.clip(z);
+        worst_outside = worst_outside.max(((c[0] - z[0]).powi(2) + (c[1] - z[1]).powi(2)).sqrt());
+        if let Some(p) = last_com {
+            let [a, b]: [f64; 2] = p;
+            largest_com_step = largest_com_step
+                .max(((out.target_com[0] - a).powi(2) + (out.target_com[1] - b).powi(2)).sqrt());
+        }
+        last_com = Some([out.target_com[0], out.target_com[1]]);
+    })
+    .expect("ends standing");
+    assert!(
+        worst_outside < 1e-9,
+        "nominal ZMP left the support polygon by {worst_outside} m"
+    );
+    assert!(
+        largest_com_step < 0.003,
+        "target COM moved {largest_com_step} m in one tick"
+    );
+    let out = controller.output();
+    assert_eq!(out.phase, PhaseKind::Standing);
+    // At rest between the feet.
+    let n = out.nominal;
+    let mid = [
+        (out.footholds[0].x + out.footholds[1].x) / 2.0,
+        (out.footholds[0].y + out.footholds[1].y) / 2.0,
+    ];
+    assert!(n.com_velocity[0].abs() < 1e-9 && n.com_velocity[1].abs() < 1e-9);
+    assert!((n.com[0] - mid[0]).abs() < 1e-6 && (n.com[1] - mid[1]).abs() < 1e-6);
+}
+
+// ---------------------------------------------------------------------------------------------
+// No allocation in the control tick.
+
+#[test]
+fn the_control_tick_does_not_allocate() {
+    let config = config();
+    let scenario = scenario("paper-2.toml");
+    let setup = Setup {
+        first_swing: scenario.first_swing,
+        region: scenario.region,
+        reference: ReferenceMode::Paper,
+    };
+    let mut controller = Controller::new(&config, &setup).unwrap();
+    let mut run = capwalk::app::script::ScriptedRun::new(&scenario);
+    let mut ticks = 0;
+    let mut modified = false;
+    loop {
+        let request = run.request(&scenario, controller.output());
+        let m = controller.ideal_measurement();
+        let before = allocations();
+        let out = controller.tick(&request, &m);
+        let after = allocations();
+        assert_eq!(after, before, "tick {} allocated", out.tick);
+        modified |= out
+            .events
+            .iter()
+            .any(|e| matches!(e, WalkEvent::Manipulation(x) if x.outcome == Outcome::Modified));
+        ticks += 1;
+        if run.observe(out) || ticks > 20_000 {
+            break;
+        }
+    }
+    assert!(modified, "the run exercised Algorithm 1");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shipped files and bad input.
+
+#[test]
+fn every_shipped_scenario_parses_and_plans() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            config().limits.check(&s.initial).unwrap();
+            for c in &s.commands {
+                config()
+                    .limits
+                    .check(&c.command)
+                    .unwrap_or_else(|e| panic!("{}:{}: {e}", path.display(), c.line));
+            }
+            plan(&config(), &s, ReferenceMode::Paper)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 2);
+}
+
+#[test]
+fn bad_config_values_name_their_key() {
+    let text = capwalk::config::DEFAULT_TOML.replace("p_max = 0.03", "p_max = -0.05");
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(
+        matches!(err, ConfigError::Invalid { key: "region", .. }),
+        "{err}"
+    );
+    let text = capwalk::config::DEFAULT_TOML.replace("t_min = 0.05", "t_min = -1");
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(err.to_string().contains("feasibility.t_min"), "{err}");
+    let text = capwalk::config::DEFAULT_TOML
+        .replace("bisection_iterations = 10", "bisection_iterations = 0");
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(err.to_string().contains("bisection_iterations"), "{err}");
+    let text = capwalk::config::DEFAULT_TOML.replace("dt = 0.005", "dt = \"fast\"");
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(err.to_string().contains("dt"), "{err}");
+    let text = capwalk::config::DEFAULT_TOML.replace("zc = ", "zc_typo = ");
+    assert!(Config::from_toml_str(&text, Path::new("x.toml")).is_err());
+    // A stated Zc that disagrees with the model is caught when the controller is built.
+    let mut c = config();
+    c.posture.zc += 0.01;
+    let err = Controller::new(&c, &Setup::from_config(&c)).unwrap_err();
+    assert!(err.to_string().contains("posture.zc"), "{err}");
+}
+
+#[test]
+fn malformed_scenarios_fail_with_file_line_and_reason() {
+    let good = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios/paper-1.toml"),
+    )
+    .unwrap();
+    let cases = [
+        (
+            good.replace("after_step = 4\n", "after_step = 4\ntime = 3.0\n"),
+            "exactly one trigger",
+        ),
+        (
+            good.replace("units = \"paper\"", "units = \"inches\""),
+            "units",
+        ),
+        (
+            good.replace("region = \"paper\"", "region = \"huge\""),
+            "region",
+        ),
+        (
+            good.replace(
+                "c = [0.4, 0.4, 0.4, 0.4, 4, 4, 7.4, 10.4, 0, 0]",
+                "c = [0.4, 0.4, 0.4, 0.4, 4, 4, 7.4, 0, 0]",
+            ),
+            "",
+        ),
+        (
+            good.replace(
+                "c = [0.4, 0.4, 0.4, 0.4, 1, 1, 7.4, 8.4, 0, 0]",
+                "c = [0.4, -0.4, 0.4, 0.4, 1, 1, 7.4, 8.4, 0, 0]",
+            ),
+            "single-support",
+        ),
+    ];
+    for (text, reason) in cases {
+        match Scenario::from_toml_str(&text, Path::new("bad.toml")) {
+            Err(ScenarioError::Invalid {
+                line, reason: r, ..
+            }) => {
+                assert!(line > 1, "line {line}: {r}");
+                assert!(r.contains(reason), "{r}");
+                let shown = Scenario::from_toml_str(&text, Path::new("bad.toml"))
+                    .unwrap_err()
+                    .to_string();
+                assert!(shown.starts_with(&format!("bad.toml:{line}: ")), "{shown}");
+            }
+            other => panic!("expected an error for {reason:?}, got {other:?}"),
+        }
+    }
+}
