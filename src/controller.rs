@@ -517,3 +517,19 @@ fn sole_rect(model: &RobotModel, side: Side) -> Option<Rect> {
     }
     rect
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sole_rectangles_come_from_the_foot_boxes() {
+        let model = RobotModel::darwin_op().unwrap();
+        let left = sole_rect(&model, Side::Left).unwrap();
+        let right = sole_rect(&model, Side::Right).unwrap();
+        // 105 mm long, 1 mm behind the ankle; 66 mm wide, 11 mm outboard (darwin-op.md §1.6).
+        assert!((left.x_min + 0.0535).abs() < 1e-9 && (left.x_max - 0.0515).abs() < 1e-9);
+        assert!((left.y_min + 0.022).abs() < 1e-9 && (left.y_max - 0.044).abs() < 1e-9);
+        assert!((right.y_min + 0.044).abs() < 1e-9 && (right.y_max - 0.022).abs() < 1e-9);
+    }
+}

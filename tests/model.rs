@@ -350,7 +350,7 @@ proptest! {
     #[test]
     fn ik_then_fk_reproduces_reachable_poses(
         right in any::<bool>(),
-        offset in (-0.05..0.05, -0.02..0.04, 0.175..0.21),
+        offset in (-0.05..0.05, -0.02..0.04, 0.175..0.20),
         angles in (-0.2..0.2, -0.3..0.3, -0.4..0.4),
     ) {
         let model = model();

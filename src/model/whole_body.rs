@@ -5,8 +5,9 @@
 //! The solver runs a few fixed-point iterations: IK both legs for the current torso position, FK,
 //! COM, then move the torso by the COM error. The step is scaled per torso axis by the inverse of
 //! how much the COM moves when the torso moves with the feet fixed (measured once on the model when
-//! the solver is built, ≈ 1/0.8), which makes each iteration shrink the error by a factor of about
-//! 20 instead of about 4 with a unit step.
+//! the solver is built: the COM moves ≈ 0.75–0.78 m per metre of torso motion on the DARwIn-OP),
+//! which makes each iteration shrink the error by a factor of 20–40 instead of about 4 with the
+//! plain step `torso += com_target − com`.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
