@@ -75,6 +75,18 @@ fn scenario(name: &str) -> Scenario {
     Scenario::from_file(&path).expect("shipped scenario parses")
 }
 
+/// A shipped scenario and a controller set up as that scenario says.
+fn controller_for(name: &str, reference: ReferenceMode) -> (Scenario, Controller) {
+    let scenario = scenario(name);
+    let setup = Setup {
+        first_swing: scenario.first_swing,
+        region: scenario.region,
+        reference,
+    };
+    let controller = Controller::new(&config(), &setup).unwrap();
+    (scenario, controller)
+}
+
 fn limits(region: ZmpRegion) -> Limits {
     let c = config();
     Limits {
@@ -307,14 +319,7 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
 /// Runs scenario 1's controller step by step and checks the nominal state at every landing.
 #[test]
 fn every_single_support_ends_on_the_desired_state() {
-    let config = config();
-    let scenario = scenario("paper-1.toml");
-    let setup = Setup {
-        first_swing: scenario.first_swing,
-        region: scenario.region,
-        reference: ReferenceMode::Paper,
-    };
-    let mut controller = Controller::new(&config, &setup).unwrap();
+    let (scenario, mut controller) = controller_for("paper-1.toml", ReferenceMode::Paper);
     let lipm = *controller.lipm();
     let mut checked = 0;
     let mut last_single: Option<(capwalk::walking::walker::Walker, Side)> = None;
@@ -362,14 +367,7 @@ fn every_single_support_ends_on_the_desired_state() {
 #[test]
 fn reference_cp_is_continuous_across_phases_and_command_changes() {
     for reference in [ReferenceMode::Paper, ReferenceMode::Exact] {
-        let config = config();
-        let scenario = scenario("paper-1.toml");
-        let setup = Setup {
-            first_swing: scenario.first_swing,
-            region: scenario.region,
-            reference,
-        };
-        let mut controller = Controller::new(&config, &setup).unwrap();
+        let (scenario, mut controller) = controller_for("paper-1.toml", reference);
         let mut previous: Option<[f64; 2]> = None;
         let mut largest = 0.0f64;
         let mut phases = 0;
@@ -547,14 +545,7 @@ fn swing_foot_has_no_jump_when_target_or_time_changes() {
 
 #[test]
 fn walks_from_standing_and_stops_to_standing_smoothly() {
-    let config = config();
-    let scenario = scenario("paper-1.toml");
-    let setup = Setup {
-        first_swing: scenario.first_swing,
-        region: scenario.region,
-        reference: ReferenceMode::Paper,
-    };
-    let mut controller = Controller::new(&config, &setup).unwrap();
+    let (scenario, mut controller) = controller_for("paper-1.toml", ReferenceMode::Paper);
     let mut worst_outside = 0.0f64;
     let mut last_com = None;
     let mut largest_com_step = 0.0f64;
@@ -596,14 +587,7 @@ fn walks_from_standing_and_stops_to_standing_smoothly() {
 
 #[test]
 fn the_control_tick_does_not_allocate() {
-    let config = config();
-    let scenario = scenario("paper-2.toml");
-    let setup = Setup {
-        first_swing: scenario.first_swing,
-        region: scenario.region,
-        reference: ReferenceMode::Paper,
-    };
-    let mut controller = Controller::new(&config, &setup).unwrap();
+    let (scenario, mut controller) = controller_for("paper-2.toml", ReferenceMode::Paper);
     let mut run = capwalk::app::script::ScriptedRun::new(&scenario);
     let mut ticks = 0;
     let mut modified = false;
