@@ -18,7 +18,7 @@ pub const DEFAULT_TOML: &str = include_str!("../assets/config/default.toml");
 /// Why a configuration could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read")]
     Read {
         path: PathBuf,
         source: std::io::Error,

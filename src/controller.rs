@@ -161,6 +161,7 @@ pub struct Controller {
     torso_guess: Vector3<f64>,
     clipping: bool,
     ik_clamped: [bool; 2],
+    measurement_rejected: bool,
     output: TickOutput,
 }
 
@@ -229,6 +230,7 @@ impl Controller {
             torso_guess,
             clipping: false,
             ik_clamped: [false; 2],
+            measurement_rejected: false,
             output: TickOutput::placeholder(config.initial_command()),
         };
         controller.output = controller.compose_output(0, None, None, [0.0; 2], false);
@@ -280,8 +282,30 @@ impl Controller {
     }
 
     /// One control period.
+    /// A measurement with a non-finite number is not used: the nominal CP stands in for it, the
+    /// ZMP error counts as zero, and a `MeasurementRejected` event says so (once per bad spell).
     pub fn tick(&mut self, request: &WalkRequest, measurement: &Measurement) -> &TickOutput {
         let mut events = Events::default();
+        let finite = measurement.cp.iter().all(|v| v.is_finite())
+            && measurement
+                .zmp
+                .is_none_or(|z| z.iter().all(|v| v.is_finite()));
+        if !finite && !self.measurement_rejected {
+            events.push(WalkEvent::MeasurementRejected {
+                t_s: self.walker.time_s(),
+            });
+        }
+        self.measurement_rejected = !finite;
+        let substitute;
+        let measurement = if finite {
+            measurement
+        } else {
+            substitute = Measurement {
+                cp: self.walker.nominal().cp,
+                zmp: None,
+            };
+            &substitute
+        };
         self.walker
             .request(request.walk, &request.command, &mut events);
         self.walker.advance(self.dt_s, &mut events);

@@ -713,3 +713,55 @@ fn malformed_scenarios_fail_with_file_line_and_reason() {
         }
     }
 }
+
+#[test]
+fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
+    let config = config();
+    let mut controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
+    let walk = WalkRequest {
+        walk: true,
+        command: config.initial_command(),
+    };
+    for _ in 0..300 {
+        let m = controller.ideal_measurement();
+        controller.tick(&walk, &m);
+    }
+    let nan = capwalk::controller::Measurement {
+        cp: [f64::NAN, 0.0],
+        zmp: Some([0.0, f64::INFINITY]),
+    };
+    let mut rejected = 0;
+    for _ in 0..10 {
+        let out = controller.tick(&walk, &nan);
+        rejected += out
+            .events
+            .iter()
+            .filter(|e| matches!(e, WalkEvent::MeasurementRejected { .. }))
+            .count();
+        assert!(out.target_com.iter().all(|v| v.is_finite()));
+        assert!(out.joints.0.iter().all(|v| v.is_finite()));
+    }
+    assert_eq!(rejected, 1);
+    // A bad command: reported once; a stop sent with it still stops.
+    let mut bad = config.initial_command();
+    bad.timing.single_support[0] = f64::NAN;
+    let stop = WalkRequest {
+        walk: false,
+        command: bad,
+    };
+    let mut reported = 0;
+    for _ in 0..2000 {
+        let m = controller.ideal_measurement();
+        let out = controller.tick(&stop, &m);
+        reported += out
+            .events
+            .iter()
+            .filter(|e| matches!(e, WalkEvent::CommandRejected { .. }))
+            .count();
+        if out.phase == PhaseKind::Standing {
+            break;
+        }
+    }
+    assert_eq!(reported, 1);
+    assert_eq!(controller.output().phase, PhaseKind::Standing);
+}

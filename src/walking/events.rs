@@ -106,6 +106,10 @@ pub enum WalkEvent {
     CommandRejected {
         t_s: f64,
     },
+    /// A measurement with a non-finite number was not used (logged when it begins).
+    MeasurementRejected {
+        t_s: f64,
+    },
     /// The desired ZMP left the support polygon and was clipped (logged when clipping begins).
     ZmpClipped {
         t_s: f64,
@@ -138,6 +142,7 @@ impl WalkEvent {
             | WalkEvent::StopDeferred { t_s }
             | WalkEvent::StartImpossible { t_s }
             | WalkEvent::CommandRejected { t_s }
+            | WalkEvent::MeasurementRejected { t_s }
             | WalkEvent::ZmpClipped { t_s, .. }
             | WalkEvent::CorrectionBounded { t_s }
             | WalkEvent::IkClamped { t_s, .. } => t_s,
@@ -151,6 +156,7 @@ impl WalkEvent {
             WalkEvent::Manipulation(m) => !m.feasible(),
             WalkEvent::StartImpossible { .. }
             | WalkEvent::CommandRejected { .. }
+            | WalkEvent::MeasurementRejected { .. }
             | WalkEvent::ZmpClipped { .. }
             | WalkEvent::CorrectionBounded { .. }
             | WalkEvent::IkClamped { .. }
@@ -229,6 +235,9 @@ impl std::fmt::Display for WalkEvent {
                     f,
                     "command rejected: non-finite value or non-positive duration"
                 )
+            }
+            WalkEvent::MeasurementRejected { .. } => {
+                write!(f, "measurement rejected: non-finite CP or ZMP")
             }
             WalkEvent::ZmpClipped { by_m, .. } => write!(
                 f,

@@ -165,6 +165,10 @@ pub struct Walker {
     applied: Command,
     /// The desired command of the previous request (to detect changes).
     desired: Command,
+    /// The last valid desired command as requested (before a stop turned it in place).
+    valid_desired: Command,
+    /// The last rejected command (to report each bad command once).
+    rejected: Option<Command>,
     walk_requested: bool,
     time_s: f64,
     step: u32,
@@ -207,6 +211,8 @@ impl Walker {
             rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
             applied,
             desired: applied,
+            valid_desired: initial,
+            rejected: None,
             walk_requested: false,
             time_s: 0.0,
             step: 0,
@@ -427,8 +433,7 @@ impl Walker {
             (w.cp(), rate)
         };
         match (self.phase, self.params.reference) {
-            (Phase::Standing, _) => exact(),
-            (Phase::Single { .. }, ReferenceMode::Exact) => exact(),
+            (Phase::Standing, _) | (_, ReferenceMode::Exact) => exact(),
             (
                 Phase::Single {
                     elapsed,
@@ -504,13 +509,20 @@ impl Walker {
 
     /// The walking request of this tick: walk or stand, and the desired command. Applies at once:
     /// a changed command in single support is manipulated now (SPEC §3.4).
+    /// A command with a non-finite number or a non-positive duration is rejected (one event per
+    /// new bad command) and the last valid one stays; the walk/stand request still applies.
     pub fn request(&mut self, walk: bool, desired: &Command, events: &mut Events) {
-        if !valid(desired) {
-            if *desired != self.desired {
+        let desired = if valid(desired) {
+            self.rejected = None;
+            self.valid_desired = *desired;
+            desired
+        } else {
+            if self.rejected.is_none_or(|r| !same_bits(&r, desired)) {
                 events.push(WalkEvent::CommandRejected { t_s: self.time_s });
             }
-            return;
-        }
+            self.rejected = Some(*desired);
+            &self.valid_desired
+        };
         let mut effective = *desired;
         if !walk {
             effective.placement = Placement::in_place(self.params.stance_width_m);
@@ -520,7 +532,7 @@ impl Walker {
         self.walk_requested = walk;
         match self.phase {
             Phase::Standing if walk => self.begin_start(events),
-            Phase::Starting { .. } if !walk => self.begin_stop_now(events),
+            Phase::Starting { .. } if !walk && changed => self.begin_stop_now(events),
             Phase::Single { .. } if changed => {
                 self.manipulate(ManipulationReason::CommandChange, events);
             }
@@ -622,6 +634,7 @@ impl Walker {
             events.push(WalkEvent::StartImpossible { t_s: self.time_s });
             return;
         };
+        let old_frame = self.frame;
         self.frame = support;
         let mut duration = self.params.start_duration_s;
         for _ in 0..START_ATTEMPTS {
@@ -639,6 +652,7 @@ impl Walker {
             }
             duration *= 1.5;
         }
+        self.frame = old_frame;
         events.push(WalkEvent::StartImpossible { t_s: self.time_s });
     }
 
@@ -831,7 +845,9 @@ impl Walker {
         self.applied = command;
         self.lambda = lambda;
         self.outcome = outcome;
-        let replanned = !(outcome == Outcome::KeptPrevious);
+        // Mid-step, keeping the previous command keeps its plan; at the start of a single support
+        // the fallback's plan is new and must be used.
+        let replanned = reason == ManipulationReason::SsStart || outcome != Outcome::KeptPrevious;
         if replanned {
             let xi0 = match reason {
                 ManipulationReason::SsStart => w.cp(),
@@ -898,6 +914,14 @@ fn deep_inside(hull: &ConvexPolygon, p: [f64; 2]) -> bool {
         let len = (ex * ex + ey * ey).sqrt();
         len == 0.0 || (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / len >= DS_MARGIN_M
     })
+}
+
+/// Bitwise equality (NaN equals NaN), to recognise a repeated bad command.
+fn same_bits(a: &Command, b: &Command) -> bool {
+    a.to_array()
+        .iter()
+        .zip(b.to_array())
+        .all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// A command the walker can use: finite, positive single supports, non-negative double supports.
