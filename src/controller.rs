@@ -16,9 +16,7 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use crate::Side;
 use crate::config::Config;
 use crate::model::leg_ik::Reach;
-use crate::model::{
-    BodyTarget, JointId, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver,
-};
+use crate::model::{BodyTarget, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver};
 use crate::walking::command::Command;
 use crate::walking::cp_control::{Correction, ZmpController, desired_zmp};
 use crate::walking::events::{Events, Outcome, WalkEvent};
@@ -498,12 +496,6 @@ impl TickOutput {
             com_error: [0.0; 3],
             events: Events::default(),
         }
-    }
-
-    /// A joint target by id, rad.
-    #[must_use]
-    pub fn joint(&self, id: JointId) -> f64 {
-        self.joints[id]
     }
 }
 

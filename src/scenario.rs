@@ -288,18 +288,15 @@ impl ScriptPlayer {
     }
 
     /// The command in force at `progress`, firing every trigger that has come due (in file order).
-    /// Returns the command and whether it changed.
-    pub fn command_at(&mut self, scenario: &Scenario, progress: &Progress) -> (Command, bool) {
-        let mut changed = false;
+    pub fn command_at(&mut self, scenario: &Scenario, progress: &Progress) -> Command {
         for (entry, fired) in scenario.commands.iter().zip(self.fired.iter_mut()) {
             if *fired || !due(&entry.trigger, progress) {
                 continue;
             }
             *fired = true;
-            changed |= entry.command != self.current;
             self.current = entry.command;
         }
-        (self.current, changed)
+        self.current
     }
 
     /// Whether the scenario asks to stand now.

@@ -33,7 +33,7 @@ impl ScriptedRun {
             single_support: (last.phase == PhaseKind::SingleSupport)
                 .then_some((last.step, last.phase_elapsed_s)),
         };
-        let (command, _) = self.player.command_at(scenario, &progress);
+        let command = self.player.command_at(scenario, &progress);
         WalkRequest {
             walk: !ScriptPlayer::wants_stop(scenario, &progress),
             command,
@@ -52,12 +52,6 @@ impl ScriptedRun {
             self.walked = true;
         }
         self.walked && out.phase == PhaseKind::Standing
-    }
-
-    /// Steps landed so far.
-    #[must_use]
-    pub fn landed(&self) -> u32 {
-        self.landed
     }
 }
 

@@ -148,22 +148,6 @@ impl WalkEvent {
             | WalkEvent::IkClamped { t_s, .. } => t_s,
         }
     }
-
-    /// Whether a person should see it as a warning.
-    #[must_use]
-    pub fn is_warning(&self) -> bool {
-        match self {
-            WalkEvent::Manipulation(m) => !m.feasible(),
-            WalkEvent::StartImpossible { .. }
-            | WalkEvent::CommandRejected { .. }
-            | WalkEvent::MeasurementRejected { .. }
-            | WalkEvent::ZmpClipped { .. }
-            | WalkEvent::CorrectionBounded { .. }
-            | WalkEvent::IkClamped { .. }
-            | WalkEvent::StopDeferred { .. } => true,
-            _ => false,
-        }
-    }
 }
 
 /// Most events one tick can produce.

@@ -221,12 +221,6 @@ impl Walker {
         }
     }
 
-    /// The parameters.
-    #[must_use]
-    pub fn params(&self) -> &WalkerParams {
-        &self.params
-    }
-
     /// Time since the walker was created, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {
