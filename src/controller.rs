@@ -504,34 +504,14 @@ fn mean_angle(a: f64, b: f64) -> f64 {
     a + 0.5 * crate::walking::geometry::wrap_angle(b - a)
 }
 
-/// The sole rectangle of `side` in its foot frame, from the collision boxes of the link that
-/// carries the sole frame (the ankle-roll link). The rectangle is the boxes' footprint.
+/// The sole rectangle of `side` in its foot frame, from the model.
 fn sole_rect(model: &RobotModel, side: Side) -> Option<Rect> {
-    let links = model.links();
-    let sole = &links[model.sole_link(side)];
-    let parent = &links[sole.parent?];
-    let sole_from_parent = sole.parent_from_joint.inverse();
-    let mut rect: Option<Rect> = None;
-    for b in &parent.collision_boxes {
-        let h = b.half_extents;
-        for corner in 0..8 {
-            let sx = if corner & 1 == 0 { -h.x } else { h.x };
-            let sy = if corner & 2 == 0 { -h.y } else { h.y };
-            let sz = if corner & 4 == 0 { -h.z } else { h.z };
-            let p = sole_from_parent * b.link_from_box * nalgebra::Point3::new(sx, sy, sz);
-            let r = rect.get_or_insert(Rect {
-                x_min: p.x,
-                x_max: p.x,
-                y_min: p.y,
-                y_max: p.y,
-            });
-            r.x_min = r.x_min.min(p.x);
-            r.x_max = r.x_max.max(p.x);
-            r.y_min = r.y_min.min(p.y);
-            r.y_max = r.y_max.max(p.y);
-        }
-    }
-    rect
+    model.sole_footprint(side).map(|f| Rect {
+        x_min: f.x_min,
+        x_max: f.x_max,
+        y_min: f.y_min,
+        y_max: f.y_max,
+    })
 }
 
 #[cfg(test)]

@@ -96,6 +96,15 @@ pub struct RevoluteJoint {
     pub velocity: f64,
 }
 
+/// The rectangle a sole covers on the ground, in its foot frame, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SoleFootprint {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+}
+
 /// A collision (and visual) box of a link.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CollisionBox {
@@ -289,6 +298,37 @@ impl RobotModel {
     #[must_use]
     pub fn sole_link(&self, side: Side) -> usize {
         self.sole_links[side.index()]
+    }
+
+    /// The outline of `side`'s sole in its foot frame: the footprint (x and y extent) of the
+    /// collision boxes of the link that carries the sole frame (the ankle-roll link). `None` if
+    /// that link has no box.
+    #[must_use]
+    pub fn sole_footprint(&self, side: Side) -> Option<SoleFootprint> {
+        let sole = &self.links[self.sole_link(side)];
+        let parent = &self.links[sole.parent?];
+        let sole_from_parent = sole.parent_from_joint.inverse();
+        let mut outline: Option<SoleFootprint> = None;
+        for b in &parent.collision_boxes {
+            let h = b.half_extents;
+            for corner in 0..8 {
+                let sx = if corner & 1 == 0 { -h.x } else { h.x };
+                let sy = if corner & 2 == 0 { -h.y } else { h.y };
+                let sz = if corner & 4 == 0 { -h.z } else { h.z };
+                let p = sole_from_parent * b.link_from_box * Point3::new(sx, sy, sz);
+                let o = outline.get_or_insert(SoleFootprint {
+                    x_min: p.x,
+                    x_max: p.x,
+                    y_min: p.y,
+                    y_max: p.y,
+                });
+                o.x_min = o.x_min.min(p.x);
+                o.x_max = o.x_max.max(p.x);
+                o.y_min = o.y_min.min(p.y);
+                o.y_max = o.y_max.max(p.y);
+            }
+        }
+        outline
     }
 
     /// The revolute joint data of `joint`.

@@ -21,6 +21,7 @@ mod whole_body;
 
 pub use description::{
     CollisionBox, DARWIN_OP_URDF, Link, ModelError, RevoluteJoint, RobotModel, SOLE_LINK_NAMES,
+    SoleFootprint,
 };
 pub use joints::{JointId, Joints};
 pub use kinematics::LinkPoses;
