@@ -338,8 +338,7 @@ impl Controller {
             });
         }
         let tick = self.output.tick + 1;
-        let mut out = self.compose_output(tick, Some(measurement), Some(raw), clipped, is_clipping);
-        std::mem::swap(&mut self.output, &mut out);
+        self.output = self.compose_output(tick, Some(measurement), Some(raw), clipped, is_clipping);
         self.solve_body(&mut events);
         self.output.events = events;
         &self.output

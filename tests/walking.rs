@@ -87,6 +87,11 @@ fn controller_for(name: &str, reference: ReferenceMode) -> (Scenario, Controller
     (scenario, controller)
 }
 
+/// How many of a tick's events match.
+fn count(out: &capwalk::controller::TickOutput, pred: impl Fn(&WalkEvent) -> bool) -> usize {
+    out.events.iter().filter(|e| pred(e)).count()
+}
+
 fn limits(region: ZmpRegion) -> Limits {
     let c = config();
     Limits {
@@ -733,11 +738,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     let mut rejected = 0;
     for _ in 0..10 {
         let out = controller.tick(&walk, &nan);
-        rejected += out
-            .events
-            .iter()
-            .filter(|e| matches!(e, WalkEvent::MeasurementRejected { .. }))
-            .count();
+        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
         assert!(out.target_com.iter().all(|v| v.is_finite()));
         assert!(out.joints.0.iter().all(|v| v.is_finite()));
     }
@@ -753,11 +754,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     for _ in 0..2000 {
         let m = controller.ideal_measurement();
         let out = controller.tick(&stop, &m);
-        reported += out
-            .events
-            .iter()
-            .filter(|e| matches!(e, WalkEvent::CommandRejected { .. }))
-            .count();
+        reported += count(out, |e| matches!(e, WalkEvent::CommandRejected { .. }));
         if out.phase == PhaseKind::Standing {
             break;
         }

@@ -168,9 +168,7 @@ pub fn plan(
         region: scenario.region,
         reference,
     };
-    let mut config = *config;
-    config.gait.initial_command = scenario.initial.to_array();
-    let mut controller = Controller::new(&config, &setup)?;
+    let mut controller = Controller::new(config, &setup)?;
     let mut events = Vec::new();
     let mut lines = Vec::new();
     let mut steps = 0;
