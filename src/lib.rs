@@ -10,10 +10,12 @@
 //! | [`app`] | the command-line tools: `plan`, `bench` |
 
 pub mod app;
+pub mod backend;
 pub mod config;
 pub mod controller;
 pub mod model;
 pub mod scenario;
+pub mod sensors;
 pub mod side;
 pub mod walking;
 

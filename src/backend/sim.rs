@@ -1,0 +1,677 @@
+//! The simulated DARwIn-OP (SPEC §4): a rapier3d multibody (reduced coordinates) built from the
+//! same URDF as the kinematics model, 20 MX-28-like position servos, box feet with four FSR balls
+//! each, an IMU on the torso and 12-bit encoders. Nothing holds it up but its feet.
+//!
+//! Physics (see `../shared/reference/rerun-rapier.md` §5–§11 for the measurements behind these):
+//! - multibody joints with a floating torso root, self-contacts off, `can_sleep(false)`;
+//! - servos: `MotorModel::ForceBased` PD in N·m/rad with the torque limit of the MX-28 (2.5 N·m),
+//!   and the servo's speed limit applied to the goal (the goal a servo tracks moves towards the
+//!   commanded one at ≤ `max_speed`);
+//! - FSR: balls of 4 mm radius at the sole corners protruding 1 mm below the foot box; each is its
+//!   own contact pair with the ground (F_i = normal impulse / dt, averaged over the control
+//!   period). Four contacts under one rigid foot are statically indeterminate: the solver's split
+//!   of the load among them wanders (one ball at 0 N, its neighbour at 12 N, while the robot
+//!   stands still), although their sum and centre of pressure are fixed by the foot's dynamics.
+//!   The simulated sensors therefore report the bilinear split of each foot's total force at its
+//!   centre of pressure onto the four sensor positions (a named simplification: it keeps Σ F and
+//!   the CoP exact and the individual readings smooth), in mN with the sensor's range;
+//! - contacts stiffened ×3 over rapier's defaults so the balls, not the foot box, carry the load.
+//!
+//! Ground truth (COM, torso pose, contact forces) is available beside the sensors for logging and
+//! tests only ([`Simulator::truth`]).
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use serde::{Deserialize, Serialize};
+
+use super::{Backend, BackendError};
+use crate::Side;
+use crate::model::{DARWIN_OP_URDF, JointId, Joints, RobotModel};
+use crate::sensors::{
+    self, SensorFrame, accel_to_counts, angle_to_ticks, force_to_fsr, fsr_positions, gyro_to_counts,
+};
+
+/// Radius of an FSR ball, m.
+const FSR_RADIUS_M: f64 = 0.004;
+/// How far an FSR ball reaches below the sole plane, m.
+const FSR_PROTRUSION_M: f64 = 0.001;
+/// Speeds above this mean the simulation blew up, m/s.
+const BLOW_UP_SPEED_MPS: f64 = 50.0;
+
+/// Why the simulator cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("cannot load the robot description: {0}")]
+    Urdf(String),
+    #[error("the robot description has no joint {0:?} that the simulator can drive")]
+    MissingJoint(&'static str),
+    #[error("the robot description has no link {0:?}")]
+    MissingLink(String),
+    #[error("bad simulator parameter `{key}`: {reason}")]
+    Parameter { key: &'static str, reason: String },
+    #[error("physics blew up at t = {t_s:.3} s: {what}")]
+    BlowUp { t_s: f64, what: String },
+}
+
+/// The MX-28-like servo model, physical units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoParams {
+    /// Position stiffness, N·m/rad (see [`stiffness_of_p_gain`] for the servo's P gain).
+    pub stiffness: f64,
+    /// Damping, N·m·s/rad.
+    pub damping: f64,
+    /// Torque limit, N·m (MX-28 stall torque at 12 V).
+    pub max_torque: f64,
+    /// Speed limit of the goal the servo tracks, rad/s (MX-28 no-load speed 55 rpm).
+    pub max_speed: f64,
+}
+
+/// Simulator parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimParams {
+    /// Physics step, s (must divide the control period).
+    pub physics_dt: f64,
+    /// Solver iterations per step (each is a substep in rapier 0.36).
+    pub solver_iterations: usize,
+    /// Leg servos.
+    pub legs: ServoParams,
+    /// Arm and head servos.
+    pub upper_body: ServoParams,
+    /// Friction coefficient of feet and ground.
+    pub friction: f64,
+    /// Contact natural frequencies relative to rapier's defaults.
+    pub contact_stiffening: f64,
+    /// Every link's mass is multiplied by this (robustness studies).
+    pub mass_scale: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        let servo = ServoParams {
+            stiffness: 30.0,
+            damping: 0.5,
+            max_torque: 2.5,
+            max_speed: 5.76,
+        };
+        Self {
+            physics_dt: 0.001,
+            solver_iterations: 2,
+            legs: servo,
+            upper_body: ServoParams {
+                stiffness: 10.0,
+                ..servo
+            },
+            friction: 0.9,
+            contact_stiffening: 3.0,
+            mass_scale: 1.0,
+        }
+    }
+}
+
+/// The stiffness (N·m/rad) of an MX-28 position loop with P gain `p` (0–254): the servo drives
+/// full torque `max_torque` at an error of 1023·8/p ticks (PWM = error·p/8, saturating at 1023).
+#[must_use]
+pub fn stiffness_of_p_gain(p: u8, max_torque: f64) -> f64 {
+    max_torque * f64::from(p) / 8.0 / 1023.0 * sensors::TICKS_PER_RAD
+}
+
+impl SimParams {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self, control_dt: f64) -> Result<(), SimError> {
+        let bad = |key, reason: &str| {
+            Err(SimError::Parameter {
+                key,
+                reason: reason.into(),
+            })
+        };
+        if !(self.physics_dt > 0.0 && self.physics_dt <= 0.01) {
+            return bad("physics_dt", "must be in (0, 0.01] s");
+        }
+        let steps = control_dt / self.physics_dt;
+        if (steps - steps.round()).abs() > 1e-9 {
+            return bad("physics_dt", "must divide the control period");
+        }
+        if !(1..=16).contains(&self.solver_iterations) {
+            return bad("solver_iterations", "must be 1..=16");
+        }
+        for (key, s) in [("legs", self.legs), ("upper_body", self.upper_body)] {
+            let ok = [s.stiffness, s.damping, s.max_torque, s.max_speed]
+                .iter()
+                .all(|v| v.is_finite() && *v >= 0.0);
+            if !ok || s.max_torque == 0.0 {
+                return bad(key, "servo values must be finite, ≥ 0, with max_torque > 0");
+            }
+        }
+        if !(self.friction.is_finite() && self.friction > 0.0) {
+            return bad("friction", "must be > 0");
+        }
+        if !(self.contact_stiffening.is_finite() && self.contact_stiffening > 0.0) {
+            return bad("contact_stiffening", "must be > 0");
+        }
+        if !(self.mass_scale.is_finite() && self.mass_scale > 0.1 && self.mass_scale < 10.0) {
+            return bad("mass_scale", "must be in (0.1, 10)");
+        }
+        Ok(())
+    }
+}
+
+/// What really happened (simulator only): for logging and tests, never for control.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GroundTruth {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Whole-body COM, world, m.
+    pub com: [f64; 3],
+    /// Torso pose, world.
+    pub world_from_torso: Isometry3<f64>,
+    /// Vertical force on each FSR ball, `[left, right] × 4`, N (period average).
+    pub fsr_force_n: [[f64; 4]; 2],
+    /// Vertical ground force on robot colliders other than the FSR balls (foot boxes, shins,
+    /// hands…), period average, N: what the sensors do not see.
+    pub unsensed_force_n: f64,
+    /// The ZMP of the ball forces (centre of pressure on flat ground), world, m.
+    pub zmp: Option<[f64; 2]>,
+    /// Joint angles, rad.
+    pub joints: Joints<f64>,
+    /// World pose of each sole frame.
+    pub soles: [Isometry3<f64>; 2],
+}
+
+/// The simulated robot.
+pub struct Simulator {
+    world: PhysicsWorld,
+    params: SimParams,
+    joints: Joints<MultibodyJointHandle>,
+    /// Rigid bodies with their model link index, for truth and viewers.
+    bodies: Vec<(usize, RigidBodyHandle)>,
+    torso: RigidBodyHandle,
+    ankle: [RigidBodyHandle; 2],
+    ground: ColliderHandle,
+    fsr: [[ColliderHandle; 4]; 2],
+    /// FSR ball centres in the ankle-roll link frame, m.
+    fsr_local: [[[f64; 3]; 4]; 2],
+    /// The goal each servo tracks now (speed-limited), rad.
+    goals: Joints<f64>,
+    fsr_impulse: [[f64; 4]; 2],
+    unsensed_impulse: f64,
+    period_s: f64,
+    torso_velocity: Vector3<f64>,
+    specific_force: Vector3<f64>,
+    t_s: f64,
+    sole_from_ankle_z: f64,
+}
+
+fn to_na(v: Vector) -> Vector3<f64> {
+    Vector3::new(f64::from(v.x), f64::from(v.y), f64::from(v.z))
+}
+
+fn pose_to_na(p: &Pose) -> Isometry3<f64> {
+    let t = p.translation;
+    let q = p.rotation;
+    Isometry3::from_parts(
+        Translation3::new(f64::from(t.x), f64::from(t.y), f64::from(t.z)),
+        UnitQuaternion::from_quaternion(Quaternion::new(
+            f64::from(q.w),
+            f64::from(q.x),
+            f64::from(q.y),
+            f64::from(q.z),
+        )),
+    )
+}
+
+impl Simulator {
+    /// The robot standing straight-legged (all joints at 0) with its soles on the ground, arms and
+    /// head at 0, ready to be ramped to a posture with [`Simulator::ramp_to`].
+    pub fn new(model: &RobotModel, params: SimParams, control_dt: f64) -> Result<Self, SimError> {
+        params.validate(control_dt)?;
+        let options = UrdfLoaderOptions {
+            collider_blueprint: ColliderBuilder::default()
+                .density(0.0)
+                .friction(params.friction as f32),
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            ..Default::default()
+        };
+        let (mut robot, raw) = UrdfRobot::from_str(DARWIN_OP_URDF, options, Path::new("."))
+            .map_err(|e| SimError::Urdf(e.to_string()))?;
+        // Straight legs: the soles are 0.3417 m below the torso origin; stand them on the ground
+        // with the FSR balls touching.
+        let zero = RobotModel::darwin_op().map_err(|e| SimError::Urdf(e.to_string()))?;
+        let mut poses = zero.link_poses();
+        zero.forward_kinematics(&Isometry3::identity(), &Joints::default(), &mut poses);
+        let sole_z = zero.sole_pose(Side::Left, &poses).translation.z;
+        let lift = -sole_z + FSR_PROTRUSION_M;
+        robot.append_transform(&Pose::from_translation(Vector::new(0.0, 0.0, lift as f32)));
+        if params.mass_scale != 1.0 {
+            for link in &mut robot.links {
+                let props = link.body.mass_properties().local_mprops;
+                let scaled = MassProperties::with_principal_inertia_frame(
+                    props.local_com,
+                    props.inv_mass.recip() * params.mass_scale as f32,
+                    props.inv_principal_inertia.recip() * params.mass_scale as f32,
+                    props.principal_inertia_local_frame,
+                );
+                link.body.set_additional_mass_properties(scaled, false);
+            }
+        }
+        let link_names: Vec<String> = robot
+            .links
+            .iter()
+            .map(|l| raw.links[l.urdf_link_index].name.clone())
+            .collect();
+        let joint_names: Vec<String> = robot
+            .joints
+            .iter()
+            .map(|j| raw.joints[j.source_urdf_joint_index()].name.clone())
+            .collect();
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -crate::walking::lipm::GRAVITY as f32);
+        let ip = &mut world.integration_parameters;
+        ip.dt = params.physics_dt as f32;
+        ip.num_solver_iterations = params.solver_iterations;
+        let k = params.contact_stiffening as f32;
+        ip.contact_softness.natural_frequency *= k;
+        ip.static_contact_softness.natural_frequency *= k;
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+        );
+        let body_of = |name: &str| {
+            link_names
+                .iter()
+                .position(|n| n == name)
+                .map(|i| handles.links[i].body)
+                .ok_or_else(|| SimError::MissingLink(name.to_owned()))
+        };
+        let torso = body_of("body_link")?;
+        world.bodies[torso].set_body_type(RigidBodyType::Dynamic, true);
+        let mut joints = Joints([MultibodyJointHandle::invalid(); 20]);
+        for id in JointId::ALL {
+            let i = joint_names
+                .iter()
+                .position(|n| n == id.urdf_name())
+                .ok_or(SimError::MissingJoint(id.urdf_name()))?;
+            joints[id] = handles.joints[i]
+                .joint
+                .ok_or(SimError::MissingJoint(id.urdf_name()))?;
+        }
+        let bodies = link_names
+            .iter()
+            .zip(&handles.links)
+            .filter_map(|(name, h)| model.link_index(name).map(|i| (i, h.body)))
+            .collect();
+        let mut ankle = [torso; 2];
+        for (side, id) in [
+            (Side::Left, JointId::LAnkleRoll),
+            (Side::Right, JointId::RAnkleRoll),
+        ] {
+            ankle[side.index()] = body_of(&model.links()[model.joint_link(id)].name)?;
+        }
+        let ground_body = world.insert_body(RigidBodyBuilder::fixed());
+        let ground = world.insert_collider(
+            ColliderBuilder::cuboid(20.0, 20.0, 0.5)
+                .translation(Vector::new(0.0, 0.0, -0.5))
+                .friction(params.friction as f32),
+            Some(ground_body),
+        );
+        // FSR balls: in the ankle-roll link frame the sole is `sole_from_ankle_z` below the origin.
+        let sole_link = &model.links()[model.sole_link(Side::Left)];
+        let sole_from_ankle_z = sole_link.parent_from_joint.translation.vector.z;
+        let mut fsr = [[ground; 4]; 2];
+        let mut fsr_local = [[[0.0; 3]; 4]; 2];
+        for side in Side::BOTH {
+            let positions = fsr_positions(model, side).ok_or_else(|| {
+                SimError::MissingLink(format!("{side} sole (no foot collision box)"))
+            })?;
+            for (k, p) in positions.iter().enumerate() {
+                let centre = [
+                    p[0],
+                    p[1],
+                    sole_from_ankle_z + FSR_RADIUS_M - FSR_PROTRUSION_M,
+                ];
+                fsr_local[side.index()][k] = centre;
+                fsr[side.index()][k] = world.insert_collider(
+                    ColliderBuilder::ball(FSR_RADIUS_M as f32)
+                        .translation(Vector::new(
+                            centre[0] as f32,
+                            centre[1] as f32,
+                            centre[2] as f32,
+                        ))
+                        .density(0.0)
+                        .friction(params.friction as f32),
+                    Some(ankle[side.index()]),
+                );
+            }
+        }
+        let mut sim = Self {
+            world,
+            params,
+            joints,
+            bodies,
+            torso,
+            ankle,
+            ground,
+            fsr,
+            fsr_local,
+            goals: Joints::default(),
+            fsr_impulse: [[0.0; 4]; 2],
+            unsensed_impulse: 0.0,
+            period_s: control_dt,
+            torso_velocity: Vector3::zeros(),
+            specific_force: Vector3::new(0.0, 0.0, crate::walking::lipm::GRAVITY),
+            t_s: 0.0,
+            sole_from_ankle_z,
+        };
+        for id in JointId::ALL {
+            sim.set_motor(id, 0.0);
+        }
+        Ok(sim)
+    }
+
+    fn servo_of(&self, id: JointId) -> ServoParams {
+        let leg = Side::BOTH.iter().any(|&s| JointId::leg(s).contains(&id));
+        if leg {
+            self.params.legs
+        } else {
+            self.params.upper_body
+        }
+    }
+
+    fn set_motor(&mut self, id: JointId, goal: f64) {
+        let servo = self.servo_of(id);
+        if let Some((mb, link)) = self.world.multibody_joints.get_mut(self.joints[id])
+            && let Some(link) = mb.link_mut(link)
+        {
+            let data = &mut link.joint.data;
+            data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            data.set_motor_position(
+                JointAxis::AngX,
+                goal as f32,
+                servo.stiffness as f32,
+                servo.damping as f32,
+            );
+            data.set_motor_max_force(JointAxis::AngX, servo.max_torque as f32);
+        }
+    }
+
+    /// Present joint angle, rad.
+    fn joint_angle(&self, id: JointId) -> f64 {
+        self.world
+            .multibody_joints
+            .get(self.joints[id])
+            .and_then(|(mb, link)| mb.link(link))
+            .map_or(0.0, |l| f64::from(l.joint().coords()[3]))
+    }
+
+    /// Simulated time, s.
+    #[must_use]
+    pub fn time_s(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Moves every servo goal from where it is to `targets` over `duration_s` (cosine ramp), then
+    /// holds for `hold_s`: how a robot gets from power-on to its start posture.
+    pub fn ramp_to(
+        &mut self,
+        targets: &Joints<f64>,
+        duration_s: f64,
+        hold_s: f64,
+    ) -> Result<(), SimError> {
+        let start = self.goals;
+        let ticks = (duration_s / self.period_s).ceil().max(1.0) as usize;
+        for k in 1..=ticks {
+            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ticks as f64).cos();
+            let q = Joints::from_fn(|id| start[id] + s * (targets[id] - start[id]));
+            self.step_period(&q)?;
+        }
+        for _ in 0..(hold_s / self.period_s).round() as usize {
+            self.step_period(targets)?;
+        }
+        Ok(())
+    }
+
+    /// One control period of physics with these joint targets.
+    pub fn step_period(&mut self, targets: &Joints<f64>) -> Result<(), SimError> {
+        let steps = (self.period_s / self.params.physics_dt).round().max(1.0) as usize;
+        let dt = self.params.physics_dt;
+        self.fsr_impulse = [[0.0; 4]; 2];
+        self.unsensed_impulse = 0.0;
+        let v_before = self.torso_linvel();
+        for _ in 0..steps {
+            for id in JointId::ALL {
+                let servo = self.servo_of(id);
+                let max_step = servo.max_speed * dt;
+                let target = if targets[id].is_finite() {
+                    targets[id]
+                } else {
+                    self.goals[id]
+                };
+                let goal = self.goals[id] + (target - self.goals[id]).clamp(-max_step, max_step);
+                self.goals[id] = goal;
+                self.set_motor(id, goal);
+            }
+            self.world.step();
+            self.t_s += dt;
+            self.accumulate_fsr();
+        }
+        let v_after = self.torso_linvel();
+        self.check_sane()?;
+        let accel = (v_after - v_before) / self.period_s;
+        let rot = self.torso_pose().rotation;
+        let g = Vector3::new(0.0, 0.0, crate::walking::lipm::GRAVITY);
+        self.specific_force = rot.inverse() * (accel + g);
+        self.torso_velocity = v_after;
+        Ok(())
+    }
+
+    fn accumulate_fsr(&mut self) {
+        for pair in self.world.narrow_phase.contact_pairs() {
+            let other = if pair.collider1 == self.ground {
+                pair.collider2
+            } else if pair.collider2 == self.ground {
+                pair.collider1
+            } else {
+                continue;
+            };
+            if self.fsr.iter().flatten().any(|&b| b == other) {
+                continue;
+            }
+            let z = f64::from(pair.total_impulse().z);
+            self.unsensed_impulse += if pair.collider1 == other { -z } else { z };
+        }
+        for side in Side::BOTH {
+            for k in 0..4 {
+                let ball = self.fsr[side.index()][k];
+                if let Some(pair) = self.world.narrow_phase.contact_pair(self.ground, ball) {
+                    let z = f64::from(pair.total_impulse().z);
+                    let on_ball = if pair.collider1 == ball { -z } else { z };
+                    self.fsr_impulse[side.index()][k] += on_ball.max(0.0);
+                }
+            }
+        }
+    }
+
+    fn torso_linvel(&self) -> Vector3<f64> {
+        to_na(self.world.bodies[self.torso].linvel())
+    }
+
+    fn torso_pose(&self) -> Isometry3<f64> {
+        pose_to_na(self.world.bodies[self.torso].position())
+    }
+
+    fn check_sane(&self) -> Result<(), SimError> {
+        for (_, h) in &self.bodies {
+            let b = &self.world.bodies[*h];
+            let p = to_na(b.position().translation);
+            let v = to_na(b.linvel());
+            if !p.iter().all(|x| x.is_finite()) || !v.iter().all(|x| x.is_finite()) {
+                return Err(SimError::BlowUp {
+                    t_s: self.t_s,
+                    what: "a body's position or velocity is not finite".into(),
+                });
+            }
+            if v.norm() > BLOW_UP_SPEED_MPS {
+                return Err(SimError::BlowUp {
+                    t_s: self.t_s,
+                    what: format!("a body moves at {:.0} m/s", v.norm()),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// An impulse on the torso, N·s (world x, y): a push.
+    pub fn push(&mut self, impulse: [f64; 2]) {
+        let i = Vector::new(impulse[0] as f32, impulse[1] as f32, 0.0);
+        self.world.bodies[self.torso].apply_impulse(i, true);
+    }
+
+    /// The sensors in raw units.
+    #[must_use]
+    pub fn sensors(&self) -> SensorFrame {
+        let period = self.period_s;
+        let mut fsr = [[0u16; 4]; 2];
+        for (s, row) in fsr.iter_mut().enumerate() {
+            let forces = self.fsr_impulse[s].map(|i| i / period);
+            let split = bilinear_split(&self.fsr_local[s], &forces);
+            for (r, f) in row.iter_mut().zip(split) {
+                *r = force_to_fsr(f);
+            }
+        }
+        let b = &self.world.bodies[self.torso];
+        let rot = self.torso_pose().rotation;
+        let rate = rot.inverse() * to_na(b.angvel());
+        SensorFrame {
+            encoders: Joints::from_fn(|id| angle_to_ticks(self.joint_angle(id))),
+            fsr,
+            gyro: gyro_to_counts(rate),
+            accel: accel_to_counts(self.specific_force),
+        }
+    }
+
+    /// What really happened (for logging and tests only).
+    #[must_use]
+    pub fn truth(&self) -> GroundTruth {
+        let mut mass = 0.0;
+        let mut com = Vector3::zeros();
+        for (_, h) in &self.bodies {
+            let b = &self.world.bodies[*h];
+            let m = f64::from(b.mass());
+            mass += m;
+            com += to_na(b.center_of_mass()) * m;
+        }
+        let com = if mass > 0.0 { com / mass } else { com };
+        let fsr_force_n = self.fsr_impulse.map(|row| row.map(|i| i / self.period_s));
+        let mut total = 0.0;
+        let mut moment = [0.0; 2];
+        let mut soles = [Isometry3::identity(); 2];
+        for side in Side::BOTH {
+            let ankle = pose_to_na(self.world.bodies[self.ankle[side.index()]].position());
+            soles[side.index()] = ankle * Isometry3::translation(0.0, 0.0, self.sole_from_ankle_z);
+            let row = fsr_force_n[side.index()].iter();
+            for (c, f) in self.fsr_local[side.index()].iter().zip(row) {
+                let p = ankle * nalgebra::Point3::new(c[0], c[1], c[2]);
+                total += f;
+                moment[0] += f * p.x;
+                moment[1] += f * p.y;
+            }
+        }
+        GroundTruth {
+            t_s: self.t_s,
+            com: [com.x, com.y, com.z],
+            world_from_torso: self.torso_pose(),
+            fsr_force_n,
+            unsensed_force_n: self.unsensed_impulse / self.period_s,
+            zmp: (total > 1.0).then(|| [moment[0] / total, moment[1] / total]),
+            joints: Joints::from_fn(|id| self.joint_angle(id)),
+            soles,
+        }
+    }
+
+    /// Total mass of the simulated bodies, kg.
+    #[must_use]
+    pub fn mass(&self) -> f64 {
+        self.bodies
+            .iter()
+            .map(|(_, h)| f64::from(self.world.bodies[*h].mass()))
+            .sum()
+    }
+
+    /// World poses of every simulated link, with its index in the model (for viewers).
+    pub fn link_poses(&self) -> impl Iterator<Item = (usize, Isometry3<f64>)> + '_ {
+        self.bodies
+            .iter()
+            .map(|(i, h)| (*i, pose_to_na(self.world.bodies[*h].position())))
+    }
+}
+
+/// Spreads the total of `forces` (N, at the ball centres `positions`, foot-fixed frame, order of
+/// [`fsr_positions`]: front-outer, front-inner, rear-inner, rear-outer) over the same four points
+/// bilinearly at their centre of pressure: the sum and the CoP stay, the split is smooth.
+fn bilinear_split(positions: &[[f64; 3]; 4], forces: &[f64; 4]) -> [f64; 4] {
+    let total: f64 = forces.iter().sum();
+    if total <= 0.0 {
+        return [0.0; 4];
+    }
+    let cop = |axis: usize| {
+        forces
+            .iter()
+            .zip(positions)
+            .map(|(f, p)| f * p[axis])
+            .sum::<f64>()
+            / total
+    };
+    let (cx, cy) = (cop(0), cop(1));
+    let (front, rear) = (positions[0][0], positions[2][0]);
+    let (outer, inner) = (positions[0][1], positions[1][1]);
+    let wf = ((cx - rear) / (front - rear)).clamp(0.0, 1.0);
+    let wo = ((cy - inner) / (outer - inner)).clamp(0.0, 1.0);
+    [
+        total * wf * wo,
+        total * wf * (1.0 - wo),
+        total * (1.0 - wf) * (1.0 - wo),
+        total * (1.0 - wf) * wo,
+    ]
+}
+
+impl Backend for Simulator {
+    fn write_targets(&mut self, targets: &Joints<f64>, period_s: f64) -> Result<(), BackendError> {
+        self.period_s = period_s;
+        Ok(self.step_period(targets)?)
+    }
+
+    fn read_sensors(&mut self) -> Result<SensorFrame, BackendError> {
+        Ok(self.sensors())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bilinear_split_keeps_sum_and_centre_of_pressure() {
+        let p = [
+            [0.045, 0.038, 0.0],
+            [0.045, -0.016, 0.0],
+            [-0.047, -0.016, 0.0],
+            [-0.047, 0.038, 0.0],
+        ];
+        let f = [12.0, 0.0, 3.0, 0.5];
+        let s = bilinear_split(&p, &f);
+        let total: f64 = f.iter().sum();
+        assert!((s.iter().sum::<f64>() - total).abs() < 1e-12);
+        for axis in 0..2 {
+            let cop =
+                |g: &[f64; 4]| g.iter().zip(&p).map(|(f, q)| f * q[axis]).sum::<f64>() / total;
+            assert!((cop(&s) - cop(&f)).abs() < 1e-12);
+        }
+        assert_eq!(bilinear_split(&p, &[0.0; 4]), [0.0; 4]);
+    }
+}
