@@ -216,6 +216,14 @@ impl Config {
         positive("zmp_control.leak_time_s", self.zmp_control.leak_time_s)?;
         non_negative("zmp_control.kf_per_kg", self.zmp_control.kf_per_kg)?;
         non_negative("zmp_control.bound_m", self.zmp_control.bound_m)?;
+        if !(self.zmp_control.cp_horizon_s >= self.control.dt
+            && self.zmp_control.cp_horizon_s <= 1.0)
+        {
+            return Err((
+                "zmp_control.cp_horizon_s",
+                "must be between control.dt and 1 s".into(),
+            ));
+        }
         let l = &self.limits;
         non_negative("limits.max_forward", l.max_forward)?;
         positive("limits.min_side", l.min_side)?;

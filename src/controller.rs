@@ -18,7 +18,7 @@ use crate::config::Config;
 use crate::model::leg_ik::Reach;
 use crate::model::{BodyTarget, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver};
 use crate::walking::command::Command;
-use crate::walking::cp_control::{Correction, ZmpController, desired_zmp};
+use crate::walking::cp_control::{Correction, ZmpController, desired_zmp, target_ahead};
 use crate::walking::events::{Events, Outcome, WalkEvent};
 use crate::walking::feasibility::{Limits, ZmpRegion};
 use crate::walking::geometry::{Pose2, Rect};
@@ -51,12 +51,23 @@ pub enum ControllerError {
     PostureUnreachable,
 }
 
+/// Whether the CP stabilizer runs (SPEC §3.9), for the paper's comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Stabilizer {
+    /// CP tracking and the ZMP controller correct the COM.
+    #[default]
+    Cp,
+    /// The nominal MWPG COM goes straight to the IK (p_d is still computed and reported).
+    None,
+}
+
 /// What a run sets beside the configuration (a scenario's choices, command-line flags).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Setup {
     pub first_swing: Side,
     pub region: ZmpRegion,
     pub reference: ReferenceMode,
+    pub stabilizer: Stabilizer,
 }
 
 impl Setup {
@@ -67,6 +78,7 @@ impl Setup {
             first_swing: config.gait.first_swing,
             region: config.region,
             reference: config.gait.reference,
+            stabilizer: Stabilizer::Cp,
         }
     }
 }
@@ -156,6 +168,8 @@ pub struct Controller {
     dt_s: f64,
     torso_pitch: f64,
     region: ZmpRegion,
+    stabilizer: Stabilizer,
+    cp_horizon_s: f64,
     torso_guess: Vector3<f64>,
     clipping: bool,
     ik_clamped: [bool; 2],
@@ -225,6 +239,8 @@ impl Controller {
             dt_s: config.control.dt,
             torso_pitch: config.posture.torso_pitch,
             region: setup.region,
+            stabilizer: setup.stabilizer,
+            cp_horizon_s: config.zmp_control.cp_horizon_s.max(config.control.dt),
             torso_guess,
             clipping: false,
             ik_clamped: [false; 2],
@@ -310,7 +326,15 @@ impl Controller {
         let nominal = self.walker.nominal();
         // ξ_t = ξ_ref(t + ΔT): the walker is now at t + ΔT.
         let cp_target = nominal.reference_cp;
-        let raw = desired_zmp(cp_target, measurement.cp, self.lipm.tc(), self.dt_s);
+        let tc = self.lipm.tc();
+        let horizon = self.cp_horizon_s;
+        let ahead = target_ahead(
+            cp_target,
+            nominal.reference_cp_rate,
+            tc,
+            horizon - self.dt_s,
+        );
+        let raw = desired_zmp(ahead, measurement.cp, tc, horizon);
         let polygon = self.walker.support_polygon();
         let clipped = polygon.clip(raw);
         let by = ((clipped[0] - raw[0]).powi(2) + (clipped[1] - raw[1]).powi(2)).sqrt();
@@ -323,7 +347,8 @@ impl Controller {
         }
         self.clipping = is_clipping;
         let was_bounded = self.zmp_control.correction().bounded;
-        let correction = if self.walker.phase() == PhaseKind::Standing && !request.walk {
+        let standing = self.walker.phase() == PhaseKind::Standing && !request.walk;
+        let correction = if standing || self.stabilizer == Stabilizer::None {
             self.zmp_control.reset();
             self.zmp_control.correction()
         } else {

@@ -13,10 +13,12 @@ pub mod app;
 pub mod backend;
 pub mod config;
 pub mod controller;
+pub mod estimation;
 pub mod model;
 pub mod scenario;
 pub mod sensors;
 pub mod side;
+pub mod viz;
 pub mod walking;
 
 pub use side::Side;

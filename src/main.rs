@@ -42,6 +42,18 @@ impl From<Reference> for ReferenceMode {
     }
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendKind {
+    /// The rapier3d simulation.
+    Sim,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum StabilizerKind {
+    Cp,
+    None,
+}
+
 #[derive(Subcommand)]
 enum Commands {
     /// Run the walking method on the ideal LIPM for a scenario and print its manipulations and
@@ -56,6 +68,33 @@ enum Commands {
         /// Reference CP; the configuration's if not given.
         #[arg(long, value_enum)]
         reference: Option<Reference>,
+    },
+    /// Run a scenario in closed loop on a backend (today: the simulator, headless).
+    Run {
+        /// The robot: `sim` (rapier3d).
+        #[arg(long, value_enum, default_value = "sim")]
+        backend: BackendKind,
+        /// Scenario file (TOML).
+        #[arg(long)]
+        scenario: PathBuf,
+        /// No viewer (the only mode so far; the flag is accepted for scripts).
+        #[arg(long)]
+        headless: bool,
+        /// Save the recording (.rrd) here.
+        #[arg(long)]
+        save: Option<PathBuf>,
+        /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
+        #[arg(long, value_enum, default_value = "cp")]
+        stabilizer: StabilizerKind,
+        /// Reference CP; the configuration's if not given.
+        #[arg(long, value_enum)]
+        reference: Option<Reference>,
+        /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
+        #[arg(long)]
+        use_truth: bool,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Time the controller tick (steady walking, and Algorithm 1 at full N).
     Bench {
@@ -103,6 +142,63 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "{} steps, standing again at {:.3} s",
                     report.steps, report.duration
                 );
+            }
+        }
+        Commands::Run {
+            backend: BackendKind::Sim,
+            scenario,
+            headless: _,
+            save,
+            stabilizer,
+            reference,
+            use_truth,
+            json,
+        } => {
+            let scenario = Scenario::from_file(&scenario)?;
+            let options = capwalk::app::run::RunOptions {
+                stabilizer: match stabilizer {
+                    StabilizerKind::Cp => capwalk::controller::Stabilizer::Cp,
+                    StabilizerKind::None => capwalk::controller::Stabilizer::None,
+                },
+                reference: reference.map_or(config.gait.reference, ReferenceMode::from),
+                sim: capwalk::backend::sim::SimParams::default(),
+                save,
+                use_truth,
+            };
+            let summary = capwalk::app::run::run_sim(&config, &scenario, &options, |_, _, _| {})?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&summary).context("writing JSON")?
+                );
+            } else {
+                let worst = summary
+                    .landings
+                    .iter()
+                    .map(|l| l.error_m)
+                    .fold(0.0, f64::max);
+                println!(
+                    "{}: {} steps in {:.2} s ({:.1}× real time); CP error RMS {:.1} mm, max {:.1} mm; \
+                     ZMP in region {:.0} % of single support; support foot FSR unloaded on {} of {} \
+                     ticks; worst landing error {:.1} mm; COM estimate error RMS {:.1} mm",
+                    summary.scenario,
+                    summary.steps,
+                    summary.duration_s,
+                    summary.real_time_factor,
+                    1e3 * summary.cp_error_rms_m,
+                    1e3 * summary.cp_error_max_m,
+                    100.0 * summary.zmp_in_region_share,
+                    summary.support_unloaded_ticks,
+                    summary.single_support_ticks,
+                    1e3 * worst,
+                    1e3 * summary.com_estimate_error_rms_m,
+                );
+            }
+            if let Some((t, reason)) = &summary.fall {
+                anyhow::bail!("the robot fell at {t:.2} s: {reason}");
+            }
+            if !summary.finished {
+                anyhow::bail!("the scenario did not end within its max_duration");
             }
         }
         Commands::Bench { json, ticks } => {

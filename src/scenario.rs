@@ -21,6 +21,11 @@
 //! [[command]]
 //! time = 4.0                 # at 4 s after the start
 //! c = [...]
+//!
+//! [[push]]                   # an impulse on the torso (simulator), N·s, world x and y
+//! step = 4                   # same triggers as commands
+//! into_single_support = 0.1
+//! impulse = [0.0, 0.5]
 //! ```
 //! A malformed file fails with its path, line and reason.
 
@@ -69,6 +74,15 @@ pub struct ScriptedCommand {
     pub line: usize,
 }
 
+/// A scripted push on the torso.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptedPush {
+    pub trigger: Trigger,
+    /// Impulse, world x and y, N·s.
+    pub impulse: [f64; 2],
+    pub line: usize,
+}
+
 /// A whole scenario, SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
@@ -77,6 +91,7 @@ pub struct Scenario {
     pub region: ZmpRegion,
     pub initial: Command,
     pub commands: Vec<ScriptedCommand>,
+    pub pushes: Vec<ScriptedPush>,
     /// Request standing once this step has landed.
     pub stop_after_step: Option<u32>,
     /// Longest the run may last, s (a safety net for scripted runs).
@@ -97,6 +112,8 @@ struct RawScenario {
     max_duration: f64,
     #[serde(default)]
     command: Vec<toml::Spanned<RawCommand>>,
+    #[serde(default)]
+    push: Vec<toml::Spanned<RawPush>>,
 }
 
 fn default_max_duration() -> f64 {
@@ -108,6 +125,34 @@ fn default_max_duration() -> f64 {
 enum RawRegion {
     Named(String),
     Bounds(ZmpRegion),
+}
+
+/// The trigger fields an entry may carry (serde cannot flatten them under deny_unknown_fields).
+struct RawTrigger {
+    after_step: Option<u32>,
+    step: Option<u32>,
+    into_single_support: Option<f64>,
+    time: Option<f64>,
+}
+
+impl RawTrigger {
+    fn trigger(&self) -> Result<Trigger, String> {
+        match (
+            self.after_step,
+            self.step,
+            self.into_single_support,
+            self.time,
+        ) {
+            (Some(k), None, None, None) => Ok(Trigger::AfterStep(k)),
+            (None, Some(step), Some(seconds), None) if seconds.is_finite() && seconds >= 0.0 => {
+                Ok(Trigger::IntoSingleSupport { step, seconds })
+            }
+            (None, None, None, Some(t)) if t.is_finite() && t >= 0.0 => Ok(Trigger::Time(t)),
+            _ => Err("needs exactly one trigger: `after_step = k`, \
+                      `step = k` with `into_single_support = s` (s ≥ 0), or `time = t` (t ≥ 0)"
+                .into()),
+        }
+    }
 }
 
 #[derive(Deserialize)]
@@ -122,6 +167,20 @@ struct RawCommand {
     #[serde(default)]
     time: Option<f64>,
     c: [f64; 10],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPush {
+    #[serde(default)]
+    after_step: Option<u32>,
+    #[serde(default)]
+    step: Option<u32>,
+    #[serde(default)]
+    into_single_support: Option<f64>,
+    #[serde(default)]
+    time: Option<f64>,
+    impulse: [f64; 2],
 }
 
 /// Line number (from 1) of a byte offset.
@@ -203,23 +262,14 @@ impl Scenario {
         for entry in raw.command {
             let line = line_of(text, entry.span().start);
             let c = entry.into_inner();
-            let trigger = match (c.after_step, c.step, c.into_single_support, c.time) {
-                (Some(k), None, None, None) => Trigger::AfterStep(k),
-                (None, Some(step), Some(seconds), None)
-                    if seconds.is_finite() && seconds >= 0.0 =>
-                {
-                    Trigger::IntoSingleSupport { step, seconds }
-                }
-                (None, None, None, Some(t)) if t.is_finite() && t >= 0.0 => Trigger::Time(t),
-                _ => {
-                    return Err(invalid(
-                        line,
-                        "a command needs exactly one trigger: `after_step = k`, \
-                         `step = k` with `into_single_support = s` (s ≥ 0), or `time = t` (t ≥ 0)"
-                            .into(),
-                    ));
-                }
-            };
+            let trigger = RawTrigger {
+                after_step: c.after_step,
+                step: c.step,
+                into_single_support: c.into_single_support,
+                time: c.time,
+            }
+            .trigger()
+            .map_err(|r| invalid(line, format!("a command {r}")))?;
             let command = to_si(c.c);
             check_command(&command).map_err(|r| invalid(line, r))?;
             commands.push(ScriptedCommand {
@@ -228,8 +278,33 @@ impl Scenario {
                 line,
             });
         }
+        let mut pushes = Vec::with_capacity(raw.push.len());
+        for entry in raw.push {
+            let line = line_of(text, entry.span().start);
+            let p = entry.into_inner();
+            let trigger = RawTrigger {
+                after_step: p.after_step,
+                step: p.step,
+                into_single_support: p.into_single_support,
+                time: p.time,
+            }
+            .trigger()
+            .map_err(|r| invalid(line, format!("a push {r}")))?;
+            if !p.impulse.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
+                return Err(invalid(
+                    line,
+                    "a push impulse must be finite and within ±10 N·s".into(),
+                ));
+            }
+            pushes.push(ScriptedPush {
+                trigger,
+                impulse: p.impulse,
+                line,
+            });
+        }
         Ok(Scenario {
             name: raw.name,
+            pushes,
             first_swing: raw.first_swing,
             region,
             initial,
@@ -263,7 +338,25 @@ fn check_command(c: &Command) -> Result<(), String> {
 #[derive(Debug, Clone)]
 pub struct ScriptPlayer {
     fired: Vec<bool>,
+    pushes_fired: Vec<bool>,
     current: Command,
+}
+
+impl ScriptPlayer {
+    /// The pushes that come due at `progress` (each fires once), summed, N·s.
+    pub fn pushes_at(&mut self, scenario: &Scenario, progress: &Progress) -> Option<[f64; 2]> {
+        let mut total: Option<[f64; 2]> = None;
+        for (p, fired) in scenario.pushes.iter().zip(self.pushes_fired.iter_mut()) {
+            if *fired || !due(&p.trigger, progress) {
+                continue;
+            }
+            *fired = true;
+            let t = total.get_or_insert([0.0; 2]);
+            t[0] += p.impulse[0];
+            t[1] += p.impulse[1];
+        }
+        total
+    }
 }
 
 /// Where the walk is, as the script needs to know it.
@@ -283,6 +376,7 @@ impl ScriptPlayer {
     pub fn new(scenario: &Scenario) -> Self {
         Self {
             fired: vec![false; scenario.commands.len()],
+            pushes_fired: vec![false; scenario.pushes.len()],
             current: scenario.initial,
         }
     }

@@ -128,3 +128,156 @@ fn bad_parameters_are_named() {
     let err = Simulator::new(&model, params, 0.005).err().unwrap();
     assert!(err.to_string().contains("friction"), "{err}");
 }
+
+/// Runs a scenario on the simulator, saving the recording to `save`.
+fn run(
+    scenario: &capwalk::scenario::Scenario,
+    stabilizer: capwalk::controller::Stabilizer,
+    save: Option<std::path::PathBuf>,
+) -> capwalk::app::run::RunSummary {
+    let config = Config::default_config().unwrap();
+    let options = capwalk::app::run::RunOptions {
+        stabilizer,
+        reference: config.gait.reference,
+        sim: SimParams::default(),
+        save,
+        use_truth: false,
+    };
+    capwalk::app::run::run_sim(&config, scenario, &options, |_, _, _| {}).unwrap()
+}
+
+/// The entity paths in an .rrd file (reading it back as the viewer would).
+fn entity_paths(path: &std::path::Path) -> std::collections::BTreeSet<String> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut paths = std::collections::BTreeSet::new();
+    for msg in DecoderApp::decode_lazy(file) {
+        if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap()
+            && store.is_recording()
+        {
+            paths.insert(
+                Chunk::from_arrow_msg(&arrow)
+                    .unwrap()
+                    .entity_path()
+                    .to_string(),
+            );
+        }
+    }
+    paths
+}
+
+fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/scenarios")
+        .join(name);
+    capwalk::scenario::Scenario::from_file(&path).unwrap()
+}
+
+/// Regression bounds, not the issue's targets (see README "Simulator"): what the CP controller
+/// reaches today on scenario 1, with margin.
+#[test]
+fn paper_scenario_1_walks_without_a_fall_under_the_cp_controller() {
+    let dir = std::env::temp_dir().join(format!("capwalk-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("paper-1.rrd");
+    let s = run(
+        &scenario_file("paper-1.toml"),
+        capwalk::controller::Stabilizer::Cp,
+        Some(rrd.clone()),
+    );
+    println!("{s:?}");
+    assert!(s.fall.is_none(), "fell: {:?}", s.fall);
+    assert!(s.finished && s.steps >= 14);
+    assert!(s.cp_error_rms_m < 0.03, "CP error RMS {}", s.cp_error_rms_m);
+    assert!(
+        s.zmp_in_region_share > 0.5,
+        "ZMP in region {}",
+        s.zmp_in_region_share
+    );
+    let paths = entity_paths(&rrd);
+    for p in [
+        "/plots/cp/x/reference",
+        "/plots/cp/y/measured",
+        "/plots/cp/error",
+        "/plots/zmp/x/desired",
+        "/plots/zmp/y/measured",
+        "/plots/mwpg/T",
+        "/plots/mwpg/lambda",
+        "/plots/robot/torso_height",
+        "/plots/robot/torso_tilt",
+        "/events",
+    ] {
+        assert!(paths.contains(p), "{p} missing from {paths:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
+    let text = r#"
+name = "push"
+units = "paper"
+first_swing = "right"
+region = "paper"
+initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]
+stop_after_step = 6
+max_duration = 10
+
+[[push]]
+time = 0.3
+impulse = [0.0, 3.0]
+"#;
+    let scenario =
+        capwalk::scenario::Scenario::from_toml_str(text, std::path::Path::new("push.toml"))
+            .unwrap();
+    let dir = std::env::temp_dir().join(format!("capwalk-push-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("push.rrd");
+    let s = run(
+        &scenario,
+        capwalk::controller::Stabilizer::Cp,
+        Some(rrd.clone()),
+    );
+    let (t, reason) = s
+        .fall
+        .clone()
+        .expect("a 3 N·s sideways push topples a 2.9 kg robot");
+    assert!(t > 0.3 && t < 3.0, "fall at {t} s ({reason})");
+    assert!(!s.finished);
+    let paths = entity_paths(&rrd);
+    assert!(paths.contains("/events") && paths.contains("/plots/robot/torso_tilt"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// SPEC/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
+/// (README "Simulator"): sideways towards the swing foot, during step 4's single support, the CP
+/// controller survives up to 1.8 N·s and the bare MWPG up to 1.5 N·s.
+#[test]
+fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
+    let text = r#"
+name = "push-1.7"
+units = "paper"
+first_swing = "right"
+region = "paper"
+initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]
+stop_after_step = 8
+max_duration = 20
+
+[[push]]
+step = 4
+into_single_support = 0.1
+impulse = [0.0, 1.7]
+"#;
+    let scenario =
+        capwalk::scenario::Scenario::from_toml_str(text, std::path::Path::new("push.toml"))
+            .unwrap();
+    let cp = run(&scenario, capwalk::controller::Stabilizer::Cp, None);
+    let none = run(&scenario, capwalk::controller::Stabilizer::None, None);
+    assert!(
+        cp.fall.is_none() && cp.finished,
+        "CP controller: {:?}",
+        cp.fall
+    );
+    assert!(none.fall.is_some(), "the bare MWPG survived a 1.7 N·s push");
+}

@@ -82,6 +82,7 @@ fn controller_for(name: &str, reference: ReferenceMode) -> (Scenario, Controller
         first_swing: scenario.first_swing,
         region: scenario.region,
         reference,
+        stabilizer: capwalk::controller::Stabilizer::Cp,
     };
     let controller = Controller::new(&config(), &setup).unwrap();
     (scenario, controller)

@@ -3,4 +3,5 @@
 
 pub mod bench;
 pub mod plan;
+pub mod run;
 pub mod script;

@@ -167,6 +167,7 @@ pub fn plan(
         first_swing: scenario.first_swing,
         region: scenario.region,
         reference,
+        stabilizer: crate::controller::Stabilizer::Cp,
     };
     let mut controller = Controller::new(config, &setup)?;
     let mut events = Vec::new();

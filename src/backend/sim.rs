@@ -204,6 +204,8 @@ pub struct Simulator {
     specific_force: Vector3<f64>,
     t_s: f64,
     sole_from_ankle_z: f64,
+    /// A push to apply at the next physics step, N·s.
+    pending_push: [f64; 2],
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
@@ -225,8 +227,9 @@ fn pose_to_na(p: &Pose) -> Isometry3<f64> {
 }
 
 impl Simulator {
-    /// The robot standing straight-legged (all joints at 0) with its soles on the ground, arms and
-    /// head at 0, ready to be ramped to a posture with [`Simulator::ramp_to`].
+    /// The robot standing straight-legged (all joints at 0) with its soles on the ground around the
+    /// world origin, arms and head at 0, ready to be ramped to a posture with
+    /// [`Simulator::ramp_to`].
     pub fn new(model: &RobotModel, params: SimParams, control_dt: f64) -> Result<Self, SimError> {
         params.validate(control_dt)?;
         let options = UrdfLoaderOptions {
@@ -243,9 +246,11 @@ impl Simulator {
         let zero = RobotModel::darwin_op().map_err(|e| SimError::Urdf(e.to_string()))?;
         let mut poses = zero.link_poses();
         zero.forward_kinematics(&Isometry3::identity(), &Joints::default(), &mut poses);
-        let sole_z = zero.sole_pose(Side::Left, &poses).translation.z;
-        let lift = -sole_z + FSR_PROTRUSION_M;
-        robot.append_transform(&Pose::from_translation(Vector::new(0.0, 0.0, lift as f32)));
+        // …and put the midpoint of the soles on the world origin, where the controller's plan
+        // has it, so that simulated and planned frames start as one.
+        let sole = zero.sole_pose(Side::Left, &poses).translation.vector;
+        let lift = Vector::new(-sole.x as f32, 0.0, (FSR_PROTRUSION_M - sole.z) as f32);
+        robot.append_transform(&Pose::from_translation(lift));
         if params.mass_scale != 1.0 {
             for link in &mut robot.links {
                 let props = link.body.mass_properties().local_mprops;
@@ -367,6 +372,7 @@ impl Simulator {
             specific_force: Vector3::new(0.0, 0.0, crate::walking::lipm::GRAVITY),
             t_s: 0.0,
             sole_from_ankle_z,
+            pending_push: [0.0; 2],
         };
         for id in JointId::ALL {
             sim.set_motor(id, 0.0);
@@ -456,7 +462,16 @@ impl Simulator {
                 self.goals[id] = goal;
                 self.set_motor(id, goal);
             }
+            let push = std::mem::take(&mut self.pending_push);
+            let pushing = push != [0.0; 2];
+            if pushing {
+                let f = Vector::new((push[0] / dt) as f32, (push[1] / dt) as f32, 0.0);
+                self.world.bodies[self.torso].add_force(f, true);
+            }
             self.world.step();
+            if pushing {
+                self.world.bodies[self.torso].reset_forces(true);
+            }
             self.t_s += dt;
             self.accumulate_fsr();
         }
@@ -526,10 +541,12 @@ impl Simulator {
         Ok(())
     }
 
-    /// An impulse on the torso, N·s (world x, y): a push.
+    /// An impulse on the torso, N·s (world x, y): a push. It acts as a force of impulse/dt during
+    /// the first physics step of the next period (a velocity change written straight into a
+    /// multibody link would be overwritten by the multibody's own state).
     pub fn push(&mut self, impulse: [f64; 2]) {
-        let i = Vector::new(impulse[0] as f32, impulse[1] as f32, 0.0);
-        self.world.bodies[self.torso].apply_impulse(i, true);
+        self.pending_push[0] += impulse[0];
+        self.pending_push[1] += impulse[1];
     }
 
     /// The sensors in raw units.

@@ -1,7 +1,15 @@
 //! CP tracking and the ZMP controller (SPEC §3.9, the paper's eq. 13–16).
 //!
-//! CP tracking: the ZMP that takes the measured CP ξ_c to the target ξ_t = ξ_ref(t + ΔT) in one
-//! period ΔT: p_d = (ξ_t − e^{ΔT/Tc}·ξ_c) / (1 − e^{ΔT/Tc}).
+//! CP tracking: the ZMP that takes the measured CP ξ_c to the target ξ_t = ξ_ref(t + h) in a
+//! horizon h: p_d = (ξ_t − e^{h/Tc}·ξ_c) / (1 − e^{h/Tc}). The paper uses h = ΔT (eq. 13–16): a
+//! deadbeat law whose CP gain is e^{ΔT/Tc}/(e^{ΔT/Tc} − 1) ≈ Tc/ΔT ≈ 28, so a 1 mm CP error asks
+//! the ZMP to move 2.8 cm. On a robot whose CP is estimated from 0.088° encoders and a 10-bit IMU
+//! that turns measurement noise into ZMP commands at the sole's edge and the simulated robot rocks
+//! until it falls. A longer horizon (config `zmp_control.cp_horizon_s`; the default, 0.4 s, was
+//! chosen in the simulator, see `assets/config/default.toml`) lowers the CP gain. When
+//! ξ_c is on the reference, p_d is the reference's own ZMP for every h. ξ_ref(t + h) is
+//! extrapolated from ξ_ref(t + ΔT) along the reference's pendulum motion (its implied ZMP
+//! p_ref = ξ_ref − Tc·ξ̇_ref held): [`target_ahead`].
 //!
 //! ZMP controller: a COM acceleration correction proportional to the ZMP error,
 //! ẍ_corr = −K_f·(m·g/Zc)·(p_d − p_c), integrated twice and added to the nominal COM.
@@ -23,6 +31,17 @@ pub fn desired_zmp(xi_target: [f64; 2], xi_measured: [f64; 2], tc: f64, dt_s: f6
     ]
 }
 
+/// ξ_ref `extra_s` later than `xi_ref`, following the reference's implied ZMP
+/// p_ref = ξ_ref − Tc·ξ̇_ref: ξ = p_ref + e^{extra/Tc}(ξ_ref − p_ref), m.
+#[must_use]
+pub fn target_ahead(xi_ref: [f64; 2], rate: [f64; 2], tc: f64, extra_s: f64) -> [f64; 2] {
+    let e = (extra_s / tc).exp();
+    [0, 1].map(|i| {
+        let p_ref = xi_ref[i] - tc * rate[i];
+        p_ref + e * (xi_ref[i] - p_ref)
+    })
+}
+
 /// Gains of the ZMP controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ZmpControlGains {
@@ -32,6 +51,8 @@ pub struct ZmpControlGains {
     pub leak_time_s: f64,
     /// Largest COM offset the correction may add, per axis, m.
     pub bound_m: f64,
+    /// CP tracking horizon h, s (≥ ΔT; ΔT is the paper's deadbeat law).
+    pub cp_horizon_s: f64,
 }
 
 /// What the correction did this period.
@@ -123,11 +144,28 @@ mod tests {
     }
 
     #[test]
+    fn on_the_reference_every_horizon_gives_the_reference_zmp() {
+        let (tc, dt) = (0.139, 0.005);
+        let (xi, rate) = ([0.02, -0.01], [0.3, -0.2]);
+        let p_ref = [xi[0] - tc * rate[0], xi[1] - tc * rate[1]];
+        // ξ_c one period behind on the reference: back-propagate ξ_ref by ΔT.
+        let xi_c = target_ahead(xi, rate, tc, -dt);
+        for h in [dt, 0.02, 0.05, 0.1] {
+            let p = desired_zmp(target_ahead(xi, rate, tc, h - dt), xi_c, tc, h);
+            assert!(
+                (p[0] - p_ref[0]).abs() < 1e-12 && (p[1] - p_ref[1]).abs() < 1e-12,
+                "h {h}"
+            );
+        }
+    }
+
+    #[test]
     fn a_zmp_ahead_of_the_measured_one_decelerates_the_com() {
         let gains = ZmpControlGains {
             kf_per_kg: 1.0,
             leak_time_s: 1.0,
             bound_m: 0.02,
+            cp_horizon_s: 0.05,
         };
         let mut c = ZmpController::new(gains, 2.9, 0.23);
         let out = c.update([0.01, -0.01], 0.005);
@@ -140,6 +178,7 @@ mod tests {
             kf_per_kg: 5.0,
             leak_time_s: 0.3,
             bound_m: 0.01,
+            cp_horizon_s: 0.05,
         };
         let mut c = ZmpController::new(gains, 2.9, 0.23);
         let mut bounded = false;

@@ -189,6 +189,8 @@ pub struct Nominal {
     pub zmp: [f64; 2],
     /// Reference CP ξ_ref, m.
     pub reference_cp: [f64; 2],
+    /// Its rate ξ̇_ref, m/s.
+    pub reference_cp_rate: [f64; 2],
     /// Modifiable ZMP p_m (single support; the nominal ZMP otherwise), m.
     pub modifiable_zmp: [f64; 2],
 }
@@ -457,6 +459,7 @@ impl Walker {
         let tc = self.params.lipm.tc();
         let v = pose.rotate(w.tc_velocity());
         let zmp = pose.transform_point(self.zmp_local());
+        let reference = self.reference_local();
         let p_m = match self.phase {
             Phase::Single { reference, .. } => pose.transform_point(reference.p_m),
             _ => zmp,
@@ -466,7 +469,8 @@ impl Walker {
             com_velocity: [v[0] / tc, v[1] / tc],
             cp: pose.transform_point(w.cp()),
             zmp,
-            reference_cp: pose.transform_point(self.reference_local().0),
+            reference_cp: pose.transform_point(reference.0),
+            reference_cp_rate: pose.rotate(reference.1),
             modifiable_zmp: p_m,
         }
     }

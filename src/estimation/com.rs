@@ -1,0 +1,178 @@
+//! Torso pose and COM from a foot on the ground, and the COM velocity filter (SPEC §3.12).
+//!
+//! **Anchoring on a foot.** Forward kinematics with the torso at the origin gives
+//! `torso_from_sole`. A loaded foot is taken flat on the ground at its foothold `(x, y, yaw)`,
+//! its origin at z = 0. The torso orientation is `Rz(ψ)·R_tilt`, `R_tilt = Ry(pitch)·Rx(roll)`
+//! from the IMU. ψ is chosen so that the foot's yaw (the heading of its x axis) equals the
+//! foothold's: with `v = R_tilt·R_torso_from_sole·x̂` the sole's x axis in the yaw-free torso
+//! frame and `φ = atan2(v_y, v_x)` its heading there, `ψ = foothold.yaw − φ` (exact for any
+//! tilt; with the torso upright it is `foothold yaw − yaw of the sole in the torso frame`).
+//! The position then puts the sole origin on the foothold:
+//! `p_torso = (x, y, 0) − R·p_torso_from_sole`. Where the IMU tilt and the kinematic tilt
+//! disagree (the foot not flat, or the tilt estimate off) the sole origin is still pinned to the
+//! foothold and the sole is not quite flat.
+//!
+//! **Velocity.** Finite difference of the COM estimate, through a first-order low-pass
+//! `v ← v + k·(v_raw − v)`, `k = dt/(τ + dt)`. A constant velocity is tracked without error once
+//! settled (time constant τ); a COM accelerating at `a` is seen late by about `τ + dt/2` (the
+//! filter plus the half period of the difference), i.e. a velocity error `a·(τ + dt/2)` and a CP
+//! error `Tc·a·(τ + dt/2)`: about 3.1 mm per m/s² with τ = 20 ms, Tc = 0.139 s, dt = 5 ms.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use crate::walking::geometry::{Pose2, wrap_angle};
+
+/// The torso pose in the world for a foot flat on the ground at `foothold`, and the torso yaw ψ
+/// (wrapped). See the module doc.
+#[must_use]
+pub fn world_from_torso_on_foot(
+    tilt: &UnitQuaternion<f64>,
+    torso_from_sole: &Isometry3<f64>,
+    foothold: &Pose2,
+) -> (Isometry3<f64>, f64) {
+    let v = tilt * (torso_from_sole.rotation * Vector3::x());
+    let phi = v.y.atan2(v.x);
+    let yaw = wrap_angle(wrap_angle(foothold.yaw) - phi);
+    let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * tilt;
+    let sole = Vector3::new(foothold.x, foothold.y, 0.0);
+    let position = sole - rotation * torso_from_sole.translation.vector;
+    (
+        Isometry3::from_parts(Translation3::from(position), rotation),
+        yaw,
+    )
+}
+
+/// Blends torso poses that share the tilt: positions by `weights`, yaws along the short way,
+/// orientation `Rz(ψ)·tilt`. `weights` ≥ 0 with a positive sum.
+#[must_use]
+pub fn blend_torso_poses(
+    tilt: &UnitQuaternion<f64>,
+    poses: &[(Isometry3<f64>, f64); 2],
+    weights: [f64; 2],
+) -> (Isometry3<f64>, f64) {
+    let sum = weights[0] + weights[1];
+    let w1 = weights[1] / sum;
+    let w0 = 1.0 - w1;
+    let position = poses[0].0.translation.vector * w0 + poses[1].0.translation.vector * w1;
+    let yaw = wrap_angle(poses[0].1 + w1 * wrap_angle(poses[1].1 - poses[0].1));
+    let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * tilt;
+    (
+        Isometry3::from_parts(Translation3::from(position), rotation),
+        yaw,
+    )
+}
+
+/// The ground pose `(x, y, heading of the x axis)` of a 3-D pose.
+#[must_use]
+pub fn ground_pose(world_from_frame: &Isometry3<f64>) -> Pose2 {
+    let t = world_from_frame.translation.vector;
+    let x = world_from_frame.rotation * Vector3::x();
+    Pose2::new(t.x, t.y, x.y.atan2(x.x))
+}
+
+/// The COM velocity: low-passed finite difference of the COM estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VelocityFilter {
+    last: Option<Vector3<f64>>,
+    velocity: Vector3<f64>,
+}
+
+impl VelocityFilter {
+    /// Feeds the COM estimate `com` after `dt_s` (≥ 0) and returns the filtered velocity. The raw
+    /// difference is bounded to `max_speed_mps` (a jump of the anchor is not a velocity);
+    /// `dt_s = 0` only replaces the reference point.
+    pub fn update(
+        &mut self,
+        com: Vector3<f64>,
+        dt_s: f64,
+        time_constant_s: f64,
+        max_speed_mps: f64,
+    ) -> Vector3<f64> {
+        if let Some(last) = self.last
+            && dt_s > 0.0
+        {
+            let mut raw = (com - last) / dt_s;
+            let speed = raw.norm();
+            if !speed.is_finite() {
+                raw = self.velocity;
+            } else if speed > max_speed_mps {
+                raw *= max_speed_mps / speed;
+            }
+            let k = dt_s / (time_constant_s + dt_s);
+            self.velocity += k * (raw - self.velocity);
+        }
+        self.last = Some(com);
+        self.velocity
+    }
+
+    /// Forgets the reference point, keeping the velocity: the next [`VelocityFilter::update`]
+    /// differentiates from there (used when the estimate jumps on purpose: touchdown after
+    /// flight).
+    pub fn rebase(&mut self, com: Vector3<f64>) {
+        self.last = Some(com);
+    }
+
+    /// The filtered velocity, m/s.
+    #[must_use]
+    pub fn velocity(&self) -> Vector3<f64> {
+        self.velocity
+    }
+
+    /// Back to rest, no reference point.
+    pub fn reset(&mut self) {
+        *self = Self::default();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn anchoring_puts_the_sole_on_its_foothold_with_its_yaw() {
+        let tilt = UnitQuaternion::from_euler_angles(0.1, -0.15, 0.0);
+        let torso_from_sole = Isometry3::from_parts(
+            Translation3::new(0.01, 0.037, -0.3),
+            UnitQuaternion::from_euler_angles(-0.1, 0.15, 0.3),
+        );
+        let foothold = Pose2::new(0.2, -0.1, 2.0);
+        let (world_from_torso, yaw) = world_from_torso_on_foot(&tilt, &torso_from_sole, &foothold);
+        let sole = world_from_torso * torso_from_sole;
+        let g = ground_pose(&sole);
+        assert!((g.x - 0.2).abs() < 1e-12 && (g.y + 0.1).abs() < 1e-12);
+        assert!(wrap_angle(g.yaw - 2.0).abs() < 1e-12);
+        assert!(sole.translation.z.abs() < 1e-12);
+        let (r, p, y) = world_from_torso.rotation.euler_angles();
+        assert!((r - 0.1).abs() < 1e-12 && (p + 0.15).abs() < 1e-12);
+        assert!(wrap_angle(y - yaw).abs() < 1e-12);
+    }
+
+    #[test]
+    fn blending_yaw_goes_the_short_way() {
+        let tilt = UnitQuaternion::identity();
+        let a = (Isometry3::translation(0.0, 0.0, 0.3), 3.1);
+        let b = (Isometry3::translation(0.1, 0.0, 0.3), -3.1);
+        let (pose, yaw) = blend_torso_poses(&tilt, &[a, b], [1.0, 1.0]);
+        assert!((pose.translation.x - 0.05).abs() < 1e-12);
+        assert!((yaw.abs() - std::f64::consts::PI).abs() < 1e-9);
+    }
+
+    #[test]
+    fn velocity_filter_tracks_a_ramp_and_bounds_jumps() {
+        let mut f = VelocityFilter::default();
+        let dt = 0.005;
+        for i in 0..200 {
+            f.update(
+                Vector3::new(0.1 * dt * f64::from(i), 0.0, 0.0),
+                dt,
+                0.02,
+                2.0,
+            );
+        }
+        assert!((f.velocity().x - 0.1).abs() < 1e-9);
+        let v = f.update(Vector3::new(1.0, 0.0, 0.0), dt, 0.02, 2.0);
+        assert!(v.x <= 0.1 + 0.2 * 2.0);
+        let v = f.update(Vector3::new(f64::INFINITY, 0.0, 0.0), dt, 0.02, 2.0);
+        assert!(v.iter().all(|c| c.is_finite()));
+    }
+}
