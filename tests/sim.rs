@@ -195,6 +195,22 @@ fn paper_scenario_1_walks_without_a_fall_under_the_cp_controller() {
         "ZMP in region {}",
         s.zmp_in_region_share
     );
+    // The targets that hold today: every foot lands within 1 cm of where the plan put it
+    // (relative to the support foot), and the COM estimate is within 1 cm RMS of the truth.
+    assert_eq!(s.landings.len(), 14);
+    for l in &s.landings {
+        assert!(
+            l.error_m < 0.01,
+            "step {} landed {} m off",
+            l.step,
+            l.error_m
+        );
+    }
+    assert!(
+        s.com_estimate_error_rms_m < 0.01,
+        "COM estimate error RMS {}",
+        s.com_estimate_error_rms_m
+    );
     let paths = entity_paths(&rrd);
     for p in [
         "/plots/cp/x/reference",
@@ -280,4 +296,23 @@ impulse = [0.0, 1.7]
         cp.fall
     );
     assert!(none.fall.is_some(), "the bare MWPG survived a 1.7 N·s push");
+}
+
+#[test]
+fn paper_scenario_2_walks_without_a_fall_in_the_reduced_region() {
+    let s = run(
+        &scenario_file("paper-2.toml"),
+        capwalk::controller::Stabilizer::Cp,
+        None,
+    );
+    assert!(s.fall.is_none(), "fell: {:?}", s.fall);
+    assert!(s.finished && s.steps >= 10);
+    for l in &s.landings {
+        assert!(
+            l.error_m < 0.01,
+            "step {} landed {} m off",
+            l.step,
+            l.error_m
+        );
+    }
 }

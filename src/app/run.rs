@@ -13,11 +13,13 @@ use crate::Side;
 use crate::backend::sim::{GroundTruth, SimError, SimParams, Simulator};
 use crate::config::Config;
 use crate::controller::{Controller, ControllerError, Measurement, Setup, Stabilizer, TickOutput};
+use crate::estimation::com::ground_pose;
 use crate::estimation::{Estimate, EstimationError, Estimator, EstimatorParams};
 use crate::model::{ModelError, RobotModel};
 use crate::scenario::{Progress, Scenario, ScriptPlayer};
 use crate::viz::{Frame, Recorder, VizError};
 use crate::walking::events::WalkEvent;
+use crate::walking::geometry::Pose2;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::reference_cp::ReferenceMode;
 use crate::walking::walker::PhaseKind;
@@ -59,9 +61,12 @@ pub enum RunError {
 pub struct LandingError {
     pub step: u32,
     pub foot: Side,
-    /// Horizontal distance between planned and real sole origin at the end of the next double
-    /// support, m.
+    /// Horizontal distance between where the plan put the foot relative to the support foot and
+    /// where it is relative to the real support foot, at the end of the next double support, m.
     pub error_m: f64,
+    /// Horizontal distance between planned and real sole origin in the world (accumulates the
+    /// slip of every earlier stance), m.
+    pub drift_m: f64,
 }
 
 /// What a run did (the test criteria of the simulator issue).
@@ -83,7 +88,8 @@ pub struct RunSummary {
     pub support_unloaded_ticks: u32,
     pub single_support_ticks: u32,
     pub landings: Vec<LandingError>,
-    /// ‖estimated − true COM‖ (horizontal) over the walk, m.
+    /// ‖estimated − true COM‖ (horizontal) over the walk, each relative to the more loaded foot
+    /// (the estimate stands on the planned feet, the truth on the real ones), m.
     pub com_estimate_error_rms_m: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
@@ -163,7 +169,7 @@ fn closed_loop(
     let mut pushes = ScriptPlayer::new(scenario);
     let mut stats = Stats::default();
     let mut landings = Vec::new();
-    let mut pending: Vec<(u32, Side, [f64; 2])> = Vec::new();
+    let mut pending: Vec<(u32, Side, Pose2, Pose2)> = Vec::new();
     let mut steps = 0;
     let mut fall = None;
     let mut finished = false;
@@ -204,11 +210,18 @@ fn closed_loop(
             stats.cp_sq += e.norm_squared();
             stats.cp_max = stats.cp_max.max(e.norm());
             stats.cp_n += 1;
-            let c = Vector2::new(
-                estimate.com[0] - truth.com[0],
-                estimate.com[1] - truth.com[1],
-            );
-            stats.com_sq += c.norm_squared();
+            // The estimate is anchored on the planned feet, the truth stands on the real ones:
+            // compare the COM relative to the more loaded foot in each.
+            let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
+                Side::Left
+            } else {
+                Side::Right
+            };
+            let est = estimate.feet[side.index()]
+                .inverse_transform_point([estimate.com[0], estimate.com[1]]);
+            let real = ground_pose(&truth.soles[side.index()])
+                .inverse_transform_point([truth.com[0], truth.com[1]]);
+            stats.com_sq += (est[0] - real[0]).powi(2) + (est[1] - real[1]).powi(2);
             stats.com_n += 1;
         }
         if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
@@ -227,19 +240,21 @@ fn closed_loop(
             } = *e
             {
                 steps = step;
-                pending.push((step, foot, [pose.x, pose.y]));
+                pending.push((step, foot, pose, out.footholds[foot.other().index()]));
             }
         }
         // A landing is judged once the foot has settled: at the end of the double support.
         if out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing {
-            for (step, foot, planned) in pending.drain(..) {
-                let real = truth.soles[foot.index()].translation.vector;
-                let error_m =
-                    ((real.x - planned[0]).powi(2) + (real.y - planned[1]).powi(2)).sqrt();
+            for (step, foot, planned, planned_support) in pending.drain(..) {
+                let real = ground_pose(&truth.soles[foot.index()]);
+                let real_support = ground_pose(&truth.soles[foot.other().index()]);
+                let rel_plan = planned_support.inverse().compose(&planned);
+                let rel_real = real_support.inverse().compose(&real);
                 landings.push(LandingError {
                     step,
                     foot,
-                    error_m,
+                    error_m: (rel_plan.x - rel_real.x).hypot(rel_plan.y - rel_real.y),
+                    drift_m: (planned.x - real.x).hypot(planned.y - real.y),
                 });
             }
         }
