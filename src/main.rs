@@ -92,6 +92,12 @@ enum Commands {
         /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
         #[arg(long)]
         use_truth: bool,
+        /// Friction coefficient of feet and ground (simulator; robustness studies).
+        #[arg(long)]
+        friction: Option<f64>,
+        /// Multiply every link's mass by this (simulator; robustness studies).
+        #[arg(long)]
+        mass_scale: Option<f64>,
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
@@ -152,8 +158,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             stabilizer,
             reference,
             use_truth,
+            friction,
+            mass_scale,
             json,
         } => {
+            let defaults = capwalk::backend::sim::SimParams::default();
+            let sim = capwalk::backend::sim::SimParams {
+                friction: friction.unwrap_or(defaults.friction),
+                mass_scale: mass_scale.unwrap_or(defaults.mass_scale),
+                ..defaults
+            };
             let scenario = Scenario::from_file(&scenario)?;
             let options = capwalk::app::run::RunOptions {
                 stabilizer: match stabilizer {
@@ -161,7 +175,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     StabilizerKind::None => capwalk::controller::Stabilizer::None,
                 },
                 reference: reference.map_or(config.gait.reference, ReferenceMode::from),
-                sim: capwalk::backend::sim::SimParams::default(),
+                sim,
                 save,
                 use_truth,
             };
@@ -203,8 +217,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Commands::Bench { json, ticks } => {
             let bench = capwalk::app::bench::tick_bench(&config, ticks, ticks / 10)?;
+            let sim = capwalk::app::bench::sim_bench(&config)?;
             if json {
-                println!("{}", serde_json::to_string(&bench).context("writing JSON")?);
+                let all = serde_json::json!({
+                    "tick_ns": bench.tick_ns,
+                    "tick_infeasible_ns": bench.tick_infeasible_ns,
+                    "bisection_iterations": bench.bisection_iterations,
+                    "sim_rtf": sim.sim_rtf,
+                    "sim_rtf_recording": sim.sim_rtf_recording,
+                    "physics_dt": sim.physics_dt,
+                    "solver_iterations": sim.solver_iterations,
+                });
+                println!("{all}");
             } else {
                 let show = |name: &str, s: &capwalk::app::bench::Stats| {
                     println!(
@@ -216,6 +240,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 show(
                     &format!("tick with Algorithm 1, N = {}", bench.bisection_iterations),
                     &bench.tick_infeasible_ns,
+                );
+                println!(
+                    "simulator, scenario 1 headless: {:.1}× real time, {:.1}× while recording \
+                     (physics {} ms, {} solver iterations)",
+                    sim.sim_rtf,
+                    sim.sim_rtf_recording,
+                    sim.physics_dt * 1e3,
+                    sim.solver_iterations
                 );
             }
         }

@@ -122,6 +122,16 @@ fn bad_parameters_are_named() {
     let err = Simulator::new(&model, params, 0.005).err().unwrap();
     assert!(err.to_string().contains("physics_dt"), "{err}");
     let params = SimParams {
+        mass_scale: 1.2,
+        ..SimParams::default()
+    };
+    let heavy = Simulator::new(&model, params, 0.005).unwrap();
+    assert!(
+        (heavy.mass() - 1.2 * model.total_mass()).abs() < 1e-3,
+        "{}",
+        heavy.mass()
+    );
+    let params = SimParams {
         friction: -1.0,
         ..SimParams::default()
     };
@@ -313,6 +323,84 @@ fn paper_scenario_2_walks_without_a_fall_in_the_reduced_region() {
             "step {} landed {} m off",
             l.step,
             l.error_m
+        );
+    }
+}
+
+/// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
+/// the ZMP controller alone towards a desired ZMP 1 cm ahead of (or behind) where it stands; the
+/// measured ZMP must move the same way.
+#[test]
+fn a_commanded_zmp_shift_moves_the_measured_zmp_the_same_way() {
+    use capwalk::estimation::{Estimator, EstimatorParams};
+    use capwalk::model::{BodyTarget, UpperBody, WholeBodySolver};
+    use capwalk::walking::cp_control::ZmpController;
+    use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+
+    let config = Config::default_config().unwrap();
+    let model = RobotModel::darwin_op().unwrap();
+    for shift in [0.01, -0.01] {
+        let mut body = WholeBodySolver::new(model.clone());
+        let upper = UpperBody::walk_ready();
+        let posture = body.standing_posture(
+            config.posture.torso_height,
+            config.posture.stance_width,
+            &upper,
+        );
+        let mut sim = Simulator::new(&model, SimParams::default(), config.control.dt).unwrap();
+        sim.ramp_to(&posture.solution.joints, 1.5, 1.0).unwrap();
+        let tc = (posture.com_height_m / GRAVITY).sqrt();
+        let mut estimator = Estimator::new(&model, tc, EstimatorParams::default()).unwrap();
+        let half = config.posture.stance_width / 2.0;
+        let feet = [
+            capwalk::walking::geometry::Pose2::new(0.0, half, 0.0),
+            capwalk::walking::geometry::Pose2::new(0.0, -half, 0.0),
+        ];
+        for _ in 0..50 {
+            sim.step_period(&posture.solution.joints).unwrap();
+            estimator.update(&sim.sensors(), &feet, config.control.dt);
+        }
+        let start = estimator.estimate().zmp.unwrap();
+        let desired = [start[0] + shift, start[1]];
+        let mut zmp_control =
+            ZmpController::new(config.zmp_control, model.total_mass(), posture.com_height_m);
+        let com0 = posture.solution.com_world;
+        let mut torso = posture.solution.world_from_torso.translation.vector;
+        let mut moved = 0.0;
+        let ticks = 40; // 0.2 s
+        for _ in 0..ticks {
+            let measured = estimator.estimate().zmp.unwrap();
+            let c = zmp_control.update(
+                [desired[0] - measured[0], desired[1] - measured[1]],
+                config.control.dt,
+            );
+            let sole = |s: f64| Isometry3::translation(0.0, s * half, 0.0);
+            let target = BodyTarget {
+                com_world: Vector3::new(com0.x + c.offset[0], com0.y + c.offset[1], com0.z),
+                torso_rotation: UnitQuaternion::identity(),
+                world_from_left_sole: sole(1.0),
+                world_from_right_sole: sole(-1.0),
+                upper_body: upper,
+            };
+            let solution = body.solve(&target, &torso);
+            torso = solution.world_from_torso.translation.vector;
+            sim.step_period(&solution.joints).unwrap();
+            let z = estimator
+                .update(&sim.sensors(), &feet, config.control.dt)
+                .zmp
+                .unwrap();
+            moved += (z[0] - start[0]) / f64::from(ticks);
+        }
+        println!(
+            "commanded ZMP shift {shift:+} m: measured ZMP moved {moved:+.4} m on average over 0.2 s"
+        );
+        assert!(
+            moved * shift > 0.0,
+            "shift {shift}: measured ZMP moved {moved}"
+        );
+        assert!(
+            moved.abs() > 0.1 * shift.abs(),
+            "shift {shift}: measured ZMP hardly moved ({moved})"
         );
     }
 }

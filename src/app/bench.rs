@@ -54,6 +54,51 @@ pub struct TickBench {
     pub bisection_iterations: u32,
 }
 
+/// The simulator's speed on the paper's scenario 1, headless.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SimBench {
+    /// Simulated seconds per wall-clock second, controller and estimation included.
+    pub sim_rtf: f64,
+    /// The same while recording to an `.rrd` file.
+    pub sim_rtf_recording: f64,
+    /// Physics step, s, and solver iterations.
+    pub physics_dt: f64,
+    pub solver_iterations: usize,
+}
+
+/// Runs scenario 1 on the simulator twice, without and with a recording (to a temporary file).
+pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
+    let scenario = crate::scenario::Scenario::from_toml_str(
+        include_str!("../../assets/scenarios/paper-1.toml"),
+        std::path::Path::new("assets/scenarios/paper-1.toml"),
+    )
+    .map_err(|e| BenchError::Run(e.to_string()))?;
+    let sim = crate::backend::sim::SimParams::default();
+    let mut options = super::run::RunOptions {
+        stabilizer: crate::controller::Stabilizer::Cp,
+        reference: config.gait.reference,
+        sim,
+        save: None,
+        use_truth: false,
+    };
+    let rtf = |options: &super::run::RunOptions| -> Result<f64, BenchError> {
+        let s = super::run::run_sim(config, &scenario, options, |_, _, _| {})
+            .map_err(|e| BenchError::Run(e.to_string()))?;
+        Ok(s.real_time_factor)
+    };
+    let sim_rtf = rtf(&options)?;
+    let path = std::env::temp_dir().join(format!("capwalk-bench-{}.rrd", std::process::id()));
+    options.save = Some(path.clone());
+    let sim_rtf_recording = rtf(&options);
+    let _ = std::fs::remove_file(&path);
+    Ok(SimBench {
+        sim_rtf,
+        sim_rtf_recording: sim_rtf_recording?,
+        physics_dt: sim.physics_dt,
+        solver_iterations: sim.solver_iterations,
+    })
+}
+
 /// Why the benchmark could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
@@ -63,6 +108,8 @@ pub enum BenchError {
     NotReached(&'static str),
     #[error("the infeasible-command tick did not run Algorithm 1 (outcome {0:?})")]
     NotInfeasible(Outcome),
+    #[error("simulator run: {0}")]
+    Run(String),
 }
 
 /// A forward walk of 4 cm steps.

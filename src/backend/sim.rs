@@ -239,8 +239,24 @@ impl Simulator {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
             ..Default::default()
         };
-        let (mut robot, raw) = UrdfRobot::from_str(DARWIN_OP_URDF, options, Path::new("."))
-            .map_err(|e| SimError::Urdf(e.to_string()))?;
+        let mut raw =
+            urdf_rs::read_from_string(DARWIN_OP_URDF).map_err(|e| SimError::Urdf(e.to_string()))?;
+        let k = params.mass_scale;
+        for link in &mut raw.links {
+            let i = &mut link.inertial;
+            i.mass.value *= k;
+            for v in [
+                &mut i.inertia.ixx,
+                &mut i.inertia.ixy,
+                &mut i.inertia.ixz,
+                &mut i.inertia.iyy,
+                &mut i.inertia.iyz,
+                &mut i.inertia.izz,
+            ] {
+                *v *= k;
+            }
+        }
+        let mut robot = UrdfRobot::from_robot(&raw, options, Path::new("."));
         // Straight legs: the soles are 0.3417 m below the torso origin; stand them on the ground
         // with the FSR balls touching.
         let zero = RobotModel::darwin_op().map_err(|e| SimError::Urdf(e.to_string()))?;
@@ -251,18 +267,6 @@ impl Simulator {
         let sole = zero.sole_pose(Side::Left, &poses).translation.vector;
         let lift = Vector::new(-sole.x as f32, 0.0, (FSR_PROTRUSION_M - sole.z) as f32);
         robot.append_transform(&Pose::from_translation(lift));
-        if params.mass_scale != 1.0 {
-            for link in &mut robot.links {
-                let props = link.body.mass_properties().local_mprops;
-                let scaled = MassProperties::with_principal_inertia_frame(
-                    props.local_com,
-                    props.inv_mass.recip() * params.mass_scale as f32,
-                    props.inv_principal_inertia.recip() * params.mass_scale as f32,
-                    props.principal_inertia_local_frame,
-                );
-                link.body.set_additional_mass_properties(scaled, false);
-            }
-        }
         let link_names: Vec<String> = robot
             .links
             .iter()
