@@ -125,7 +125,8 @@ fn bad_parameters_are_named() {
         mass_scale: 1.2,
         ..SimParams::default()
     };
-    let heavy = Simulator::new(&model, params, 0.005).unwrap();
+    let mut heavy = Simulator::new(&model, params, 0.005).unwrap();
+    heavy.step_period(&Joints::default()).unwrap(); // rapier computes masses on the first step
     assert!(
         (heavy.mass() - 1.2 * model.total_mass()).abs() < 1e-3,
         "{}",
@@ -402,5 +403,20 @@ fn a_commanded_zmp_shift_moves_the_measured_zmp_the_same_way() {
             moved.abs() > 0.1 * shift.abs(),
             "shift {shift}: measured ZMP hardly moved ({moved})"
         );
+    }
+}
+
+/// The limit walks: the longest forward step that stays up (8 cm; 10 cm falls), turning in
+/// place at 20° per step, and stepping sideways; no fall over 20 steps.
+#[test]
+fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
+    for name in ["forward-8.toml", "turn-in-place.toml", "sideways.toml"] {
+        let s = run(
+            &scenario_file(name),
+            capwalk::controller::Stabilizer::Cp,
+            None,
+        );
+        assert!(s.fall.is_none(), "{name}: fell: {:?}", s.fall);
+        assert!(s.finished && s.steps >= 20, "{name}: {} steps", s.steps);
     }
 }

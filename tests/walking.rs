@@ -157,8 +157,10 @@ fn integrate_by_ticks(lipm: &Lipm, plan: &ZmpPlan, w0: PlanarState) -> PlanarSta
     let mut t = 0.0;
     while t < plan.duration_s - 1e-15 {
         let mut end = (t + dt).min(plan.duration_s);
-        if t < plan.switch_s && end > plan.switch_s {
-            end = plan.switch_s;
+        for switch in [plan.switch_s, plan.p_switch_s] {
+            if t < switch && end > switch {
+                end = switch;
+            }
         }
         let zmp = plan.zmp_at(t);
         w = lipm.propagate_planar(w, zmp, end - t);
@@ -762,4 +764,36 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     }
     assert_eq!(reported, 1);
     assert_eq!(controller.output().phase, PhaseKind::Standing);
+}
+
+/// Turning from stepping in place needs the COM to move a fraction of a millimetre sagittally,
+/// from rest to rest: no constant P does that, so the sagittal axis falls back to a step function
+/// (regression: every turn from standing was "infeasible: previous command kept").
+#[test]
+fn turning_from_stepping_in_place_is_feasible() {
+    let lipm = lipm();
+    let limits = limits(ZmpRegion::PAPER);
+    let previous = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 0.0, 0.0, 7.4, 7.4, 0.0, 0.0]);
+    let mut turn = previous;
+    turn.placement.turn = [0.17, 0.17];
+    let d = DesiredStates::of(&lipm, &previous).unwrap();
+    let situation = Situation {
+        state: d.start_of_swing(&lipm, &previous, Side::Right),
+        swing: Side::Right,
+        elapsed_s: 0.0,
+    };
+    match decide(&lipm, &limits, &situation, &previous, &turn) {
+        Decision::AsCommanded { plan } => {
+            assert!(
+                plan.p_switch_s < plan.duration_s,
+                "a sagittal step function: {plan:?}"
+            );
+            let desired = DesiredStates::of(&lipm, &turn)
+                .unwrap()
+                .end_of_swing(Side::Right);
+            let landed = integrate_by_ticks(&lipm, &plan, situation.state);
+            assert!(landed.distance(&desired) < 1e-9);
+        }
+        other => panic!("turning in place should be feasible, got {other:?}"),
+    }
 }

@@ -63,6 +63,8 @@ pub enum PlanEvent {
         reason: &'static str,
         remaining_before: f64,
         P: f64,
+        /// Sagittal switch time (= T for the paper's constant P), s.
+        Psw: f64,
         Q: f64,
         T: f64,
         Tsw: f64,
@@ -128,6 +130,7 @@ impl PlanEvent {
                 reason: m.reason.name(),
                 remaining_before: m.remaining_before_s,
                 P: m.plan.p,
+                Psw: m.plan.p_switch_s,
                 Q: m.plan.q,
                 T: m.plan.duration_s,
                 Tsw: m.plan.switch_s,

@@ -615,7 +615,7 @@ impl Simulator {
         }
     }
 
-    /// Total mass of the simulated bodies, kg.
+    /// Total mass of the simulated bodies, kg (rapier computes it on the first physics step).
     #[must_use]
     pub fn mass(&self) -> f64 {
         self.bodies

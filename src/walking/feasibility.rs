@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::command::{Command, Placement};
 use super::desired_state::DesiredStates;
 use super::lipm::{Lipm, PlanarState};
-use super::manipulation::{ZmpPlan, manipulate};
+use super::manipulation::{StepFunction, ZmpPlan, manipulate};
 use crate::Side;
 
 /// Slack on the region's borders, m: a plan exactly on a border is inside.
@@ -50,13 +50,17 @@ impl ZmpRegion {
             && outward <= self.q_max + REGION_TOLERANCE_M
     }
 
-    /// Whether every ZMP value a plan uses (P, Q and −Q) lies in the region.
+    /// Whether every ZMP value a plan uses (P, Q and −Q, and −P for a sagittal step function)
+    /// lies in the region. The region is a rectangle, so the axes are checked apart.
     #[must_use]
     pub fn contains_plan(&self, support: Side, plan: &ZmpPlan) -> bool {
-        let uses_second = plan.switch_s < plan.duration_s;
-        let uses_first = plan.switch_s > 0.0;
-        (!uses_first || self.contains(support, plan.p, plan.q))
-            && (!uses_second || self.contains(support, plan.p, -plan.q))
+        let used = |f: StepFunction| {
+            let first = (f.switch_s > 0.0).then_some(f.centre + f.amplitude);
+            let second = (f.switch_s < f.duration_s).then_some(f.centre - f.amplitude);
+            [first, second].into_iter().flatten()
+        };
+        used(plan.sagittal()).all(|p| self.contains(support, p, 0.0))
+            && used(plan.lateral()).all(|q| self.contains(support, 0.0, q))
     }
 
     /// The corners of the region in the frame of `support`, counter-clockwise, m.

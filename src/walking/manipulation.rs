@@ -4,9 +4,9 @@
 //! - sagittal: one constant ZMP `P` held for the remaining time `T`. The quantity (x − P)² − v²
 //!   (v = Tc·ẋ) is conserved, so P = (xd² − x0² − vd² + v0²) / (2(xd − x0)) and
 //!   T = Tc·ln((ξd − P)/(ξ0 − P)). T is an output: a change in mid-step lengthens or shortens it.
-//!   When xd ≈ x0 the formula degenerates; then T keeps the commanded remaining time and
-//!   P = (ξd − E·ξ0)/(1 − E), E = e^{T/Tc} (which is 0 when stepping in place), provided the
-//!   conserved quantity agrees (v0² ≈ vd²).
+//!   When xd ≈ x0 the formula degenerates (and is ill-conditioned near it: stepping or turning
+//!   in place); then T keeps the commanded remaining time and P = (ξd − E·ξ0)/(1 − E),
+//!   E = e^{T/Tc} (0 when stepping in place), provided the conserved quantity agrees.
 //! - lateral: a step function, q = Q for 0 ≤ t < Tsw and q = −Q for Tsw ≤ t < T. With
 //!   E = e^{T/Tc} and z = e^{(T−Tsw)/Tc}: ξd − E·ξ0 = Q(2z − 1 − E) and ηd − η0/E = Q(2/z − 1 − 1/E).
 //!   Eliminating Q: 2b·z² + (a(1 + 1/E) − b(1 + E))·z − 2a = 0 with a = ξd − E·ξ0, b = ηd − η0/E.
@@ -65,10 +65,20 @@ impl StepFunction {
 }
 
 /// The ZMP functions of one single support in the support foot's frame (the paper's P, Q, T, Tsw).
+///
+/// The paper's sagittal ZMP is one constant P. A constant ZMP cannot take a COM from rest to rest
+/// somewhere else (turning in place asks for exactly that: the periodic turning gait's sagittal
+/// state differs from the in-place one by a fraction of a millimetre, both at rest), so when the
+/// constant has no solution the sagittal axis uses the lateral kind of step function, P then −P
+/// switching at `p_switch_s`, over the commanded remaining time (an extension, README).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ZmpPlan {
-    /// Sagittal ZMP `P`, m, held for the whole remaining time.
+    /// Sagittal ZMP `P`, m: held for the whole remaining time (the paper), or until `p_switch_s`
+    /// and then −P.
     pub p: f64,
+    /// Time of the sagittal switch from the manipulation instant, s (= `duration_s` for the
+    /// paper's constant P).
+    pub p_switch_s: f64,
     /// Lateral ZMP amplitude `Q`, m (y left): `Q` first, then `−Q`.
     pub q: f64,
     /// Remaining single-support time `T`, s.
@@ -81,7 +91,12 @@ impl ZmpPlan {
     /// The sagittal function.
     #[must_use]
     pub fn sagittal(&self) -> StepFunction {
-        StepFunction::constant(self.p, self.duration_s)
+        StepFunction {
+            centre: 0.0,
+            amplitude: self.p,
+            switch_s: self.p_switch_s,
+            duration_s: self.duration_s,
+        }
     }
 
     /// The lateral function.
@@ -98,7 +113,7 @@ impl ZmpPlan {
     /// The ZMP `[x, y]` at `t_s` after the manipulation instant, m.
     #[must_use]
     pub fn zmp_at(&self, t_s: f64) -> [f64; 2] {
-        [self.p, self.lateral().at(t_s)]
+        [self.sagittal().at(t_s), self.lateral().at(t_s)]
     }
 
     /// The nominal state `t_s` after the manipulation instant, from `w0` there (exact).
@@ -112,7 +127,11 @@ impl ZmpPlan {
 }
 
 /// Sagittal manipulation: `(P, T)` from `w0` to `wd`, or `None` if there is none with `T > 0`.
-/// `commanded_remaining_s` is used for T in the degenerate case xd ≈ x0.
+///
+/// The closed form is tried first. When it has no answer or does not land (xd ≈ x0, where it is
+/// 0/0 and ill-conditioned: stepping or turning in place, whose sagittal states are millimetres),
+/// T keeps `commanded_remaining_s` and P = (ξd − E·ξ0)/(1 − E), which lands exactly when the
+/// conserved quantity agrees. Either candidate is used only if it lands on `wd`.
 #[must_use]
 pub fn solve_sagittal(
     lipm: &Lipm,
@@ -120,24 +139,33 @@ pub fn solve_sagittal(
     wd: AxisState,
     commanded_remaining_s: f64,
 ) -> Option<(f64, f64)> {
+    let lands = |p: f64, t: f64| {
+        p.is_finite()
+            && t.is_finite()
+            && t > 0.0
+            && StepFunction::constant(p, t)
+                .propagate(lipm, w0, t)
+                .distance(wd)
+                < LANDING_TOLERANCE_M
+    };
     let dx = wd.x - w0.x;
-    let (p, t) = if dx.abs() < DEGENERATE_DX_M {
-        let t = commanded_remaining_s;
-        if t <= 0.0 {
-            return None;
-        }
-        let e = lipm.growth(t);
-        ((wd.cp() - e * w0.cp()) / (1.0 - e), t)
-    } else {
+    if dx.abs() >= DEGENERATE_DX_M {
         let p = (wd.x * wd.x - w0.x * w0.x - wd.v * wd.v + w0.v * w0.v) / (2.0 * dx);
         let ratio = (wd.cp() - p) / (w0.cp() - p);
-        if !(ratio.is_finite() && ratio > 1.0) {
-            return None;
+        if ratio.is_finite() && ratio > 1.0 {
+            let t = lipm.tc() * ratio.ln();
+            if lands(p, t) {
+                return Some((p, t));
+            }
         }
-        (p, lipm.tc() * ratio.ln())
-    };
-    let lands = StepFunction::constant(p, t).propagate(lipm, w0, t);
-    (p.is_finite() && t > 0.0 && lands.distance(wd) < LANDING_TOLERANCE_M).then_some((p, t))
+    }
+    let t = commanded_remaining_s;
+    if t.is_nan() || t <= 0.0 {
+        return None;
+    }
+    let e = lipm.growth(t);
+    let p = (wd.cp() - e * w0.cp()) / (1.0 - e);
+    lands(p, t).then_some((p, t))
 }
 
 /// A step function of fixed `duration_s` around `centre` (amplitude `+A` then `−A`) that takes the
@@ -215,7 +243,8 @@ fn amplitude_for(a: f64, b: f64, e: f64, z: f64) -> Option<f64> {
     q.is_finite().then_some(q)
 }
 
-/// The whole manipulation: sagittal first (it fixes T), then lateral with that T.
+/// The whole manipulation: sagittal first (it fixes T), then lateral with that T. When no constant
+/// P exists the sagittal axis takes a step function over the commanded remaining time.
 #[must_use]
 pub fn manipulate(
     lipm: &Lipm,
@@ -223,10 +252,18 @@ pub fn manipulate(
     wd: PlanarState,
     commanded_remaining_s: f64,
 ) -> Option<ZmpPlan> {
-    let (p, duration_s) = solve_sagittal(lipm, w0.x, wd.x, commanded_remaining_s)?;
+    let (p, p_switch_s, duration_s) = match solve_sagittal(lipm, w0.x, wd.x, commanded_remaining_s)
+    {
+        Some((p, t)) => (p, t, t),
+        None => {
+            let f = solve_step_function(lipm, w0.x, wd.x, 0.0, commanded_remaining_s)?;
+            (f.amplitude, f.switch_s, commanded_remaining_s)
+        }
+    };
     let lateral = solve_step_function(lipm, w0.y, wd.y, 0.0, duration_s)?;
     Some(ZmpPlan {
         p,
+        p_switch_s,
         q: lateral.amplitude,
         duration_s,
         switch_s: lateral.switch_s,

@@ -786,6 +786,7 @@ impl Walker {
         self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
         let plan = ZmpPlan {
             p: 0.0,
+            p_switch_s: self.applied.timing.ss(swing),
             q: 0.0,
             duration_s: self.applied.timing.ss(swing),
             switch_s: 0.5 * self.applied.timing.ss(swing),
@@ -895,6 +896,7 @@ impl Walker {
         let t = previous.timing.ss(situation.swing);
         let plan = ZmpPlan {
             p: 0.0,
+            p_switch_s: t,
             q: 0.0,
             duration_s: t,
             switch_s: 0.5 * t,
