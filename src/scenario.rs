@@ -111,9 +111,9 @@ struct RawScenario {
     #[serde(default = "default_max_duration")]
     max_duration: f64,
     #[serde(default)]
-    command: Vec<toml::Spanned<RawCommand>>,
+    command: Vec<toml::Spanned<RawEntry>>,
     #[serde(default)]
-    push: Vec<toml::Spanned<RawPush>>,
+    push: Vec<toml::Spanned<RawEntry>>,
 }
 
 fn default_max_duration() -> f64 {
@@ -127,15 +127,27 @@ enum RawRegion {
     Bounds(ZmpRegion),
 }
 
-/// The trigger fields an entry may carry (serde cannot flatten them under deny_unknown_fields).
-struct RawTrigger {
+/// A `[[command]]` or `[[push]]` entry: one trigger and its payload.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEntry {
+    #[serde(default)]
     after_step: Option<u32>,
+    #[serde(default)]
     step: Option<u32>,
+    #[serde(default)]
     into_single_support: Option<f64>,
+    #[serde(default)]
     time: Option<f64>,
+    /// The command (`[[command]]`).
+    #[serde(default)]
+    c: Option<[f64; 10]>,
+    /// The impulse, N·s (`[[push]]`).
+    #[serde(default)]
+    impulse: Option<[f64; 2]>,
 }
 
-impl RawTrigger {
+impl RawEntry {
     fn trigger(&self) -> Result<Trigger, String> {
         match (
             self.after_step,
@@ -153,34 +165,6 @@ impl RawTrigger {
                 .into()),
         }
     }
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawCommand {
-    #[serde(default)]
-    after_step: Option<u32>,
-    #[serde(default)]
-    step: Option<u32>,
-    #[serde(default)]
-    into_single_support: Option<f64>,
-    #[serde(default)]
-    time: Option<f64>,
-    c: [f64; 10],
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawPush {
-    #[serde(default)]
-    after_step: Option<u32>,
-    #[serde(default)]
-    step: Option<u32>,
-    #[serde(default)]
-    into_single_support: Option<f64>,
-    #[serde(default)]
-    time: Option<f64>,
-    impulse: [f64; 2],
 }
 
 /// Line number (from 1) of a byte offset.
@@ -262,15 +246,16 @@ impl Scenario {
         for entry in raw.command {
             let line = line_of(text, entry.span().start);
             let c = entry.into_inner();
-            let trigger = RawTrigger {
-                after_step: c.after_step,
-                step: c.step,
-                into_single_support: c.into_single_support,
-                time: c.time,
-            }
-            .trigger()
-            .map_err(|r| invalid(line, format!("a command {r}")))?;
-            let command = to_si(c.c);
+            let trigger = c
+                .trigger()
+                .map_err(|r| invalid(line, format!("a command {r}")))?;
+            let (Some(values), None) = (c.c, c.impulse) else {
+                return Err(invalid(
+                    line,
+                    "a command needs `c = [...]` (and no `impulse`)".into(),
+                ));
+            };
+            let command = to_si(values);
             check_command(&command).map_err(|r| invalid(line, r))?;
             commands.push(ScriptedCommand {
                 trigger,
@@ -282,15 +267,16 @@ impl Scenario {
         for entry in raw.push {
             let line = line_of(text, entry.span().start);
             let p = entry.into_inner();
-            let trigger = RawTrigger {
-                after_step: p.after_step,
-                step: p.step,
-                into_single_support: p.into_single_support,
-                time: p.time,
-            }
-            .trigger()
-            .map_err(|r| invalid(line, format!("a push {r}")))?;
-            if !p.impulse.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
+            let trigger = p
+                .trigger()
+                .map_err(|r| invalid(line, format!("a push {r}")))?;
+            let (Some(impulse), None) = (p.impulse, p.c) else {
+                return Err(invalid(
+                    line,
+                    "a push needs `impulse = [x, y]` (and no `c`)".into(),
+                ));
+            };
+            if !impulse.iter().all(|v| v.is_finite() && v.abs() <= 10.0) {
                 return Err(invalid(
                     line,
                     "a push impulse must be finite and within ±10 N·s".into(),
@@ -298,7 +284,7 @@ impl Scenario {
             }
             pushes.push(ScriptedPush {
                 trigger,
-                impulse: p.impulse,
+                impulse,
                 line,
             });
         }
@@ -342,23 +328,6 @@ pub struct ScriptPlayer {
     current: Command,
 }
 
-impl ScriptPlayer {
-    /// The pushes that come due at `progress` (each fires once), summed, N·s.
-    pub fn pushes_at(&mut self, scenario: &Scenario, progress: &Progress) -> Option<[f64; 2]> {
-        let mut total: Option<[f64; 2]> = None;
-        for (p, fired) in scenario.pushes.iter().zip(self.pushes_fired.iter_mut()) {
-            if *fired || !due(&p.trigger, progress) {
-                continue;
-            }
-            *fired = true;
-            let t = total.get_or_insert([0.0; 2]);
-            t[0] += p.impulse[0];
-            t[1] += p.impulse[1];
-        }
-        total
-    }
-}
-
 /// Where the walk is, as the script needs to know it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {
@@ -391,6 +360,21 @@ impl ScriptPlayer {
             self.current = entry.command;
         }
         self.current
+    }
+
+    /// The pushes that come due at `progress` (each fires once), summed, N·s.
+    pub fn pushes_at(&mut self, scenario: &Scenario, progress: &Progress) -> Option<[f64; 2]> {
+        let mut total: Option<[f64; 2]> = None;
+        for (p, fired) in scenario.pushes.iter().zip(self.pushes_fired.iter_mut()) {
+            if *fired || !due(&p.trigger, progress) {
+                continue;
+            }
+            *fired = true;
+            let t = total.get_or_insert([0.0; 2]);
+            t[0] += p.impulse[0];
+            t[1] += p.impulse[1];
+        }
+        total
     }
 
     /// Whether the scenario asks to stand now.

@@ -178,6 +178,21 @@ fn entity_paths(path: &std::path::Path) -> std::collections::BTreeSet<String> {
     paths
 }
 
+/// Stepping in place, standing again after `steps`, with one push at `trigger` (TOML lines).
+fn stepping_in_place_with_a_push(
+    trigger: &str,
+    impulse: [f64; 2],
+    steps: u32,
+) -> capwalk::scenario::Scenario {
+    let text = format!(
+        "name = \"push\"\nunits = \"paper\"\nfirst_swing = \"right\"\nregion = \"paper\"\n\
+         initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]\nstop_after_step = {steps}\n\
+         max_duration = 20\n\n[[push]]\n{trigger}\nimpulse = [{}, {}]\n",
+        impulse[0], impulse[1]
+    );
+    capwalk::scenario::Scenario::from_toml_str(&text, std::path::Path::new("push.toml")).unwrap()
+}
+
 fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("assets/scenarios")
@@ -242,22 +257,7 @@ fn paper_scenario_1_walks_without_a_fall_under_the_cp_controller() {
 
 #[test]
 fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
-    let text = r#"
-name = "push"
-units = "paper"
-first_swing = "right"
-region = "paper"
-initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]
-stop_after_step = 6
-max_duration = 10
-
-[[push]]
-time = 0.3
-impulse = [0.0, 3.0]
-"#;
-    let scenario =
-        capwalk::scenario::Scenario::from_toml_str(text, std::path::Path::new("push.toml"))
-            .unwrap();
+    let scenario = stepping_in_place_with_a_push("time = 0.3", [0.0, 3.0], 6);
     let dir = std::env::temp_dir().join(format!("capwalk-push-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("push.rrd");
@@ -282,23 +282,8 @@ impulse = [0.0, 3.0]
 /// controller survives up to 1.8 N·s and the bare MWPG up to 1.5 N·s.
 #[test]
 fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
-    let text = r#"
-name = "push-1.7"
-units = "paper"
-first_swing = "right"
-region = "paper"
-initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]
-stop_after_step = 8
-max_duration = 20
-
-[[push]]
-step = 4
-into_single_support = 0.1
-impulse = [0.0, 1.7]
-"#;
     let scenario =
-        capwalk::scenario::Scenario::from_toml_str(text, std::path::Path::new("push.toml"))
-            .unwrap();
+        stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 1.7], 8);
     let cp = run(&scenario, capwalk::controller::Stabilizer::Cp, None);
     let none = run(&scenario, capwalk::controller::Stabilizer::None, None);
     assert!(

@@ -704,6 +704,11 @@ fn malformed_scenarios_fail_with_file_line_and_reason() {
             ),
             "single-support",
         ),
+        (format!("{good}\n[[push]]\ntime = 1.0\n"), "impulse"),
+        (
+            format!("{good}\n[[push]]\ntime = 1.0\nimpulse = [0.0, 50.0]\n"),
+            "±10 N·s",
+        ),
     ];
     for (text, reason) in cases {
         match Scenario::from_toml_str(&text, Path::new("bad.toml")) {
