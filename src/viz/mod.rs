@@ -31,6 +31,30 @@ pub struct Frame<'a> {
     pub true_com: Option<[f64; 3]>,
 }
 
+/// A layout that shows the plots side by side (reference against measured in one view per axis)
+/// and the event log, without clicking. The full default layout (3D scene, top view) is the
+/// teleoperation issue's.
+fn plots_blueprint() -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::{Blueprint, Horizontal, TextLogView, TimeSeriesView, Vertical};
+    let plot = |name: &str, origin: &str| TimeSeriesView::new(name).with_origin(origin).into();
+    Blueprint::new(Horizontal::new([
+        Vertical::new([
+            plot("CP x (m)", "/plots/cp/x"),
+            plot("CP y (m)", "/plots/cp/y"),
+            plot("ZMP x (m)", "/plots/zmp/x"),
+            plot("ZMP y (m)", "/plots/zmp/y"),
+        ])
+        .into(),
+        Vertical::new([
+            plot("MWPG P, Q (m), T, Tsw (s), λ", "/plots/mwpg"),
+            plot("CP error (m)", "/plots/cp/error"),
+            plot("torso height (m), tilt (rad)", "/plots/robot"),
+            TextLogView::new("events").with_origin("/events").into(),
+        ])
+        .into(),
+    ]))
+}
+
 /// A Rerun recording (or none).
 pub struct Recorder {
     rec: Option<RecordingStream>,
@@ -51,6 +75,7 @@ impl Recorder {
     pub fn to_file(path: &Path, name: &str) -> Result<Self, VizError> {
         let rec = rerun::RecordingStreamBuilder::new("capwalk")
             .recording_name(name)
+            .with_default_blueprint(plots_blueprint())
             .save(path)
             .map_err(|e| VizError::Open {
                 path: path.display().to_string(),
@@ -101,12 +126,10 @@ impl Recorder {
             .map_err(log_err)?;
         }
         for e in out.events.iter() {
-            let level = if matches!(e, crate::walking::events::WalkEvent::Manipulation(m) if m.feasible())
-                || matches!(e, crate::walking::events::WalkEvent::Landing { .. })
-            {
-                rerun::TextLogLevel::INFO
-            } else {
+            let level = if e.is_warning() {
                 rerun::TextLogLevel::WARN
+            } else {
+                rerun::TextLogLevel::INFO
             };
             rec.log("events", &TextLog::new(e.to_string()).with_level(level))
                 .map_err(log_err)?;

@@ -150,6 +150,28 @@ impl WalkEvent {
     }
 }
 
+impl WalkEvent {
+    /// Whether a person should see it as a warning: something was modified, clipped, clamped,
+    /// rejected or deferred.
+    #[must_use]
+    pub fn is_warning(&self) -> bool {
+        match self {
+            WalkEvent::Manipulation(m) => !m.feasible(),
+            WalkEvent::StartImpossible { .. }
+            | WalkEvent::CommandRejected { .. }
+            | WalkEvent::MeasurementRejected { .. }
+            | WalkEvent::ZmpClipped { .. }
+            | WalkEvent::CorrectionBounded { .. }
+            | WalkEvent::IkClamped { .. }
+            | WalkEvent::StopDeferred { .. } => true,
+            WalkEvent::Started { .. }
+            | WalkEvent::Landing { .. }
+            | WalkEvent::Stopping { .. }
+            | WalkEvent::Stopped { .. } => false,
+        }
+    }
+}
+
 /// Most events one tick can produce.
 pub const MAX_EVENTS_PER_TICK: usize = 16;
 
