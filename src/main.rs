@@ -208,6 +208,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     1e3 * summary.com_estimate_error_rms_m,
                 );
             }
+            if let Some(e) = &summary.recording_error {
+                eprintln!("capwalk: warning: the recording is incomplete: {e}");
+            }
             if let Some((t, reason)) = &summary.fall {
                 anyhow::bail!("the robot fell at {t:.2} s: {reason}");
             }

@@ -93,6 +93,8 @@ pub struct RunSummary {
     pub com_estimate_error_rms_m: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
+    /// Why the recording stopped early or could not be written (the run itself went on).
+    pub recording_error: Option<String>,
 }
 
 #[derive(Default)]
@@ -124,7 +126,7 @@ pub fn run_sim(
     let model = RobotModel::darwin_op()?;
     let dt = controller.dt_s();
     let mut sim = Simulator::new(&model, options.sim, dt)?;
-    let recorder = match &options.save {
+    let mut recorder = match &options.save {
         Some(path) => Recorder::to_file(path, &scenario.name)?,
         None => Recorder::disabled(),
     };
@@ -135,13 +137,19 @@ pub fn run_sim(
         &mut controller,
         &model,
         &mut sim,
-        &recorder,
+        &mut recorder,
         &mut each,
     );
-    // The recording is flushed on every exit path, also after an error.
+    // The recording says why a run ended early and is flushed on every exit path.
+    if let Err(e) = &result {
+        recorder.event(sim.time_s(), &format!("aborted: {e}"), true);
+    }
     let flushed = recorder.flush();
-    let summary = result?;
-    flushed?;
+    let mut summary = result?;
+    summary.recording_error = recorder
+        .failure()
+        .map(str::to_owned)
+        .or_else(|| flushed.err().map(|e| e.to_string()));
     Ok(summary)
 }
 
@@ -153,7 +161,7 @@ fn closed_loop(
     controller: &mut Controller,
     model: &RobotModel,
     sim: &mut Simulator,
-    recorder: &Recorder,
+    recorder: &mut Recorder,
     each: &mut impl FnMut(&TickOutput, &Estimate, &GroundTruth),
 ) -> Result<RunSummary, RunError> {
     let dt = controller.dt_s();
@@ -194,7 +202,7 @@ fn closed_loop(
                     impulse[0], impulse[1]
                 ),
                 true,
-            )?;
+            );
         }
         let request = run.request(scenario, last);
         let measurement = if options.use_truth {
@@ -206,7 +214,7 @@ fn closed_loop(
         sim.step_period(&out.joints)?;
         let walking = out.phase != PhaseKind::Standing;
         if walking {
-            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(estimate.cp);
+            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(measurement.cp);
             stats.cp_sq += e.norm_squared();
             stats.cp_max = stats.cp_max.max(e.norm());
             stats.cp_n += 1;
@@ -262,7 +270,7 @@ fn closed_loop(
             out,
             estimate: &estimate,
             true_com: Some(truth.com),
-        })?;
+        });
         each(out, &estimate, &truth);
         let height = config.posture.torso_height;
         let fallen = if estimate.torso_tilt_rad > FALL_TILT_RAD {
@@ -277,7 +285,7 @@ fn closed_loop(
         };
         if let Some(reason) = fallen {
             let t = out.t_s;
-            recorder.event(t, &format!("fall: {reason}"), true)?;
+            recorder.event(t, &format!("fall: {reason}"), true);
             fall = Some((t, reason));
             break;
         }
@@ -312,6 +320,7 @@ fn closed_loop(
         landings,
         com_estimate_error_rms_m: rms(stats.com_sq, stats.com_n),
         real_time_factor: sim.time_s() / wall.elapsed().as_secs_f64().max(1e-9),
+        recording_error: None,
     })
 }
 

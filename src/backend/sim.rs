@@ -143,8 +143,11 @@ impl SimParams {
             let ok = [s.stiffness, s.damping, s.max_torque, s.max_speed]
                 .iter()
                 .all(|v| v.is_finite() && *v >= 0.0);
-            if !ok || s.max_torque == 0.0 {
-                return bad(key, "servo values must be finite, ≥ 0, with max_torque > 0");
+            if !ok || s.max_torque == 0.0 || s.max_speed == 0.0 {
+                return bad(
+                    key,
+                    "servo values must be finite, ≥ 0, with max_torque and max_speed > 0",
+                );
             }
         }
         if !(self.friction.is_finite() && self.friction > 0.0) {
@@ -663,6 +666,17 @@ fn bilinear_split(positions: &[[f64; 3]; 4], forces: &[f64; 4]) -> [f64; 4] {
 
 impl Backend for Simulator {
     fn write_targets(&mut self, targets: &Joints<f64>, period_s: f64) -> Result<(), BackendError> {
+        let steps = period_s / self.params.physics_dt;
+        if !(period_s.is_finite() && steps >= 0.5 && (steps - steps.round()).abs() < 1e-6) {
+            return Err(SimError::Parameter {
+                key: "period",
+                reason: format!(
+                    "a control period of {period_s} s is not a whole number of {} s physics steps",
+                    self.params.physics_dt
+                ),
+            }
+            .into());
+        }
         self.period_s = period_s;
         Ok(self.step_period(targets)?)
     }

@@ -55,9 +55,12 @@ fn plots_blueprint() -> rerun::blueprint::Blueprint {
     ]))
 }
 
-/// A Rerun recording (or none).
+/// A Rerun recording (or none). A failure to log (a full disk, say) never stops the loop it
+/// observes: the recorder remembers the first failure, stops recording and says so in
+/// [`Recorder::failure`].
 pub struct Recorder {
     rec: Option<RecordingStream>,
+    failure: Option<String>,
 }
 
 fn log_err(e: impl std::fmt::Display) -> VizError {
@@ -68,7 +71,23 @@ impl Recorder {
     /// Records nothing.
     #[must_use]
     pub fn disabled() -> Self {
-        Self { rec: None }
+        Self {
+            rec: None,
+            failure: None,
+        }
+    }
+
+    /// The first logging failure, if any (recording stopped there).
+    #[must_use]
+    pub fn failure(&self) -> Option<&str> {
+        self.failure.as_deref()
+    }
+
+    fn fail(&mut self, e: VizError) {
+        if self.failure.is_none() {
+            self.failure = Some(e.to_string());
+        }
+        self.rec = None;
     }
 
     /// Records to an `.rrd` file.
@@ -84,11 +103,20 @@ impl Recorder {
         rec.set_log_time_enabled(false);
         rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
             .map_err(log_err)?;
-        Ok(Self { rec: Some(rec) })
+        Ok(Self {
+            rec: Some(rec),
+            failure: None,
+        })
     }
 
-    /// Logs one tick.
-    pub fn log(&self, frame: &Frame<'_>) -> Result<(), VizError> {
+    /// Logs one tick (a failure stops the recording, see [`Recorder::failure`]).
+    pub fn log(&mut self, frame: &Frame<'_>) {
+        if let Err(e) = self.try_log(frame) {
+            self.fail(e);
+        }
+    }
+
+    fn try_log(&self, frame: &Frame<'_>) -> Result<(), VizError> {
         let Some(rec) = &self.rec else {
             return Ok(());
         };
@@ -138,7 +166,13 @@ impl Recorder {
     }
 
     /// A line in the event log that is not the walking method's (falls, faults, pushes).
-    pub fn event(&self, t_s: f64, message: &str, warning: bool) -> Result<(), VizError> {
+    pub fn event(&mut self, t_s: f64, message: &str, warning: bool) {
+        if let Err(e) = self.try_event(t_s, message, warning) {
+            self.fail(e);
+        }
+    }
+
+    fn try_event(&self, t_s: f64, message: &str, warning: bool) -> Result<(), VizError> {
         let Some(rec) = &self.rec else {
             return Ok(());
         };
