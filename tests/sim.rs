@@ -212,6 +212,18 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
     capwalk::scenario::Scenario::from_file(&path).unwrap()
 }
 
+/// Every foot landed within 1 cm of where the plan put it, relative to the real support foot.
+fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
+    for l in &s.landings {
+        assert!(
+            l.error_m < 0.01,
+            "step {} landed {} m off",
+            l.step,
+            l.error_m
+        );
+    }
+}
+
 /// Regression bounds, not the targets (see README "Simulator"): what the CP controller
 /// reaches today on scenario 1, with margin.
 #[test]
@@ -236,14 +248,7 @@ fn paper_scenario_1_walks_without_a_fall_under_the_cp_controller() {
     // The targets that hold today: every foot lands within 1 cm of where the plan put it
     // (relative to the support foot), and the COM estimate is within 1 cm RMS of the truth.
     assert_eq!(s.landings.len(), 14);
-    for l in &s.landings {
-        assert!(
-            l.error_m < 0.01,
-            "step {} landed {} m off",
-            l.step,
-            l.error_m
-        );
-    }
+    assert_landings_within_1_cm(&s);
     assert!(
         s.com_estimate_error_rms_m < 0.01,
         "COM estimate error RMS {}",
@@ -315,14 +320,7 @@ fn paper_scenario_2_walks_without_a_fall_in_the_reduced_region() {
     );
     assert!(s.fall.is_none(), "fell: {:?}", s.fall);
     assert!(s.finished && s.steps >= 10);
-    for l in &s.landings {
-        assert!(
-            l.error_m < 0.01,
-            "step {} landed {} m off",
-            l.step,
-            l.error_m
-        );
-    }
+    assert_landings_within_1_cm(&s);
 }
 
 /// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
