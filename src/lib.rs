@@ -11,6 +11,7 @@
 
 pub mod app;
 pub mod backend;
+pub mod bus;
 pub mod config;
 pub mod controller;
 pub mod estimation;
