@@ -119,6 +119,10 @@ pub struct Config {
     /// ZMP controller (SPEC §3.9).
     pub zmp_control: ZmpControlGains,
     pub limits: CommandLimits,
+    /// What a person may drive and how fast it changes (gamepad, keyboard).
+    pub teleop: crate::input::TeleopConfig,
+    /// Gamepad bindings.
+    pub gamepad: crate::input::gamepad::GamepadConfig,
 }
 
 impl Config {
@@ -245,6 +249,8 @@ impl Config {
         if let Err(reason) = l.check(&c) {
             return Err(("gait.initial_command", reason));
         }
+        self.teleop.validate()?;
+        self.gamepad.validate()?;
         Ok(())
     }
 }

@@ -7,7 +7,10 @@
 //! | [`model`] | robot description, FK, closed-form leg IK, whole-body COM (SPEC §3.11) |
 //! | [`controller`] | the method for one control period: request + measurement → joint targets |
 //! | [`config`], [`scenario`] | the configuration and scenario files |
-//! | [`app`] | the command-line tools: `plan`, `bench` |
+//! | [`input`] | where commands come from: gamepad, keyboard, scenario script |
+//! | [`backend`], [`bus`] | the robot: simulator, serial bus |
+//! | [`viz`] | Rerun output, an observer of the loop |
+//! | [`app`] | the command-line tools: `run`, `plan`, `inspect`, `bench` |
 
 pub mod app;
 pub mod backend;
@@ -15,6 +18,7 @@ pub mod bus;
 pub mod config;
 pub mod controller;
 pub mod estimation;
+pub mod input;
 pub mod model;
 pub mod scenario;
 pub mod sensors;

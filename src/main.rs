@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{Args as _, FromArgMatches as _, Parser, Subcommand, ValueEnum};
 
 use capwalk::config::Config;
 use capwalk::scenario::Scenario;
@@ -22,7 +22,7 @@ struct Cli {
     #[arg(long, global = true)]
     config: Option<PathBuf>,
     #[command(subcommand)]
-    command: Commands,
+    command: Option<Commands>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -48,6 +48,70 @@ enum BackendKind {
     Sim,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum InputKind {
+    /// A gamepad (gilrs); waits for one to connect.
+    Gamepad,
+    /// The keyboard in this terminal.
+    Keyboard,
+    /// A scenario file (`--scenario`, the paper's scenario 1 if not given).
+    Script,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The robot: `sim` (rapier3d).
+    #[arg(long, value_enum, default_value = "sim")]
+    backend: BackendKind,
+    /// Where commands come from. Default: a gamepad if one is connected, else the keyboard on a
+    /// terminal, else the demo scenario; `--scenario` alone means `script`.
+    #[arg(long, value_enum)]
+    input: Option<InputKind>,
+    /// Scenario file (TOML) for `--input script`.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Run as fast as it goes instead of in real time (scripts, CI).
+    #[arg(long)]
+    fast: bool,
+    /// Never start a viewer.
+    #[arg(long)]
+    headless: bool,
+    /// Start a viewer (`rerun` on PATH). Default when a display and `rerun` are there and
+    /// `--headless` is not given.
+    #[arg(long)]
+    spawn: bool,
+    /// Stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long)]
+    connect: Option<String>,
+    /// Save the recording (.rrd) here; default recordings/<date-time>-<input or scenario>.rrd.
+    #[arg(long)]
+    save: Option<PathBuf>,
+    /// Do not save a recording.
+    #[arg(long, conflicts_with = "save")]
+    no_save: bool,
+    /// End after this many seconds of simulated time.
+    #[arg(long)]
+    max_duration: Option<f64>,
+    /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
+    #[arg(long, value_enum, default_value = "cp")]
+    stabilizer: StabilizerKind,
+    /// Reference CP; the configuration's if not given.
+    #[arg(long, value_enum)]
+    reference: Option<Reference>,
+    /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
+    #[arg(long)]
+    use_truth: bool,
+    /// Friction coefficient of feet and ground (simulator; robustness studies).
+    #[arg(long)]
+    friction: Option<f64>,
+    /// Multiply every link's mass by this (simulator; robustness studies).
+    #[arg(long)]
+    mass_scale: Option<f64>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum StabilizerKind {
     Cp,
@@ -69,36 +133,14 @@ enum Commands {
         #[arg(long, value_enum)]
         reference: Option<Reference>,
     },
-    /// Run a scenario in closed loop on a backend (today: the simulator, headless).
-    Run {
-        /// The robot: `sim` (rapier3d).
-        #[arg(long, value_enum, default_value = "sim")]
-        backend: BackendKind,
-        /// Scenario file (TOML).
-        #[arg(long)]
-        scenario: PathBuf,
-        /// No viewer (the only mode so far; the flag is accepted for scripts).
-        #[arg(long)]
-        headless: bool,
-        /// Save the recording (.rrd) here.
-        #[arg(long)]
-        save: Option<PathBuf>,
-        /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
-        #[arg(long, value_enum, default_value = "cp")]
-        stabilizer: StabilizerKind,
-        /// Reference CP; the configuration's if not given.
-        #[arg(long, value_enum)]
-        reference: Option<Reference>,
-        /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
-        #[arg(long)]
-        use_truth: bool,
-        /// Friction coefficient of feet and ground (simulator; robustness studies).
-        #[arg(long)]
-        friction: Option<f64>,
-        /// Multiply every link's mass by this (simulator; robustness studies).
-        #[arg(long)]
-        mass_scale: Option<f64>,
-        /// Print the summary as one JSON object.
+    /// Drive the robot (the default command): live from a gamepad or the keyboard, or from a
+    /// scenario script, paced to real time, with a Rerun recording.
+    Run(RunArgs),
+    /// Summarise a recording (.rrd) from its entities alone.
+    Inspect {
+        /// The recording.
+        file: PathBuf,
+        /// Print one JSON object (SI units).
         #[arg(long)]
         json: bool,
     },
@@ -122,7 +164,15 @@ fn load_config(path: Option<&PathBuf>) -> anyhow::Result<Config> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     let config = load_config(cli.config.as_ref())?;
-    match cli.command {
+    let command = cli.command.unwrap_or_else(|| {
+        Commands::Run(
+            RunArgs::from_arg_matches(
+                &RunArgs::augment_args(clap::Command::new("run")).get_matches_from(["run"]),
+            )
+            .unwrap_or_else(|e| e.exit()),
+        )
+    });
+    match command {
         Commands::Plan {
             scenario,
             json,
@@ -150,72 +200,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
         }
-        Commands::Run {
-            backend: BackendKind::Sim,
-            scenario,
-            headless: _,
-            save,
-            stabilizer,
-            reference,
-            use_truth,
-            friction,
-            mass_scale,
-            json,
-        } => {
-            let defaults = capwalk::backend::sim::SimParams::default();
-            let sim = capwalk::backend::sim::SimParams {
-                friction: friction.unwrap_or(defaults.friction),
-                mass_scale: mass_scale.unwrap_or(defaults.mass_scale),
-                ..defaults
-            };
-            let scenario = Scenario::from_file(&scenario)?;
-            let options = capwalk::app::run::RunOptions {
-                stabilizer: match stabilizer {
-                    StabilizerKind::Cp => capwalk::controller::Stabilizer::Cp,
-                    StabilizerKind::None => capwalk::controller::Stabilizer::None,
-                },
-                reference: reference.map_or(config.gait.reference, ReferenceMode::from),
-                sim,
-                save,
-                use_truth,
-            };
-            let summary = capwalk::app::run::run_sim(&config, &scenario, &options, |_, _, _| {})?;
+        Commands::Run(args) => run_command(&config, args)?,
+        Commands::Inspect { file, json } => {
+            let report = capwalk::app::inspect::inspect(&file)?;
             if json {
                 println!(
                     "{}",
-                    serde_json::to_string(&summary).context("writing JSON")?
+                    serde_json::to_string(&report).context("writing JSON")?
                 );
             } else {
-                let worst = summary
-                    .landings
-                    .iter()
-                    .map(|l| l.error_m)
-                    .fold(0.0, f64::max);
-                println!(
-                    "{}: {} steps in {:.2} s ({:.1}× real time); CP error RMS {:.1} mm, max {:.1} mm; \
-                     ZMP in region {:.0} % of single support; support foot FSR unloaded on {} of {} \
-                     ticks; worst landing error {:.1} mm; COM estimate error RMS {:.1} mm",
-                    summary.scenario,
-                    summary.steps,
-                    summary.duration_s,
-                    summary.real_time_factor,
-                    1e3 * summary.cp_error_rms_m,
-                    1e3 * summary.cp_error_max_m,
-                    100.0 * summary.zmp_in_region_share,
-                    summary.support_unloaded_ticks,
-                    summary.single_support_ticks,
-                    1e3 * worst,
-                    1e3 * summary.com_estimate_error_rms_m,
-                );
+                print!("{}", report.to_text());
             }
-            if let Some(e) = &summary.recording_error {
-                eprintln!("capwalk: warning: the recording is incomplete: {e}");
-            }
-            if let Some((t, reason)) = &summary.fall {
-                anyhow::bail!("the robot fell at {t:.2} s: {reason}");
-            }
-            if !summary.finished {
-                anyhow::bail!("the scenario did not end within its max_duration");
+            for w in &report.warnings {
+                eprintln!("capwalk: warning: {w}");
             }
         }
         Commands::Bench { json, ticks } => {
@@ -254,6 +251,178 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+/// Whether a viewer can be started here: `rerun` on PATH and a display to show it on.
+fn viewer_available() -> bool {
+    let display =
+        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
+    let on_path = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
+    display && on_path
+}
+
+fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
+    use capwalk::input::Input;
+    use std::io::IsTerminal as _;
+    let BackendKind::Sim = args.backend;
+    let defaults = capwalk::backend::sim::SimParams::default();
+    let sim = capwalk::backend::sim::SimParams {
+        friction: args.friction.unwrap_or(defaults.friction),
+        mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
+        ..defaults
+    };
+    let kind = match (args.input, &args.scenario) {
+        (Some(k), _) => k,
+        (None, Some(_)) => InputKind::Script,
+        (None, None) => {
+            if capwalk::input::gamepad::GamepadInput::open(config, true).is_ok() {
+                InputKind::Gamepad
+            } else if std::io::stdin().is_terminal() && std::io::stderr().is_terminal() {
+                InputKind::Keyboard
+            } else {
+                InputKind::Script
+            }
+        }
+    };
+    let scenario = match (&args.scenario, kind) {
+        (Some(path), InputKind::Script) => Some(Scenario::from_file(path)?),
+        (None, InputKind::Script) => Some(Scenario::from_toml_str(
+            include_str!("../assets/scenarios/paper-1.toml"),
+            std::path::Path::new("assets/scenarios/paper-1.toml"),
+        )?),
+        (Some(_), _) => anyhow::bail!("--scenario needs --input script"),
+        (None, _) => None,
+    };
+    // The keyboard owns the terminal (raw mode) until `input` is dropped, on every exit path.
+    let mut input: Box<dyn Input> = match kind {
+        InputKind::Gamepad => {
+            let pad = capwalk::input::gamepad::GamepadInput::open(config, false)?;
+            match pad.pad_name() {
+                Some(name) => eprintln!("capwalk: gamepad: {name}"),
+                None => eprintln!(
+                    "capwalk: no gamepad yet: connect one (walking starts on its start button)"
+                ),
+            }
+            Box::new(pad)
+        }
+        InputKind::Keyboard => {
+            let terminal = capwalk::input::keyboard::Terminal::open()?;
+            Box::new(capwalk::input::keyboard::KeyboardInput::new(
+                terminal, config,
+            ))
+        }
+        InputKind::Script => Box::new(capwalk::input::script::ScriptInput::new(
+            scenario.clone().context("no scenario")?,
+        )),
+    };
+    let name = input.name().to_owned();
+    let setup = match &scenario {
+        Some(s) => capwalk::controller::Setup {
+            first_swing: s.first_swing,
+            region: s.region,
+            ..capwalk::controller::Setup::from_config(config)
+        },
+        None => capwalk::controller::Setup::from_config(config),
+    };
+    let setup = capwalk::controller::Setup {
+        reference: args
+            .reference
+            .map_or(config.gait.reference, ReferenceMode::from),
+        stabilizer: match args.stabilizer {
+            StabilizerKind::Cp => capwalk::controller::Stabilizer::Cp,
+            StabilizerKind::None => capwalk::controller::Stabilizer::None,
+        },
+        ..setup
+    };
+    let save = match (&args.save, args.no_save) {
+        (_, true) => None,
+        (Some(p), false) => Some(p.clone()),
+        (None, false) => Some(capwalk::app::live::default_recording_path(&name)),
+    };
+    let sinks = capwalk::viz::Sinks {
+        save: save.clone(),
+        spawn: args.spawn || (!args.headless && !args.fast && viewer_available()),
+        connect: args.connect.clone(),
+    };
+    if !sinks.spawn && sinks.connect.is_none() && !args.headless && !args.fast {
+        eprintln!(
+            "capwalk: no viewer (none on PATH or no display): headless; `pip install rerun-sdk==0.36.3` for one"
+        );
+    }
+    let options = capwalk::app::live::LiveOptions {
+        run: capwalk::app::run::RunOptions {
+            stabilizer: setup.stabilizer,
+            reference: setup.reference,
+            sim,
+            save: save.clone(),
+            use_truth: args.use_truth,
+        },
+        setup,
+        sinks,
+        paced: !args.fast,
+        max_duration_s: args
+            .max_duration
+            .or(scenario.as_ref().map(|s| s.max_duration)),
+        status: !args.json && std::io::stderr().is_terminal(),
+    };
+    let stop = capwalk::app::live::interrupt_flag()?;
+    let result = capwalk::app::live::run_live(config, &options, &name, input.as_mut(), &stop);
+    drop(input);
+    let live = result?;
+    for h in &live.hints {
+        eprintln!("capwalk: {h}");
+    }
+    let summary = &live.run;
+    if args.json {
+        println!("{}", serde_json::to_string(&live).context("writing JSON")?);
+    } else {
+        let worst = summary
+            .landings
+            .iter()
+            .map(|l| l.error_m)
+            .fold(0.0, f64::max);
+        println!(
+            "{}: {} steps in {:.2} s ({:.1}× real time), ended: {}; CP error RMS {:.1} mm, max {:.1} mm; \
+             ZMP in region {:.0} % of single support; {} command changes, {} modified by Algorithm 1; \
+             worst landing error {:.1} mm; COM estimate error RMS {:.1} mm",
+            summary.scenario,
+            summary.steps,
+            summary.duration_s,
+            summary.real_time_factor,
+            live.ended,
+            1e3 * summary.cp_error_rms_m,
+            1e3 * summary.cp_error_max_m,
+            100.0 * summary.zmp_in_region_share,
+            summary.command_changes,
+            summary.modifications.len(),
+            1e3 * worst,
+            1e3 * summary.com_estimate_error_rms_m,
+        );
+        if let Some(l) = &live.loop_us {
+            println!(
+                "real-time loop: period p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs, {} overruns in {} ticks",
+                l.p50, l.p99, l.max, l.overruns, l.ticks
+            );
+        }
+        if let Some(path) = &save {
+            println!(
+                "recording: {} (open it with `rerun {}`)",
+                path.display(),
+                path.display()
+            );
+        }
+    }
+    if let Some(e) = &summary.recording_error {
+        eprintln!("capwalk: warning: the recording is incomplete: {e}");
+    }
+    if let Some((t, reason)) = &summary.fall {
+        anyhow::bail!("the robot fell at {t:.2} s: {reason}");
+    }
+    if kind == InputKind::Script && live.ended != "finished" && live.ended != "interrupted" {
+        anyhow::bail!("the scenario did not end within its max_duration");
     }
     Ok(())
 }

@@ -166,7 +166,7 @@ fn run(
         save,
         use_truth: false,
     };
-    capwalk::app::run::run_sim(&config, scenario, &options, |_, _, _| {}).unwrap()
+    capwalk::app::run::run_sim(&config, scenario, &options).unwrap()
 }
 
 /// The entity paths in an .rrd file (reading it back as the viewer would).

@@ -82,7 +82,7 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
         use_truth: false,
     };
     let rtf = |options: &super::run::RunOptions| -> Result<f64, BenchError> {
-        let s = super::run::run_sim(config, &scenario, options, |_, _, _| {})
+        let s = super::run::run_sim(config, &scenario, options)
             .map_err(|e| BenchError::Run(e.to_string()))?;
         Ok(s.real_time_factor)
     };

@@ -2,6 +2,9 @@
 //! May use everything below it; prints nothing itself (`main.rs` does).
 
 pub mod bench;
+pub mod inspect;
+pub mod live;
 pub mod plan;
 pub mod run;
 pub mod script;
+pub mod session;

@@ -1,0 +1,321 @@
+//! `capwalk inspect FILE.rrd`: what a recording says, computed from its entities alone (SPEC §6,
+//! [`crate::viz::paths`]), so it works on any capwalk recording, simulator or robot, complete or
+//! cut short.
+//!
+//! - duration and ticks: the span and rows of `plots/cp/error` (logged every tick);
+//! - walking ticks: `plots/robot/phase` ≠ 0 at the tick (latest-at); single support: = 2;
+//! - CP error RMS and max: `plots/cp/error` over the walking ticks;
+//! - ZMP in region: single-support ticks whose `plots/zmp/{x,y}/measured` lies inside the
+//!   `world/zmp/region` in force (latest-at);
+//! - steps, falls, command changes, infeasible modifications: the `events` log.
+//!
+//! These are the definitions the run's own summary uses, so the figures agree (a test checks).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::viz::paths;
+use crate::walking::polygon::ConvexPolygon;
+
+/// Why a recording cannot be inspected.
+#[derive(Debug, thiserror::Error)]
+pub enum InspectError {
+    #[error("{path}: cannot open: {source}")]
+    Open {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a readable Rerun recording: {message}")]
+    Unreadable { path: String, message: String },
+    #[error("{path}: no capwalk data in it (no `plots/cp/error`)")]
+    Empty { path: String },
+}
+
+/// One modification by Algorithm 1, as the event log has it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Modification {
+    pub t_s: f64,
+    /// The event text, e.g. "step 3 (right swing, command_change): …; infeasible (λ = 0.845): F_r
+    /// 8.0 → 6.8 cm".
+    pub text: String,
+    /// The "before → after" part.
+    pub changes: String,
+}
+
+/// A recording's summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InspectReport {
+    pub file: String,
+    /// Ticks recorded.
+    pub ticks: usize,
+    /// First to last tick, s.
+    pub duration_s: f64,
+    pub steps: u32,
+    /// Time and reason of each fall.
+    pub falls: Vec<(f64, String)>,
+    pub cp_error_rms_m: f64,
+    pub cp_error_max_m: f64,
+    pub walking_ticks: usize,
+    pub single_support_ticks: usize,
+    pub zmp_in_region_share: f64,
+    pub command_changes: u32,
+    pub modifications: Vec<Modification>,
+    /// Other warnings of the event log (clipping, IK clamps, faults, e-stop, pushes).
+    pub warnings_logged: usize,
+    /// Problems reading the file (a truncated or damaged end): what was readable is summarised.
+    pub warnings: Vec<String>,
+}
+
+/// Time (ns of `sim_time`) → value rows of one entity, in time order.
+type Series = Vec<(i64, f64)>;
+
+#[derive(Default)]
+struct Collected {
+    scalars: BTreeMap<String, Series>,
+    regions: Vec<(i64, Vec<[f64; 2]>)>,
+    events: Vec<(i64, String)>,
+}
+
+const SCALARS: [&str; 4] = [
+    paths::CP_ERROR,
+    paths::PHASE,
+    paths::ZMP_X_MEASURED,
+    paths::ZMP_Y_MEASURED,
+];
+
+fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
+    let path = chunk.entity_path().to_string();
+    let path = path.trim_start_matches('/');
+    let timeline = rerun::TimelineName::from("sim_time");
+    let times: Vec<i64> = chunk
+        .iter_indices(&timeline)
+        .map(|(t, _)| t.as_i64())
+        .collect();
+    if chunk.is_static() || times.is_empty() {
+        return;
+    }
+    if SCALARS.contains(&path) {
+        let id = rerun::Scalars::descriptor_scalars().component;
+        let series = into.scalars.entry(path.to_owned()).or_default();
+        for (t, v) in times.iter().zip(chunk.iter_slices::<f64>(id)) {
+            if let Some(x) = v.first() {
+                series.push((*t, *x));
+            }
+        }
+    } else if path == paths::ZMP_REGION {
+        let id = rerun::LineStrips3D::descriptor_strips().component;
+        for (t, strips) in times
+            .iter()
+            .zip(chunk.iter_component::<rerun::components::LineStrip3D>(id))
+        {
+            if let Some(strip) = strips.first() {
+                let pts = strip
+                    .0
+                    .iter()
+                    .map(|p| [f64::from(p.x()), f64::from(p.y())])
+                    .collect();
+                into.regions.push((*t, pts));
+            }
+        }
+    } else if path == paths::EVENTS {
+        let id = rerun::TextLog::descriptor_text().component;
+        for (t, text) in times.iter().zip(chunk.iter_slices::<String>(id)) {
+            for s in text {
+                into.events.push((*t, s.to_string()));
+            }
+        }
+    }
+}
+
+/// The last value at or before `t` (rows sorted by time).
+fn latest_at<T>(rows: &[(i64, T)], t: i64) -> Option<&T> {
+    let i = rows.partition_point(|(rt, _)| *rt <= t);
+    i.checked_sub(1).map(|i| &rows[i].1)
+}
+
+/// Reads and summarises a recording.
+pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let name = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| InspectError::Open {
+        path: name.clone(),
+        source,
+    })?;
+    let mut collected = Collected::default();
+    let mut warnings = Vec::new();
+    let mut messages = 0usize;
+    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+        match msg {
+            Ok(LogMsg::ArrowMsg(store, arrow)) if store.is_recording() => {
+                match Chunk::from_arrow_msg(&arrow) {
+                    Ok(chunk) => collect_chunk(&chunk, &mut collected),
+                    Err(e) => warnings.push(format!("a damaged chunk was skipped: {e}")),
+                }
+                messages += 1;
+            }
+            Ok(_) => messages += 1,
+            Err(e) if messages == 0 => {
+                return Err(InspectError::Unreadable {
+                    path: name,
+                    message: e.to_string(),
+                });
+            }
+            Err(e) => {
+                warnings.push(format!(
+                    "the file is damaged or cut short after {messages} messages ({e}); this is \
+                     what was readable"
+                ));
+                break;
+            }
+        }
+    }
+    let mut c = collected;
+    for s in c.scalars.values_mut() {
+        s.sort_by_key(|(t, _)| *t);
+    }
+    c.regions.sort_by_key(|(t, _)| *t);
+    c.events.sort_by_key(|(t, _)| *t);
+    let errors = c.scalars.get(paths::CP_ERROR).cloned().unwrap_or_default();
+    if errors.is_empty() {
+        return Err(InspectError::Empty { path: name });
+    }
+    let empty = Series::new();
+    let phase = c.scalars.get(paths::PHASE).unwrap_or(&empty);
+    let zx: BTreeMap<i64, f64> = c
+        .scalars
+        .get(paths::ZMP_X_MEASURED)
+        .map(|s| s.iter().copied().collect())
+        .unwrap_or_default();
+    let zy: BTreeMap<i64, f64> = c
+        .scalars
+        .get(paths::ZMP_Y_MEASURED)
+        .map(|s| s.iter().copied().collect())
+        .unwrap_or_default();
+    let (mut sq, mut max, mut walking, mut ss, mut inside) = (0.0, 0.0f64, 0usize, 0usize, 0usize);
+    for &(t, e) in &errors {
+        let code = latest_at(phase, t).copied().unwrap_or(0.0);
+        if code == 0.0 {
+            continue;
+        }
+        walking += 1;
+        sq += e * e;
+        max = max.max(e);
+        if code == 2.0 {
+            ss += 1;
+            let region = latest_at(&c.regions, t).map(|r| {
+                let n = r.len().min(4);
+                ConvexPolygon::hull(&r[..n])
+            });
+            if let (Some(region), Some(x), Some(y)) = (region, zx.get(&t), zy.get(&t))
+                && region.contains([*x, *y])
+            {
+                inside += 1;
+            }
+        }
+    }
+    let secs = |t: i64| t as f64 * 1e-9;
+    let mut report = InspectReport {
+        file: name,
+        ticks: errors.len(),
+        duration_s: secs(errors[errors.len() - 1].0 - errors[0].0),
+        steps: 0,
+        falls: Vec::new(),
+        cp_error_rms_m: if walking > 0 {
+            (sq / walking as f64).sqrt()
+        } else {
+            0.0
+        },
+        cp_error_max_m: max,
+        walking_ticks: walking,
+        single_support_ticks: ss,
+        zmp_in_region_share: if ss > 0 {
+            inside as f64 / ss as f64
+        } else {
+            1.0
+        },
+        command_changes: 0,
+        modifications: Vec::new(),
+        warnings_logged: 0,
+        warnings,
+    };
+    for (t, text) in &c.events {
+        if let Some(rest) = text.strip_prefix("step ")
+            && text.contains(" foot lands at ")
+        {
+            let n: String = rest.chars().take_while(char::is_ascii_digit).collect();
+            if let Ok(n) = n.parse::<u32>() {
+                report.steps = report.steps.max(n);
+            }
+        } else if let Some(reason) = text.strip_prefix("fall: ") {
+            report.falls.push((secs(*t), reason.to_owned()));
+        } else if text.starts_with("command: ") {
+            report.command_changes += 1;
+        } else if let Some(i) = text
+            .find("; infeasible")
+            .or_else(|| text.find("; no solution"))
+        {
+            let tail = &text[i + 2..];
+            let changes = tail.split_once(':').map_or("", |(_, c)| c).trim();
+            report.modifications.push(Modification {
+                t_s: secs(*t),
+                text: text.clone(),
+                changes: changes.to_owned(),
+            });
+        } else if text.starts_with("desired ZMP clipped")
+            || text.contains("clamped")
+            || text.starts_with("push:")
+            || text.starts_with("e-stop")
+            || text.starts_with("fault")
+        {
+            report.warnings_logged += 1;
+        }
+    }
+    Ok(report)
+}
+
+impl InspectReport {
+    /// The report for people (cm, mm, %).
+    #[must_use]
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(s, "{}", self.file);
+        let _ = writeln!(
+            s,
+            "  {:.2} s, {} ticks ({} walking, {} in single support), {} steps",
+            self.duration_s, self.ticks, self.walking_ticks, self.single_support_ticks, self.steps
+        );
+        match self.falls.as_slice() {
+            [] => {
+                let _ = writeln!(s, "  no fall");
+            }
+            falls => {
+                for (t, r) in falls {
+                    let _ = writeln!(s, "  fell at {t:.2} s: {r}");
+                }
+            }
+        }
+        let _ = writeln!(
+            s,
+            "  CP error RMS {:.1} mm, max {:.1} mm; ZMP in the allowable region {:.1} % of single \
+             support",
+            1e3 * self.cp_error_rms_m,
+            1e3 * self.cp_error_max_m,
+            100.0 * self.zmp_in_region_share
+        );
+        let _ = writeln!(
+            s,
+            "  {} command changes, {} infeasible modifications, {} other warnings",
+            self.command_changes,
+            self.modifications.len(),
+            self.warnings_logged
+        );
+        for m in &self.modifications {
+            let _ = writeln!(s, "    {:.3} s: {}", m.t_s, m.text);
+        }
+        s
+    }
+}

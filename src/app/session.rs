@@ -1,0 +1,418 @@
+//! One closed-loop session on the simulator, tick by tick: input → command → controller → joint
+//! targets → backend → sensors → estimation → controller. The same for a scripted run at full
+//! speed (`run --input script`, tests) and a live one paced to real time (`app::live`): only
+//! who calls [`Session::tick`] and how often differs. Ground truth is only logged and measured
+//! against, never fed back (unless `use_truth` asks for it, to separate estimation from control).
+
+use nalgebra::Vector2;
+
+use super::run::{
+    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, RunError, RunOptions, RunSummary,
+};
+use crate::Side;
+use crate::backend::sim::{GroundTruth, Simulator};
+use crate::config::Config;
+use crate::controller::{Controller, Measurement, Setup, TickOutput};
+use crate::estimation::com::ground_pose;
+use crate::estimation::{Estimate, Estimator, EstimatorParams};
+use crate::input::{Action, Input, PollContext};
+use crate::model::{Joints, LinkPoses, RobotModel};
+use crate::viz::{Frame, Recorder, command_change};
+use crate::walking::events::{Outcome, WalkEvent};
+use crate::walking::geometry::Pose2;
+use crate::walking::polygon::ConvexPolygon;
+use crate::walking::walker::PhaseKind;
+
+/// Why a session ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum End {
+    /// The input had nothing more to ask (end of a script): standing again.
+    Finished,
+    /// The robot fell: why.
+    Fell(String),
+    /// The person quit.
+    Quit,
+}
+
+#[derive(Default)]
+struct Stats {
+    cp_sq: f64,
+    cp_max: f64,
+    cp_n: u32,
+    ss: u32,
+    ss_in_region: u32,
+    unloaded: u32,
+    com_sq: f64,
+    com_n: u32,
+    first_t: Option<f64>,
+    last_t: f64,
+    command_changes: u32,
+    modifications: Vec<String>,
+}
+
+/// A closed loop on the simulator.
+pub struct Session {
+    config: Config,
+    controller: Controller,
+    sim: Simulator,
+    estimator: Estimator,
+    recorder: Recorder,
+    poses: LinkPoses,
+    model: RobotModel,
+    use_truth: bool,
+    stats: Stats,
+    landings: Vec<LandingError>,
+    pending: Vec<(u32, Side, Pose2, Pose2)>,
+    steps: u32,
+    fall: Option<(f64, String)>,
+    /// Joint targets held since an e-stop.
+    held: Option<Joints<f64>>,
+    estimate: Estimate,
+    name: String,
+    wall: std::time::Instant,
+    t0: f64,
+}
+
+impl Session {
+    /// A robot standing in the walking posture, ready to walk: the servos ramp to it and the
+    /// estimator settles (1.5 s + 0.5 s of simulated time).
+    pub fn new(
+        config: &Config,
+        setup: &Setup,
+        options: &RunOptions,
+        recorder: Recorder,
+        name: &str,
+    ) -> Result<Self, RunError> {
+        let controller = Controller::new(config, setup)?;
+        let model = RobotModel::darwin_op()?;
+        let dt = controller.dt_s();
+        let mut sim = Simulator::new(&model, options.sim, dt)?;
+        sim.ramp_to(&controller.output().joints, 1.5, 0.5)?;
+        let mut estimator =
+            Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
+        let mut estimate =
+            *estimator.update(&sim.sensors(), &planned_feet(controller.output()), dt);
+        for _ in 0..100 {
+            sim.step_period(&controller.output().joints)?;
+            estimate = *estimator.update(&sim.sensors(), &planned_feet(controller.output()), dt);
+        }
+        let t0 = sim.time_s();
+        Ok(Self {
+            config: *config,
+            controller,
+            sim,
+            estimator,
+            recorder,
+            poses: model.link_poses(),
+            model,
+            use_truth: options.use_truth,
+            stats: Stats::default(),
+            landings: Vec::new(),
+            pending: Vec::new(),
+            steps: 0,
+            fall: None,
+            held: None,
+            estimate,
+            name: name.to_owned(),
+            wall: std::time::Instant::now(),
+            t0,
+        })
+    }
+
+    /// The controller's last output.
+    #[must_use]
+    pub fn output(&self) -> &TickOutput {
+        self.controller.output()
+    }
+
+    /// Control period, s.
+    #[must_use]
+    pub fn dt_s(&self) -> f64 {
+        self.controller.dt_s()
+    }
+
+    /// Whether an e-stop holds the posture.
+    #[must_use]
+    pub fn estopped(&self) -> bool {
+        self.held.is_some()
+    }
+
+    /// The recorder (for a line in the event log from the app).
+    pub fn recorder(&mut self) -> &mut Recorder {
+        &mut self.recorder
+    }
+
+    /// The simulator's true state now.
+    #[must_use]
+    pub fn truth(&self) -> GroundTruth {
+        self.sim.truth()
+    }
+
+    /// One control period. `loop_period_s`: the measured period of a paced loop, for the
+    /// recording.
+    pub fn tick(
+        &mut self,
+        input: &mut dyn Input,
+        loop_period_s: Option<f64>,
+    ) -> Result<Option<End>, RunError> {
+        let dt = self.dt_s();
+        let intent = input.poll(&PollContext {
+            dt_s: dt,
+            last: self.controller.output(),
+        });
+        let t_now = self.controller.output().t_s;
+        if let Some(notice) = &intent.notice {
+            self.recorder.event(t_now, notice, true);
+        }
+        for action in &intent.actions {
+            match *action {
+                Action::Push(impulse) => {
+                    self.sim.push(impulse);
+                    self.recorder.event(
+                        t_now,
+                        &format!(
+                            "push: ({:.2}, {:.2}) N·s on the torso",
+                            impulse[0], impulse[1]
+                        ),
+                        true,
+                    );
+                }
+                Action::EStop if self.held.is_none() => {
+                    self.held = Some(self.controller.output().joints);
+                    self.recorder
+                        .event(t_now, "e-stop: posture held, walking stopped", true);
+                }
+                Action::EStop => {}
+                Action::Quit => return Ok(Some(End::Quit)),
+            }
+        }
+        if let Some(held) = self.held {
+            // The controller no longer runs; the servos hold where they were.
+            self.sim.step_period(&held)?;
+            self.estimate = *self.estimator.update(
+                &self.sim.sensors(),
+                &planned_feet(self.controller.output()),
+                dt,
+            );
+            return Ok(self.fallen(t_now + dt).map(End::Fell));
+        }
+        let estimate = self.estimate;
+        let truth = self.sim.truth();
+        let measurement = if self.use_truth {
+            true_measurement(&truth, self.controller.lipm().tc(), &estimate)
+        } else {
+            estimate.measurement()
+        };
+        let before = self.controller.output().desired;
+        let out = self.controller.tick(&intent.request, &measurement);
+        self.sim.step_period(&out.joints)?;
+        let frame = self.sim.sensors();
+        self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
+        let truth_after = self.sim.truth();
+        // Statistics of the tick (what `inspect` recomputes from the recording).
+        let stats = &mut self.stats;
+        // As the recording logs it: changes after the first tick.
+        let first = stats.first_t.is_none();
+        stats.first_t.get_or_insert(out.t_s);
+        stats.last_t = out.t_s;
+        if !first && command_change(&before, &out.desired).is_some() {
+            stats.command_changes += 1;
+        }
+        for e in out.events.iter() {
+            if let WalkEvent::Manipulation(m) = e
+                && m.outcome != Outcome::AsCommanded
+            {
+                stats.modifications.push(m.to_string());
+            }
+        }
+        if out.phase != PhaseKind::Standing {
+            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(out.cp_measured);
+            stats.cp_sq += e.norm_squared();
+            stats.cp_max = stats.cp_max.max(e.norm());
+            stats.cp_n += 1;
+            // The estimate is anchored on the planned feet, the truth stands on the real ones:
+            // compare the COM relative to the more loaded foot in each.
+            let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
+                Side::Left
+            } else {
+                Side::Right
+            };
+            let est = estimate.feet[side.index()]
+                .inverse_transform_point([estimate.com[0], estimate.com[1]]);
+            let real = ground_pose(&truth.soles[side.index()])
+                .inverse_transform_point([truth.com[0], truth.com[1]]);
+            stats.com_sq += (est[0] - real[0]).powi(2) + (est[1] - real[1]).powi(2);
+            stats.com_n += 1;
+        }
+        if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
+            stats.ss += 1;
+            let region = ConvexPolygon::hull(&out.region);
+            if out.zmp_measured.is_some_and(|z| region.contains(z)) {
+                stats.ss_in_region += 1;
+            }
+            if frame.fsr[swing.other().index()].contains(&0) {
+                stats.unloaded += 1;
+            }
+        }
+        for e in out.events.iter() {
+            if let WalkEvent::Landing {
+                step, foot, pose, ..
+            } = *e
+            {
+                self.steps = step;
+                self.pending
+                    .push((step, foot, pose, out.footholds[foot.other().index()]));
+            }
+        }
+        // A landing is judged once the foot has settled: at the end of the next double support.
+        if out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing {
+            for (step, foot, planned, planned_support) in self.pending.drain(..) {
+                let real = ground_pose(&truth_after.soles[foot.index()]);
+                let real_support = ground_pose(&truth_after.soles[foot.other().index()]);
+                let rel_plan = planned_support.inverse().compose(&planned);
+                let rel_real = real_support.inverse().compose(&real);
+                self.landings.push(LandingError {
+                    step,
+                    foot,
+                    error_m: (rel_plan.x - rel_real.x).hypot(rel_plan.y - rel_real.y),
+                    drift_m: (planned.x - real.x).hypot(planned.y - real.y),
+                });
+            }
+        }
+        // The viewer shows the robot where the simulator has it.
+        self.model.forward_kinematics(
+            &truth_after.world_from_torso,
+            &truth_after.joints,
+            &mut self.poses,
+        );
+        self.recorder.log(&Frame {
+            out,
+            estimate: &estimate,
+            links: Some(self.poses.as_slice()),
+            true_com: Some(truth.com),
+            loop_period_s,
+        });
+        let out_t = out.t_s;
+        let done = input.observe(self.controller.output());
+        if let Some(reason) = self.fallen(out_t) {
+            return Ok(Some(End::Fell(reason)));
+        }
+        Ok(done.then_some(End::Finished))
+    }
+
+    /// The fall check on the estimate; records the fall.
+    fn fallen(&mut self, t_s: f64) -> Option<String> {
+        let est = &self.estimate;
+        let height = self.config.posture.torso_height;
+        let reason = if est.torso_tilt_rad > FALL_TILT_RAD {
+            format!("torso tilted {:.0}°", est.torso_tilt_rad.to_degrees())
+        } else if est.torso_height_m < FALL_HEIGHT_SHARE * height {
+            format!("torso down to {:.2} m", est.torso_height_m)
+        } else {
+            return None;
+        };
+        self.recorder.event(t_s, &format!("fall: {reason}"), true);
+        self.fall = Some((t_s, reason.clone()));
+        Some(reason)
+    }
+
+    /// What the session did so far.
+    #[must_use]
+    pub fn summary(&self, finished: bool) -> RunSummary {
+        let s = &self.stats;
+        let rms = |sq: f64, n: u32| {
+            if n > 0 {
+                (sq / f64::from(n)).sqrt()
+            } else {
+                0.0
+            }
+        };
+        RunSummary {
+            scenario: self.name.clone(),
+            duration_s: self.sim.time_s() - self.t0,
+            recorded_span_s: s.first_t.map_or(0.0, |f| s.last_t - f),
+            steps: self.steps,
+            fall: self.fall.clone(),
+            finished,
+            cp_error_rms_m: rms(s.cp_sq, s.cp_n),
+            cp_error_max_m: s.cp_max,
+            zmp_in_region_share: if s.ss > 0 {
+                f64::from(s.ss_in_region) / f64::from(s.ss)
+            } else {
+                1.0
+            },
+            support_unloaded_ticks: s.unloaded,
+            single_support_ticks: s.ss,
+            landings: self.landings.clone(),
+            com_estimate_error_rms_m: rms(s.com_sq, s.com_n),
+            command_changes: s.command_changes,
+            modifications: s.modifications.clone(),
+            real_time_factor: (self.sim.time_s() - self.t0)
+                / self.wall.elapsed().as_secs_f64().max(1e-9),
+            logging_us: LoggingStats::of(self.recorder.log_ns()),
+            recording_error: self.recorder.failure().map(str::to_owned),
+        }
+    }
+
+    /// Ends the session: flushes and closes the recording (footer written) and returns the
+    /// summary.
+    pub fn finish(self, finished: bool) -> RunSummary {
+        let mut summary = self.summary(finished);
+        let failure = self.recorder.failure().map(str::to_owned);
+        let closed = self.recorder.finish();
+        summary.recording_error = failure.or_else(|| closed.err().map(|e| e.to_string()));
+        summary
+    }
+
+    /// Ends a session that failed: says why in the recording, then closes it.
+    pub fn abort(mut self, error: &RunError) {
+        let t = self.controller.output().t_s;
+        self.recorder.event(t, &format!("aborted: {error}"), true);
+        // The run already failed; a recording that cannot be closed changes nothing.
+        let _ = self.recorder.finish();
+    }
+}
+
+/// Logging work per tick, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LoggingStats {
+    pub mean: f64,
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl LoggingStats {
+    /// From per-tick durations, ns.
+    #[must_use]
+    pub fn of(ns: &[u32]) -> Self {
+        if ns.is_empty() {
+            return Self::default();
+        }
+        let mut v: Vec<u32> = ns.to_vec();
+        v.sort_unstable();
+        let at = |q: f64| f64::from(v[((v.len() - 1) as f64 * q).round() as usize]) / 1e3;
+        Self {
+            mean: v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64 / 1e3,
+            p50: at(0.5),
+            p99: at(0.99),
+            max: at(1.0),
+        }
+    }
+}
+
+/// Where the plan has the feet now (the swing foot on its trajectory): the estimator anchors a
+/// loaded foot there, so a swing foot that touches down early is anchored near where it is.
+fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
+    out.feet.map(|(pose, _)| pose)
+}
+
+/// The simulator's true CP (COM from truth, velocity from the estimate's filter, as truth has no
+/// filtered velocity) and true ZMP.
+fn true_measurement(truth: &GroundTruth, tc: f64, estimate: &Estimate) -> Measurement {
+    let v = estimate.com_velocity;
+    Measurement {
+        cp: [truth.com[0] + tc * v[0], truth.com[1] + tc * v[1]],
+        zmp: truth.zmp,
+    }
+}

@@ -1,0 +1,72 @@
+//! Inputs: where the desired command comes from (SPEC §5). One small trait, [`Input`], for the
+//! gamepad (gilrs), the keyboard (crossterm) and a scenario script. An input knows nothing of the
+//! backend or the viewer: once per control tick it is asked what the person (or the script) wants
+//! now, given the controller's last output, and answers with an [`Intent`].
+
+pub mod gamepad;
+pub mod keyboard;
+pub mod script;
+pub mod teleop;
+
+use arrayvec::ArrayVec;
+
+use crate::controller::{TickOutput, WalkRequest};
+pub use teleop::{Action, Teleop, TeleopConfig, TeleopState};
+
+/// What an input is asked with each tick.
+#[derive(Debug, Clone, Copy)]
+pub struct PollContext<'a> {
+    /// Control period, s.
+    pub dt_s: f64,
+    /// The controller's last output (time, phase, step, what it applied).
+    pub last: &'a TickOutput,
+}
+
+/// What an input wants this tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Intent {
+    /// Walk or stand, and the desired command.
+    pub request: WalkRequest,
+    /// Discrete requests (e-stop, push, quit), in the order they came.
+    pub actions: ArrayVec<Action, 8>,
+    /// Something the person should be told (a gamepad came or went), for the status line and
+    /// the event log.
+    pub notice: Option<String>,
+}
+
+impl Intent {
+    /// Just a request.
+    #[must_use]
+    pub fn request(request: WalkRequest) -> Intent {
+        Intent {
+            request,
+            actions: ArrayVec::new(),
+            notice: None,
+        }
+    }
+}
+
+/// A source of desired commands.
+pub trait Input {
+    /// Short name for the status line, recordings and file names (`gamepad`, `keyboard`, or the
+    /// scenario's name).
+    fn name(&self) -> &str;
+
+    /// What is wanted for the next tick.
+    fn poll(&mut self, ctx: &PollContext<'_>) -> Intent;
+
+    /// Takes note of a tick's output. Returns `true` when the input has nothing more to ask (the
+    /// end of a script); devices never end on their own (they send [`Action::Quit`]).
+    fn observe(&mut self, out: &TickOutput) -> bool {
+        let _ = out;
+        false
+    }
+
+    /// One line on how to drive it (keys, buttons), for the status line.
+    fn help(&self) -> String {
+        String::new()
+    }
+}
+
+#[cfg(test)]
+mod tests;

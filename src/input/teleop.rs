@@ -1,0 +1,188 @@
+//! What a person drives, in the units of the gait, and how it becomes the command c of SPEC §3.2.
+//!
+//! A person thinks in "step this far, sideways this much, turn this much, this fast"; the walking
+//! method wants ten numbers per step pair. [`Teleop`] is the former, [`Teleop::command`] the
+//! mapping. Gamepad, keyboard and (for tests) scripted key sequences all change a `Teleop` through
+//! [`TeleopState`], so every device drives the same code.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CommandLimits, Config};
+use crate::walking::command::Command;
+
+/// The drive command, SI, robot frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Teleop {
+    /// Forward step F of each leg, m (negative: backwards).
+    pub forward_m: f64,
+    /// Side step per step pair, m, left positive: the leading leg lands this much further out.
+    pub side_m: f64,
+    /// Turn per step θ of each leg, rad, left positive.
+    pub turn_rad: f64,
+    /// Single-support duration T_ss of both legs, s.
+    pub single_support_s: f64,
+}
+
+/// How far a person may drive (config `[teleop]`): maxima, stick rates, key increments.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TeleopConfig {
+    /// Largest |F|, m.
+    pub max_forward: f64,
+    /// Largest |side step|, m.
+    pub max_side_step: f64,
+    /// Largest |θ| per step, rad.
+    pub max_turn: f64,
+    /// How fast a held stick may change F, side step and θ: m/s, m/s, rad/s.
+    pub forward_rate: f64,
+    pub side_rate: f64,
+    pub turn_rate: f64,
+    /// What one key press (or shoulder-button press) changes: m, m, rad, s.
+    pub forward_increment: f64,
+    pub side_increment: f64,
+    pub turn_increment: f64,
+    pub period_increment: f64,
+    /// The push of the push key/button (simulator only), horizontal impulse on the torso, N·s,
+    /// world x, y.
+    pub push_impulse: [f64; 2],
+}
+
+impl TeleopConfig {
+    /// Checks the values; the error names the key.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let fields: [(&'static str, f64); 10] = [
+            ("teleop.max_forward", self.max_forward),
+            ("teleop.max_side_step", self.max_side_step),
+            ("teleop.max_turn", self.max_turn),
+            ("teleop.forward_rate", self.forward_rate),
+            ("teleop.side_rate", self.side_rate),
+            ("teleop.turn_rate", self.turn_rate),
+            ("teleop.forward_increment", self.forward_increment),
+            ("teleop.side_increment", self.side_increment),
+            ("teleop.turn_increment", self.turn_increment),
+            ("teleop.period_increment", self.period_increment),
+        ];
+        for (key, v) in fields {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((key, format!("must be a positive number, is {v}")));
+            }
+        }
+        if !self
+            .push_impulse
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < 20.0)
+        {
+            return Err((
+                "teleop.push_impulse",
+                "must be finite and below 20 N·s".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Teleop {
+    /// Stepping in place at the initial command's single-support duration.
+    #[must_use]
+    pub fn in_place(config: &Config) -> Teleop {
+        Teleop {
+            forward_m: 0.0,
+            side_m: 0.0,
+            turn_rad: 0.0,
+            single_support_s: config.initial_command().timing.single_support[0],
+        }
+    }
+
+    /// This drive within the teleop maxima and the command limits.
+    #[must_use]
+    pub fn clamped(&self, teleop: &TeleopConfig, limits: &CommandLimits) -> Teleop {
+        let sym = |v: f64, max: f64| {
+            if v.is_finite() {
+                v.clamp(-max, max)
+            } else {
+                0.0
+            }
+        };
+        Teleop {
+            forward_m: sym(self.forward_m, teleop.max_forward.min(limits.max_forward)),
+            side_m: sym(self.side_m, teleop.max_side_step),
+            turn_rad: sym(self.turn_rad, teleop.max_turn.min(limits.max_turn)),
+            single_support_s: if self.single_support_s.is_finite() {
+                self.single_support_s
+                    .clamp(limits.min_single_support, limits.max_single_support)
+            } else {
+                limits.min_single_support
+            },
+        }
+    }
+
+    /// The command c (SPEC §3.2) of this drive:
+    /// - F_l = F_r = F, θ_l = θ_r = θ (every step moves and turns the same);
+    /// - a side step s > 0 (left) widens the left leg's step, S_l = w + s, S_r = w; s < 0 widens
+    ///   the right leg's, S_r = w + |s|, S_l = w (w: `posture.stance_width`), so each step pair
+    ///   moves the robot |s| sideways and the feet never cross;
+    /// - T_lss = T_rss = T_ss; the double-support durations are the initial command's.
+    ///
+    /// The result is clamped to `config.limits`.
+    #[must_use]
+    pub fn command(&self, config: &Config) -> Command {
+        let t = self.clamped(&config.teleop, &config.limits);
+        let w = config.posture.stance_width;
+        let ds = config.initial_command().timing.double_support;
+        let (s_l, s_r) = if t.side_m >= 0.0 {
+            (w + t.side_m, w)
+        } else {
+            (w, w - t.side_m)
+        };
+        config.limits.clamp(&Command::from_array([
+            t.single_support_s,
+            t.single_support_s,
+            ds[0],
+            ds[1],
+            t.forward_m,
+            t.forward_m,
+            s_l,
+            s_r,
+            t.turn_rad,
+            t.turn_rad,
+        ]))
+    }
+}
+
+/// A discrete request of a person, beside the drive itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Hold the posture at once and stop walking (latched until the run ends).
+    EStop,
+    /// Push the (simulated) torso: horizontal impulse, world, N·s.
+    Push([f64; 2]),
+    /// End the run (the walk is stopped first where possible).
+    Quit,
+}
+
+/// The drive a device keeps: what the person asked for so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeleopState {
+    /// The drive in force.
+    pub teleop: Teleop,
+    /// Walking (true) or standing.
+    pub walk: bool,
+}
+
+impl TeleopState {
+    /// Standing, stepping in place once started.
+    #[must_use]
+    pub fn new(config: &Config) -> TeleopState {
+        TeleopState {
+            teleop: Teleop::in_place(config),
+            walk: false,
+        }
+    }
+
+    /// Moves `value` towards `target` by at most `rate · dt` (a rate limit).
+    #[must_use]
+    pub fn approach(value: f64, target: f64, rate: f64, dt_s: f64) -> f64 {
+        let step = rate * dt_s;
+        value + (target - value).clamp(-step, step)
+    }
+}

@@ -1,0 +1,214 @@
+//! The input mappings, without devices: pad states and key sequences → drive → command.
+#![allow(clippy::unwrap_used)]
+
+use crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
+
+use super::gamepad::{GamepadMapping, PadAxis, PadButton, PadState, dead_zone};
+use super::keyboard::{KeyboardInput, QueuedKeys};
+use super::script::ScriptInput;
+use super::{Action, Input, PollContext, Teleop};
+use crate::config::Config;
+use crate::controller::{Controller, Setup};
+
+fn config() -> Config {
+    Config::default_config().unwrap()
+}
+
+const DT: f64 = 0.005;
+
+#[test]
+fn dead_zone_removes_small_deflections_and_keeps_full_range() {
+    assert_eq!(dead_zone(0.1, 0.15), 0.0);
+    assert_eq!(dead_zone(-0.15, 0.15), 0.0);
+    assert!((dead_zone(1.0, 0.15) - 1.0).abs() < 1e-12);
+    assert!((dead_zone(-1.0, 0.15) + 1.0).abs() < 1e-12);
+    assert!((dead_zone(0.575, 0.15) - 0.5).abs() < 1e-12);
+    assert_eq!(dead_zone(f64::NAN, 0.15), 0.0);
+    assert!((dead_zone(7.0, 0.15) - 1.0).abs() < 1e-12, "clamped to the stick range");
+}
+
+#[test]
+fn stick_targets_have_the_robot_signs_and_maxima() {
+    let c = config();
+    let m = GamepadMapping::new(&c);
+    let s = PadState::default()
+        .with_axis(PadAxis::LeftStickY, 1.0)
+        .with_axis(PadAxis::LeftStickX, -1.0)
+        .with_axis(PadAxis::RightStickX, 1.0);
+    let (f, side, turn) = m.targets(&s);
+    assert!((f - c.teleop.max_forward).abs() < 1e-12, "stick up is forward");
+    assert!((side - c.teleop.max_side_step).abs() < 1e-12, "stick left is a left step");
+    assert!((turn + c.teleop.max_turn).abs() < 1e-12, "right stick right turns right");
+    let trigger = PadState::default().with_button(PadButton::LeftTrigger2, 1.0);
+    assert!(m.targets(&trigger).2 > 0.0, "the left trigger turns left");
+    let small = PadState::default().with_axis(PadAxis::LeftStickY, 0.1);
+    assert_eq!(m.targets(&small).0, 0.0, "inside the dead zone");
+}
+
+#[test]
+fn a_held_stick_moves_the_drive_at_the_configured_rate() {
+    let c = config();
+    let mut m = GamepadMapping::new(&c);
+    let full = PadState::default().with_axis(PadAxis::LeftStickY, 1.0);
+    m.update(&full, DT);
+    let first = m.state.teleop.forward_m;
+    assert!((first - c.teleop.forward_rate * DT).abs() < 1e-12, "{first}");
+    let ticks_to_max = (c.teleop.max_forward / (c.teleop.forward_rate * DT)).ceil() as usize;
+    for _ in 0..ticks_to_max + 10 {
+        m.update(&full, DT);
+    }
+    assert!((m.state.teleop.forward_m - c.teleop.max_forward).abs() < 1e-12);
+    // Let go: back to zero at the same rate, not at once.
+    m.update(&PadState::default(), DT);
+    assert!(m.state.teleop.forward_m > 0.0);
+}
+
+#[test]
+fn buttons_act_on_press_not_while_held() {
+    let c = config();
+    let mut m = GamepadMapping::new(&c);
+    let start = PadState::default().with_button(c.gamepad.start_stop, 1.0);
+    m.update(&start, DT);
+    assert!(m.state.walk);
+    m.update(&start, DT);
+    assert!(m.state.walk, "held: no second toggle");
+    m.update(&PadState::default(), DT);
+    m.update(&start, DT);
+    assert!(!m.state.walk, "pressed again: stop");
+    let estop = PadState::default().with_button(c.gamepad.estop, 1.0);
+    assert_eq!(m.update(&estop, DT).as_slice(), &[Action::EStop]);
+    assert!(m.update(&estop, DT).is_empty());
+    let push = PadState::default().with_button(c.gamepad.push, 1.0);
+    assert_eq!(
+        m.update(&push, DT).as_slice(),
+        &[Action::Push(c.teleop.push_impulse)]
+    );
+    let t0 = m.state.teleop.single_support_s;
+    m.update(&PadState::default().with_button(c.gamepad.period_up, 1.0), DT);
+    assert!((m.state.teleop.single_support_s - t0 - c.teleop.period_increment).abs() < 1e-12);
+}
+
+#[test]
+fn a_lost_pad_stops_the_walk_and_drops_the_drive() {
+    let c = config();
+    let mut m = GamepadMapping::new(&c);
+    m.update(&PadState::default().with_button(c.gamepad.start_stop, 1.0), DT);
+    for _ in 0..200 {
+        m.update(&PadState::default().with_axis(PadAxis::LeftStickY, 1.0), DT);
+    }
+    assert!(m.state.walk && m.state.teleop.forward_m > 0.0);
+    m.lost();
+    let r = m.request();
+    assert!(!r.walk);
+    assert_eq!(r.command.placement.forward, [0.0, 0.0]);
+}
+
+#[test]
+fn drive_maps_to_the_ten_numbers_and_respects_limits() {
+    let c = config();
+    let w = c.posture.stance_width;
+    let left = Teleop {
+        forward_m: 0.04,
+        side_m: 0.02,
+        turn_rad: 0.1,
+        single_support_s: 0.35,
+    }
+    .command(&c);
+    assert_eq!(left.placement.forward, [0.04, 0.04]);
+    assert!((left.placement.side[0] - (w + 0.02)).abs() < 1e-12 && left.placement.side[1] == w);
+    assert_eq!(left.placement.turn, [0.1, 0.1]);
+    assert_eq!(left.timing.single_support, [0.35, 0.35]);
+    let right = Teleop {
+        side_m: -0.02,
+        ..Teleop::in_place(&c)
+    }
+    .command(&c);
+    assert!((right.placement.side[1] - (w + 0.02)).abs() < 1e-12 && right.placement.side[0] == w);
+    let wild = Teleop {
+        forward_m: 5.0,
+        side_m: -3.0,
+        turn_rad: f64::NAN,
+        single_support_s: 0.0,
+    }
+    .command(&c);
+    c.limits.check(&wild).unwrap();
+    assert!((wild.placement.forward[0] - c.teleop.max_forward).abs() < 1e-12);
+    assert_eq!(wild.placement.turn, [0.0, 0.0]);
+}
+
+fn key(c: KeyCode) -> KeyEvent {
+    KeyEvent::new(c, KeyModifiers::NONE)
+}
+
+#[test]
+fn key_presses_change_the_drive_one_increment_each() {
+    let c = config();
+    let mut k = KeyboardInput::new(QueuedKeys::default(), &c);
+    for code in [KeyCode::Up, KeyCode::Up, KeyCode::Char('w'), KeyCode::Down] {
+        assert_eq!(k.handle(key(code)), None);
+    }
+    assert!((k.state().teleop.forward_m - 2.0 * c.teleop.forward_increment).abs() < 1e-12);
+    k.handle(key(KeyCode::Left));
+    k.handle(key(KeyCode::Char('q')));
+    k.handle(key(KeyCode::Char(']')));
+    let t = k.state().teleop;
+    assert!((t.side_m - c.teleop.side_increment).abs() < 1e-12);
+    assert!((t.turn_rad - c.teleop.turn_increment).abs() < 1e-12);
+    assert!((t.single_support_s - 0.4 - c.teleop.period_increment).abs() < 1e-12);
+    for _ in 0..100 {
+        k.handle(key(KeyCode::Up));
+    }
+    assert!((k.state().teleop.forward_m - c.teleop.max_forward).abs() < 1e-12, "capped");
+    k.handle(key(KeyCode::Char('0')));
+    assert_eq!(k.state().teleop.forward_m, 0.0);
+    assert_eq!(k.state().teleop.side_m, 0.0);
+    assert!((k.state().teleop.single_support_s - 0.45).abs() < 1e-12, "period kept");
+    assert!(!k.state().walk);
+    k.handle(key(KeyCode::Char(' ')));
+    assert!(k.state().walk);
+    assert_eq!(k.handle(key(KeyCode::Char('x'))), Some(Action::EStop));
+    assert_eq!(
+        k.handle(key(KeyCode::Char('p'))),
+        Some(Action::Push(c.teleop.push_impulse))
+    );
+    assert_eq!(k.handle(key(KeyCode::Esc)), Some(Action::Quit));
+    assert_eq!(
+        k.handle(KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL)),
+        Some(Action::Quit),
+        "raw mode: Ctrl-C is a key"
+    );
+}
+
+#[test]
+fn keyboard_and_script_inputs_speak_the_same_intent() {
+    let c = config();
+    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let ctx = PollContext {
+        dt_s: DT,
+        last: controller.output(),
+    };
+    let mut keys = KeyboardInput::new(
+        QueuedKeys::of(&[KeyCode::Char(' '), KeyCode::Up, KeyCode::Up, KeyCode::Char('p')]),
+        &c,
+    );
+    let mut intents = Vec::new();
+    for _ in 0..4 {
+        intents.push(keys.poll(&ctx));
+    }
+    // A poll takes every key pressed since the last one.
+    assert_eq!(intents[0].actions.as_slice(), &[Action::Push(c.teleop.push_impulse)]);
+    assert!(intents[1..].iter().all(|i| i.actions.is_empty()));
+    let last = intents.last().unwrap();
+    assert!(last.request.walk);
+    assert!((last.request.command.placement.forward[0] - 0.02).abs() < 1e-12);
+    // The same walk from a script: a scenario that asks for 2 cm steps.
+    let scenario = crate::scenario::Scenario::from_toml_str(
+        "name = \"k\"\nunits = \"si\"\nfirst_swing = \"right\"\nregion = \"paper\"\n\
+         initial = [0.4, 0.4, 0.4, 0.4, 0.02, 0.02, 0.074, 0.074, 0, 0]\nstop_after_step = 4\n",
+        std::path::Path::new("k.toml"),
+    )
+    .unwrap();
+    let mut script = ScriptInput::new(scenario);
+    let from_script = script.poll(&ctx);
+    assert_eq!(from_script.request, last.request);
+}

@@ -1,0 +1,152 @@
+//! Per-tick values buffered as columns and sent to Rerun every few ticks with `send_columns`:
+//! one call per entity per batch instead of one `log` per entity per tick. That is what keeps the
+//! logging work of a tick in the tens of µs (README "Speed") at the cost of the live viewer being
+//! one batch (default 10 ticks, 50 ms) behind.
+
+use rerun::{RecordingStream, TimeColumn};
+
+use super::{VizError, log_err};
+
+/// What a column holds.
+enum Values {
+    Scalar(Vec<f64>),
+    Point3(Vec<[f32; 3]>),
+    Point2(Vec<[f32; 2]>),
+    /// Translation and quaternion (x, y, z, w).
+    Transform(Vec<[f32; 3]>, Vec<[f32; 4]>),
+}
+
+struct Column {
+    path: String,
+    times: Vec<f64>,
+    ticks: Vec<i64>,
+    values: Values,
+}
+
+/// Index of a column in [`Columns`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ColumnId(usize);
+
+/// The buffered columns of a recording.
+#[derive(Default)]
+pub struct Columns {
+    columns: Vec<Column>,
+}
+
+/// The kind of a new column.
+#[derive(Debug, Clone, Copy)]
+pub enum Kind {
+    Scalar,
+    Point3,
+    Point2,
+    Transform,
+}
+
+impl Columns {
+    /// Adds a column for `path`.
+    pub fn add(&mut self, path: &str, kind: Kind) -> ColumnId {
+        let values = match kind {
+            Kind::Scalar => Values::Scalar(Vec::new()),
+            Kind::Point3 => Values::Point3(Vec::new()),
+            Kind::Point2 => Values::Point2(Vec::new()),
+            Kind::Transform => Values::Transform(Vec::new(), Vec::new()),
+        };
+        self.columns.push(Column {
+            path: path.to_owned(),
+            times: Vec::new(),
+            ticks: Vec::new(),
+            values,
+        });
+        ColumnId(self.columns.len() - 1)
+    }
+
+    fn stamp(&mut self, id: ColumnId, t_s: f64, tick: i64) -> &mut Values {
+        let c = &mut self.columns[id.0];
+        c.times.push(t_s);
+        c.ticks.push(tick);
+        &mut c.values
+    }
+
+    /// A scalar at (t, tick). A value of the wrong kind for the column is dropped.
+    pub fn scalar(&mut self, id: ColumnId, t_s: f64, tick: i64, v: f64) {
+        match self.stamp(id, t_s, tick) {
+            Values::Scalar(vs) => vs.push(v),
+            _ => self.unstamp(id),
+        }
+    }
+
+    /// A 3D point.
+    pub fn point3(&mut self, id: ColumnId, t_s: f64, tick: i64, p: [f64; 3]) {
+        match self.stamp(id, t_s, tick) {
+            Values::Point3(vs) => vs.push(p.map(|x| x as f32)),
+            _ => self.unstamp(id),
+        }
+    }
+
+    /// A 2D point.
+    pub fn point2(&mut self, id: ColumnId, t_s: f64, tick: i64, p: [f64; 2]) {
+        match self.stamp(id, t_s, tick) {
+            Values::Point2(vs) => vs.push(p.map(|x| x as f32)),
+            _ => self.unstamp(id),
+        }
+    }
+
+    /// A pose: translation (m) and unit quaternion (x, y, z, w).
+    pub fn transform(&mut self, id: ColumnId, t_s: f64, tick: i64, p: [f64; 3], q: [f64; 4]) {
+        match self.stamp(id, t_s, tick) {
+            Values::Transform(ts, qs) => {
+                ts.push(p.map(|x| x as f32));
+                qs.push(q.map(|x| x as f32));
+            }
+            _ => self.unstamp(id),
+        }
+    }
+
+    fn unstamp(&mut self, id: ColumnId) {
+        let c = &mut self.columns[id.0];
+        c.times.pop();
+        c.ticks.pop();
+    }
+
+    /// Sends every non-empty column and empties them (capacity stays).
+    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
+        for c in &mut self.columns {
+            if c.times.is_empty() {
+                continue;
+            }
+            let index = [
+                TimeColumn::new_duration_secs("sim_time", c.times.iter().copied()),
+                TimeColumn::new_sequence("tick", c.ticks.iter().copied()),
+            ];
+            let sent = match &mut c.values {
+                Values::Scalar(v) => {
+                    let cols = rerun::Scalars::new(v.drain(..)).columns_of_unit_batches();
+                    rec.send_columns(c.path.as_str(), index, cols.map_err(log_err)?)
+                }
+                Values::Point3(v) => {
+                    let cols = rerun::Points3D::update_fields()
+                        .with_positions(v.drain(..))
+                        .columns_of_unit_batches();
+                    rec.send_columns(c.path.as_str(), index, cols.map_err(log_err)?)
+                }
+                Values::Point2(v) => {
+                    let cols = rerun::Points2D::update_fields()
+                        .with_positions(v.drain(..))
+                        .columns_of_unit_batches();
+                    rec.send_columns(c.path.as_str(), index, cols.map_err(log_err)?)
+                }
+                Values::Transform(ts, qs) => {
+                    let cols = rerun::Transform3D::update_fields()
+                        .with_many_translation(ts.drain(..))
+                        .with_many_quaternion(qs.drain(..).map(rerun::Quaternion::from_xyzw))
+                        .columns_of_unit_batches();
+                    rec.send_columns(c.path.as_str(), index, cols.map_err(log_err)?)
+                }
+            };
+            sent.map_err(log_err)?;
+            c.times.clear();
+            c.ticks.clear();
+        }
+        Ok(())
+    }
+}
