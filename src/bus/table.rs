@@ -1,0 +1,394 @@
+//! The control tables of the DARwIn-OP's bus devices as named addresses, the bus IDs, and the
+//! conversion of the blocks read each cycle into raw sensor values and back.
+//!
+//! Multi-byte registers are little-endian (low byte at the lower address). Sensor values stay in
+//! the units of [`crate::sensors::SensorFrame`]: 10-bit counts and millinewtons.
+
+use thiserror::Error;
+
+use crate::Side;
+
+/// Bus IDs (darwin-op.md §2.5, §2.6, §2.9).
+pub mod id {
+    /// The CM-730 sub-controller.
+    pub const CM730: u8 = 200;
+    /// The left foot's FSR board.
+    pub const FSR_LEFT: u8 = 112;
+    /// The right foot's FSR board.
+    pub const FSR_RIGHT: u8 = 111;
+    /// Every device (§2.6 `ID_BROADCAST`).
+    pub const BROADCAST: u8 = super::super::protocol::BROADCAST_ID;
+    /// The servos are IDs 1..=20 in [`crate::model::JointId`] order.
+    pub const SERVOS: std::ops::RangeInclusive<u8> = 1..=20;
+
+    /// The FSR board under `side`'s foot.
+    #[must_use]
+    pub fn fsr(side: crate::Side) -> u8 {
+        match side {
+            crate::Side::Left => FSR_LEFT,
+            crate::Side::Right => FSR_RIGHT,
+        }
+    }
+}
+
+/// CM-730 control table (darwin-op.md §2.6).
+pub mod cm730 {
+    /// Model number of the CM-730.
+    pub const MODEL: u16 = 0x7300;
+    /// Bytes in the table (0..=80).
+    pub const TABLE_BYTES: usize = 81;
+
+    pub const MODEL_NUMBER: u8 = 0;
+    pub const FIRMWARE_VERSION: u8 = 2;
+    pub const ID: u8 = 3;
+    /// `bps = 2 000 000 / (value + 1)`; 1 = 1 Mbps.
+    pub const BAUD_RATE: u8 = 4;
+    /// 2 µs per unit.
+    pub const RETURN_DELAY_TIME: u8 = 5;
+    /// 0: answer PING only, 1: PING and reads, 2: everything.
+    pub const STATUS_RETURN_LEVEL: u8 = 16;
+    /// 1 = the Dynamixel ports (servos and FSR boards) are powered.
+    pub const DXL_POWER: u8 = 24;
+    /// Bits 0..2 = LED2..4.
+    pub const LED_PANEL: u8 = 25;
+    /// u16, BGR555.
+    pub const LED_HEAD: u8 = 26;
+    /// u16, BGR555.
+    pub const LED_EYE: u8 = 28;
+    /// Bit 0 MODE, bit 1 START.
+    pub const BUTTON: u8 = 30;
+    /// u16, 10-bit counts, centre 512.
+    pub const GYRO_Z: u8 = 38;
+    pub const GYRO_Y: u8 = 40;
+    pub const GYRO_X: u8 = 42;
+    /// u16, 10-bit counts, centre 512.
+    pub const ACCEL_X: u8 = 44;
+    pub const ACCEL_Y: u8 = 46;
+    pub const ACCEL_Z: u8 = 48;
+    /// Supply voltage, 0.1 V per unit.
+    pub const VOLTAGE: u8 = 50;
+    /// u16, left microphone.
+    pub const MIC1: u8 = 51;
+    /// u16 ×7: ADC2..ADC8 at 53, 55, … 65.
+    pub const ADC2: u8 = 53;
+    /// u16, right microphone.
+    pub const MIC2: u8 = 67;
+    /// u16 ×6: ADC10..ADC15 at 69, 71, … 79.
+    pub const ADC10: u8 = 69;
+
+    /// First register of the block bulk-read each cycle (§2.5).
+    pub const BULK_ADDRESS: u8 = DXL_POWER;
+    /// Bytes of that block: addresses 24..=53.
+    pub const BULK_LENGTH: u8 = 30;
+}
+
+/// MX-28 control table, protocol 1.0 (darwin-op.md §2.8).
+pub mod mx28 {
+    /// Model number of the MX-28.
+    pub const MODEL: u16 = 29;
+    /// Bytes in the table (0..=73).
+    pub const TABLE_BYTES: usize = 74;
+
+    pub const MODEL_NUMBER: u8 = 0;
+    pub const FIRMWARE_VERSION: u8 = 2;
+    pub const ID: u8 = 3;
+    /// `bps = 2 000 000 / (value + 1)`; 1 = 1 Mbps on the DARwIn-OP.
+    pub const BAUD_RATE: u8 = 4;
+    /// 2 µs per unit.
+    pub const RETURN_DELAY_TIME: u8 = 5;
+    /// u16, ticks.
+    pub const CW_ANGLE_LIMIT: u8 = 6;
+    /// u16, ticks.
+    pub const CCW_ANGLE_LIMIT: u8 = 8;
+    /// °C.
+    pub const TEMPERATURE_LIMIT: u8 = 11;
+    /// 0.1 V per unit.
+    pub const MIN_VOLTAGE_LIMIT: u8 = 12;
+    pub const MAX_VOLTAGE_LIMIT: u8 = 13;
+    /// u16, 0..=1023.
+    pub const MAX_TORQUE: u8 = 14;
+    pub const STATUS_RETURN_LEVEL: u8 = 16;
+    /// Error bits that light the LED.
+    pub const ALARM_LED: u8 = 17;
+    /// Error bits that turn the torque off.
+    pub const SHUTDOWN: u8 = 18;
+    /// u16.
+    pub const MULTI_TURN_OFFSET: u8 = 20;
+    pub const RESOLUTION_DIVIDER: u8 = 22;
+    pub const TORQUE_ENABLE: u8 = 24;
+    pub const LED: u8 = 25;
+    /// The gains are D, I, P in this order (§0: not P, I, D).
+    pub const D_GAIN: u8 = 26;
+    pub const I_GAIN: u8 = 27;
+    pub const P_GAIN: u8 = 28;
+    /// u16, ticks 0..=4095.
+    pub const GOAL_POSITION: u8 = 30;
+    /// u16, 0.114 rpm per unit, 0 = no limit.
+    pub const MOVING_SPEED: u8 = 32;
+    /// u16, 0..=1023.
+    pub const TORQUE_LIMIT: u8 = 34;
+    /// u16, ticks 0..=4095.
+    pub const PRESENT_POSITION: u8 = 36;
+    /// u16.
+    pub const PRESENT_SPEED: u8 = 38;
+    /// u16.
+    pub const PRESENT_LOAD: u8 = 40;
+    /// 0.1 V per unit.
+    pub const PRESENT_VOLTAGE: u8 = 42;
+    /// °C.
+    pub const PRESENT_TEMPERATURE: u8 = 43;
+    pub const REGISTERED: u8 = 44;
+    pub const MOVING: u8 = 46;
+    pub const LOCK: u8 = 47;
+    /// u16.
+    pub const PUNCH: u8 = 48;
+    /// u16, firmware ≥ 40.
+    pub const REALTIME_TICK: u8 = 50;
+    pub const GOAL_ACCELERATION: u8 = 73;
+
+    /// Highest goal or present position, ticks.
+    pub const MAX_TICKS: u16 = 4095;
+    /// Highest gain value.
+    pub const MAX_GAIN: u8 = 254;
+    /// First register of the per-cycle SYNC_WRITE (§2.5): D, I, P, reserved, goal L, goal H.
+    pub const CYCLE_WRITE_ADDRESS: u8 = D_GAIN;
+    /// Bytes per servo of that SYNC_WRITE.
+    pub const CYCLE_WRITE_LENGTH: u8 = 6;
+}
+
+/// FSR foot-board control table (darwin-op.md §2.9).
+pub mod fsr {
+    /// Model number of the FSR board.
+    pub const MODEL: u16 = 0x0154;
+    /// Bytes in the table (0..=47).
+    pub const TABLE_BYTES: usize = 48;
+
+    pub const MODEL_NUMBER: u8 = 0;
+    pub const VERSION: u8 = 2;
+    pub const ID: u8 = 3;
+    pub const BAUD_RATE: u8 = 4;
+    /// 2 µs per unit.
+    pub const RETURN_DELAY_TIME: u8 = 5;
+    pub const STATUS_RETURN_LEVEL: u8 = 16;
+    pub const OPERATING_MODE: u8 = 19;
+    pub const LED: u8 = 25;
+    /// u16, mN (1 mN per unit).
+    pub const FSR1: u8 = 26;
+    pub const FSR2: u8 = 28;
+    pub const FSR3: u8 = 30;
+    pub const FSR4: u8 = 32;
+    /// Centre of pressure across the foot, 0..=254, [`NO_LOAD`] without load.
+    pub const FSR_X: u8 = 34;
+    /// Centre of pressure along the foot, 0..=254, [`NO_LOAD`] without load.
+    pub const FSR_Y: u8 = 35;
+    /// 0.1 V per unit.
+    pub const PRESENT_VOLTAGE: u8 = 42;
+    pub const REGISTERED: u8 = 44;
+    pub const LOCK: u8 = 47;
+
+    /// FSR_X / FSR_Y value meaning "no load".
+    pub const NO_LOAD: u8 = 255;
+    /// First register of the block bulk-read each cycle (§2.5).
+    pub const BULK_ADDRESS: u8 = FSR1;
+    /// Bytes of that block: addresses 26..=35.
+    pub const BULK_LENGTH: u8 = 10;
+}
+
+/// A block read from a device has the wrong size.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("{device} block: {got} bytes, expected {expected}")]
+pub struct BlockError {
+    pub device: &'static str,
+    pub expected: usize,
+    pub got: usize,
+}
+
+fn u16_at(block: &[u8], offset: usize) -> u16 {
+    u16::from_le_bytes([block[offset], block[offset + 1]])
+}
+
+fn put_u16(block: &mut [u8], offset: usize, value: u16) {
+    block[offset..offset + 2].copy_from_slice(&value.to_le_bytes());
+}
+
+/// The CM-730 block of the cycle's bulk read: addresses 24..=53 ([`cm730::BULK_ADDRESS`],
+/// [`cm730::BULK_LENGTH`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Cm730Block {
+    /// The Dynamixel ports are powered.
+    pub dxl_power: bool,
+    /// Button bits: bit 0 MODE, bit 1 START.
+    pub buttons: u8,
+    /// Gyro `[x, y, z]`, 10-bit counts (on the table z comes first: 38 z, 40 y, 42 x).
+    pub gyro: [u16; 3],
+    /// Accelerometer `[x, y, z]`, 10-bit counts.
+    pub accel: [u16; 3],
+    /// Supply voltage, 0.1 V per unit.
+    pub voltage_decivolts: u8,
+}
+
+impl Cm730Block {
+    const BYTES: usize = cm730::BULK_LENGTH as usize;
+
+    fn offset(address: u8) -> usize {
+        usize::from(address - cm730::BULK_ADDRESS)
+    }
+
+    /// Reads the block.
+    ///
+    /// # Errors
+    /// The block is not [`cm730::BULK_LENGTH`] bytes long.
+    pub fn from_bytes(block: &[u8]) -> Result<Cm730Block, BlockError> {
+        if block.len() != Self::BYTES {
+            return Err(BlockError {
+                device: "CM-730",
+                expected: Self::BYTES,
+                got: block.len(),
+            });
+        }
+        let at = |address| u16_at(block, Self::offset(address));
+        Ok(Cm730Block {
+            dxl_power: block[Self::offset(cm730::DXL_POWER)] != 0,
+            buttons: block[Self::offset(cm730::BUTTON)],
+            gyro: [at(cm730::GYRO_X), at(cm730::GYRO_Y), at(cm730::GYRO_Z)],
+            accel: [at(cm730::ACCEL_X), at(cm730::ACCEL_Y), at(cm730::ACCEL_Z)],
+            voltage_decivolts: block[Self::offset(cm730::VOLTAGE)],
+        })
+    }
+
+    /// The block's bytes; the registers it does not hold (LEDs, microphone) read 0.
+    #[must_use]
+    pub fn to_bytes(&self) -> [u8; 30] {
+        let mut b = [0u8; Self::BYTES];
+        b[Self::offset(cm730::DXL_POWER)] = u8::from(self.dxl_power);
+        b[Self::offset(cm730::BUTTON)] = self.buttons;
+        for (address, value) in Self::imu_registers(self.gyro, self.accel) {
+            put_u16(&mut b, Self::offset(address), value);
+        }
+        b[Self::offset(cm730::VOLTAGE)] = self.voltage_decivolts;
+        b
+    }
+
+    /// `(address, value)` of the six IMU registers for gyro and accelerometer `[x, y, z]`
+    /// counts: where a device writes them in its table.
+    #[must_use]
+    pub fn imu_registers(gyro: [u16; 3], accel: [u16; 3]) -> [(u8, u16); 6] {
+        [
+            (cm730::GYRO_X, gyro[0]),
+            (cm730::GYRO_Y, gyro[1]),
+            (cm730::GYRO_Z, gyro[2]),
+            (cm730::ACCEL_X, accel[0]),
+            (cm730::ACCEL_Y, accel[1]),
+            (cm730::ACCEL_Z, accel[2]),
+        ]
+    }
+}
+
+/// Where each FSR register of a foot board sits in our per-foot order
+/// `[front-outer, front-inner, rear-inner, rear-outer]` ([`crate::sensors::fsr_positions`]):
+/// `fsr_register_corners(side)[k]` is the corner of register FSR(k+1).
+///
+/// **Decision (inference; darwin-op.md §2.9 and §5: the true positions are only in an image).**
+/// The board is a 2×2 grid with FSR1 at (X low, Y low), FSR2 (X high, Y low), FSR3 (X low,
+/// Y high), FSR4 (X high, Y high), as in `X = 254·(F2+F4)/ΣF`, `Y = 254·(F3+F4)/ΣF`; X runs
+/// across the foot and Y along it. The framework's FSR tutorial draws the left foot on the right
+/// of its picture with `x ∝ LX`, `y ∝ LY` (picture y downwards) and the right foot on the left
+/// with both axes reversed: a view of the soles from below, toes up, the right board turned by
+/// 180°. So on the left foot X grows outward and Y rearward, on the right foot X grows outward
+/// and Y forward:
+///
+/// | register | left foot | right foot |
+/// |---|---|---|
+/// | FSR1 | front-inner (1) | rear-inner (2) |
+/// | FSR2 | front-outer (0) | rear-outer (3) |
+/// | FSR3 | rear-inner (2) | front-inner (1) |
+/// | FSR4 | rear-outer (3) | front-outer (0) |
+///
+/// Both the emulator and the real-robot driver go through [`FsrBlock::to_foot`] /
+/// [`FsrBlock::from_foot`], so they agree whatever the truth turns out to be; fixing it on
+/// hardware means changing this table only.
+#[must_use]
+pub fn fsr_register_corners(side: Side) -> [usize; 4] {
+    match side {
+        Side::Left => [1, 0, 2, 3],
+        Side::Right => [2, 3, 1, 0],
+    }
+}
+
+/// The FSR block of the cycle's bulk read: addresses 26..=35 ([`fsr::BULK_ADDRESS`],
+/// [`fsr::BULK_LENGTH`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FsrBlock {
+    /// FSR1..FSR4 in register order, mN.
+    pub fsr: [u16; 4],
+    /// Centre of pressure across the foot, 0..=254, [`fsr::NO_LOAD`] without load.
+    pub x: u8,
+    /// Centre of pressure along the foot, 0..=254, [`fsr::NO_LOAD`] without load.
+    pub y: u8,
+}
+
+impl FsrBlock {
+    const BYTES: usize = fsr::BULK_LENGTH as usize;
+
+    /// Reads the block.
+    ///
+    /// # Errors
+    /// The block is not [`fsr::BULK_LENGTH`] bytes long.
+    pub fn from_bytes(block: &[u8]) -> Result<FsrBlock, BlockError> {
+        if block.len() != Self::BYTES {
+            return Err(BlockError {
+                device: "FSR",
+                expected: Self::BYTES,
+                got: block.len(),
+            });
+        }
+        Ok(FsrBlock {
+            fsr: [0, 1, 2, 3].map(|k| u16_at(block, 2 * k)),
+            x: block[8],
+            y: block[9],
+        })
+    }
+
+    /// The block's bytes.
+    #[must_use]
+    pub fn to_bytes(&self) -> [u8; 10] {
+        let mut b = [0u8; 10];
+        for (k, v) in self.fsr.iter().enumerate() {
+            put_u16(&mut b, 2 * k, *v);
+        }
+        b[8] = self.x;
+        b[9] = self.y;
+        b
+    }
+
+    /// The four readings of `side`'s foot in our order `[front-outer, front-inner, rear-inner,
+    /// rear-outer]`, mN ([`fsr_register_corners`]).
+    #[must_use]
+    pub fn to_foot(&self, side: Side) -> [u16; 4] {
+        let mut foot = [0u16; 4];
+        for (k, corner) in fsr_register_corners(side).into_iter().enumerate() {
+            foot[corner] = self.fsr[k];
+        }
+        foot
+    }
+
+    /// The block a board under `side`'s foot reports for readings `foot` (our order, mN), with
+    /// FSR_X / FSR_Y computed as the board does (modelled: `X = 254·(F2+F4)/ΣF`,
+    /// `Y = 254·(F3+F4)/ΣF`, rounded; 255 when ΣF = 0).
+    #[must_use]
+    pub fn from_foot(side: Side, foot: [u16; 4]) -> FsrBlock {
+        let fsr = fsr_register_corners(side).map(|corner| foot[corner]);
+        let total: u32 = fsr.iter().map(|&f| u32::from(f)).sum();
+        let (x, y) = if total == 0 {
+            (fsr::NO_LOAD, fsr::NO_LOAD)
+        } else {
+            let share = |a: u16, b: u16| {
+                let part = u32::from(a) + u32::from(b);
+                // part ≤ total, so the quotient is at most 254.
+                u8::try_from((254 * part + total / 2) / total).unwrap_or(254)
+            };
+            (share(fsr[1], fsr[3]), share(fsr[2], fsr[3]))
+        };
+        FsrBlock { fsr, x, y }
+    }
+}
