@@ -218,6 +218,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Commands::Bench { json, ticks } => {
             let bench = capwalk::app::bench::tick_bench(&config, ticks, ticks / 10)?;
             let sim = capwalk::app::bench::sim_bench(&config)?;
+            let live = capwalk::app::bench::live_bench(&config)?;
+            let bus = capwalk::bus::cycle::darwin_cycle_budget();
             if json {
                 let all = serde_json::json!({
                     "tick_ns": bench.tick_ns,
@@ -227,6 +229,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "sim_rtf_recording": sim.sim_rtf_recording,
                     "physics_dt": sim.physics_dt,
                     "solver_iterations": sim.solver_iterations,
+                    "loop_period_us": live.loop_period_us,
+                    "log_us_per_tick": live.log_us_per_tick,
+                    "recording_mb_per_min": live.recording_mb_per_min,
+                    "bus_us_per_tick": bus.total_us,
+                    "bus_bytes_per_tick": bus.bytes_written + bus.bytes_read,
                 });
                 println!("{all}");
             } else {
@@ -248,6 +255,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     sim.sim_rtf_recording,
                     sim.physics_dt * 1e3,
                     sim.solver_iterations
+                );
+                let l = &live.loop_period_us;
+                println!(
+                    "real-time loop, simulator + recording: period p50 {:.0} µs, p99 {:.0} µs, max \
+                     {:.0} µs, {} overruns in {} ticks",
+                    l.p50, l.p99, l.max, l.overruns, l.ticks
+                );
+                let g = &live.log_us_per_tick;
+                println!(
+                    "logging per tick: mean {:.1} µs, p50 {:.1} µs, p99 {:.1} µs; recording {:.1} MB \
+                     per minute",
+                    g.mean, g.p50, g.p99, live.recording_mb_per_min
+                );
+                println!(
+                    "bus at 1 Mbps: {} bytes per tick, {:.0} µs of the {:.0} µs period",
+                    bus.bytes_written + bus.bytes_read,
+                    bus.total_us,
+                    config.control.dt * 1e6
                 );
             }
         }

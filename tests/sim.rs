@@ -169,27 +169,6 @@ fn run(
     capwalk::app::run::run_sim(&config, scenario, &options).unwrap()
 }
 
-/// The entity paths in an .rrd file (reading it back as the viewer would).
-fn entity_paths(path: &std::path::Path) -> std::collections::BTreeSet<String> {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
-    let mut paths = std::collections::BTreeSet::new();
-    for msg in DecoderApp::decode_lazy(file) {
-        if let LogMsg::ArrowMsg(store, arrow) = msg.unwrap()
-            && store.is_recording()
-        {
-            paths.insert(
-                Chunk::from_arrow_msg(&arrow)
-                    .unwrap()
-                    .entity_path()
-                    .to_string(),
-            );
-        }
-    }
-    paths
-}
-
 /// Stepping in place, standing again after `steps`, with one push at `trigger` (TOML lines).
 fn stepping_in_place_with_a_push(
     trigger: &str,
@@ -224,54 +203,6 @@ fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
     }
 }
 
-/// Regression bounds, not the targets (see README "Simulator"): what the CP controller
-/// reaches today on scenario 1, with margin.
-#[test]
-fn paper_scenario_1_walks_without_a_fall_under_the_cp_controller() {
-    let dir = std::env::temp_dir().join(format!("capwalk-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let rrd = dir.join("paper-1.rrd");
-    let s = run(
-        &scenario_file("paper-1.toml"),
-        capwalk::controller::Stabilizer::Cp,
-        Some(rrd.clone()),
-    );
-    println!("{s:?}");
-    assert!(s.fall.is_none(), "fell: {:?}", s.fall);
-    assert!(s.finished && s.steps >= 14);
-    assert!(s.cp_error_rms_m < 0.03, "CP error RMS {}", s.cp_error_rms_m);
-    assert!(
-        s.zmp_in_region_share > 0.5,
-        "ZMP in region {}",
-        s.zmp_in_region_share
-    );
-    // The targets that hold today: every foot lands within 1 cm of where the plan put it
-    // (relative to the support foot), and the COM estimate is within 1 cm RMS of the truth.
-    assert_eq!(s.landings.len(), 14);
-    assert_landings_within_1_cm(&s);
-    assert!(
-        s.com_estimate_error_rms_m < 0.01,
-        "COM estimate error RMS {}",
-        s.com_estimate_error_rms_m
-    );
-    let paths = entity_paths(&rrd);
-    for p in [
-        "/plots/cp/x/reference",
-        "/plots/cp/y/measured",
-        "/plots/cp/error",
-        "/plots/zmp/x/desired",
-        "/plots/zmp/y/measured",
-        "/plots/mwpg/T",
-        "/plots/mwpg/lambda",
-        "/plots/robot/torso_height",
-        "/plots/robot/torso_tilt",
-        "/events",
-    ] {
-        assert!(paths.contains(p), "{p} missing from {paths:?}");
-    }
-    std::fs::remove_dir_all(&dir).ok();
-}
-
 #[test]
 fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
     let scenario = stepping_in_place_with_a_push("time = 0.3", [0.0, 3.0], 6);
@@ -289,8 +220,9 @@ fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
         .expect("a 3 N·s sideways push topples a 2.9 kg robot");
     assert!(t > 0.3 && t < 3.0, "fall at {t} s ({reason})");
     assert!(!s.finished);
-    let paths = entity_paths(&rrd);
-    assert!(paths.contains("/events") && paths.contains("/plots/robot/torso_tilt"));
+    let r = read_back(&rrd);
+    assert!(r.timed.contains("plots/robot/torso_tilt"));
+    assert!(r.events.iter().any(|(_, e)| e.starts_with("fall: ")));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -309,18 +241,6 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
         cp.fall
     );
     assert!(none.fall.is_some(), "the bare MWPG survived a 1.7 N·s push");
-}
-
-#[test]
-fn paper_scenario_2_walks_without_a_fall_in_the_reduced_region() {
-    let s = run(
-        &scenario_file("paper-2.toml"),
-        capwalk::controller::Stabilizer::Cp,
-        None,
-    );
-    assert!(s.fall.is_none(), "fell: {:?}", s.fall);
-    assert!(s.finished && s.steps >= 10);
-    assert_landings_within_1_cm(&s);
 }
 
 /// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
@@ -414,4 +334,226 @@ fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
         assert!(s.fall.is_none(), "{name}: fell: {:?}", s.fall);
         assert!(s.finished && s.steps >= 20, "{name}: {} steps", s.steps);
     }
+}
+
+/// What a recording holds, read back as any reader would (independently of `capwalk inspect`).
+struct ReadBack {
+    /// Entity paths (without the leading `/`) with data on `sim_time`.
+    timed: std::collections::BTreeSet<String>,
+    /// Scalars per path: (sim_time s, value), in time order.
+    series: std::collections::BTreeMap<String, Vec<(f64, f64)>>,
+    /// Event log: (sim_time s, text), in time order.
+    events: Vec<(f64, String)>,
+}
+
+fn read_back(path: &std::path::Path) -> ReadBack {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut r = ReadBack {
+        timed: Default::default(),
+        series: Default::default(),
+        events: Vec::new(),
+    };
+    let timeline = rerun::TimelineName::from("sim_time");
+    for msg in DecoderApp::decode_lazy(file) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        if !store.is_recording() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        let path = chunk
+            .entity_path()
+            .to_string()
+            .trim_start_matches('/')
+            .to_owned();
+        let times: Vec<f64> = chunk
+            .iter_indices(&timeline)
+            .map(|(t, _)| t.as_i64() as f64 * 1e-9)
+            .collect();
+        if chunk.is_static() || times.is_empty() {
+            continue;
+        }
+        r.timed.insert(path.clone());
+        if path.starts_with("plots/") {
+            let id = rerun::Scalars::descriptor_scalars().component;
+            let s = r.series.entry(path).or_default();
+            for (t, v) in times.iter().zip(chunk.iter_slices::<f64>(id)) {
+                s.push((*t, v[0]));
+            }
+        } else if path == "events" {
+            let id = rerun::TextLog::descriptor_text().component;
+            for (t, v) in times.iter().zip(chunk.iter_slices::<String>(id)) {
+                r.events.push((*t, v[0].to_string()));
+            }
+        }
+    }
+    for s in r.series.values_mut() {
+        s.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    r.events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    r
+}
+
+/// The value of a stepped series at `t` (latest at or before).
+fn value_at(series: &[(f64, f64)], t: f64) -> f64 {
+    let i = series.partition_point(|(rt, _)| *rt <= t + 1e-9);
+    series[i - 1].1
+}
+
+/// The run's own figures and `capwalk inspect`'s, from the recording alone, agree.
+fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::run::RunSummary) {
+    let report = capwalk::app::inspect::inspect(rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    assert_eq!(report.steps, s.steps);
+    assert_eq!(report.falls.len(), usize::from(s.fall.is_some()));
+    assert!((report.duration_s - s.recorded_span_s).abs() < 1e-6);
+    assert!((report.cp_error_rms_m - s.cp_error_rms_m).abs() < 1e-9);
+    assert!((report.cp_error_max_m - s.cp_error_max_m).abs() < 1e-9);
+    assert_eq!(report.single_support_ticks as u32, s.single_support_ticks);
+    // The region is stored in f32: a ZMP within a µm of its edge may count differently.
+    let ticks = (report.zmp_in_region_share - s.zmp_in_region_share).abs()
+        * f64::from(s.single_support_ticks);
+    assert!(
+        ticks <= 1.0 + 1e-9,
+        "{} vs {}",
+        report.zmp_in_region_share,
+        s.zmp_in_region_share
+    );
+    assert_eq!(report.command_changes, s.command_changes);
+    let texts: Vec<&str> = report
+        .modifications
+        .iter()
+        .map(|m| m.text.as_str())
+        .collect();
+    let ran: Vec<&str> = s.modifications.iter().map(String::as_str).collect();
+    assert_eq!(texts, ran);
+}
+
+#[test]
+fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspect_reads() {
+    let dir = std::env::temp_dir().join(format!("capwalk-contract-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Scenario 1: every path, the mid-step change of T in step 3.
+    let rrd = dir.join("paper-1.rrd");
+    let s = run(
+        &scenario_file("paper-1.toml"),
+        capwalk::controller::Stabilizer::Cp,
+        Some(rrd.clone()),
+    );
+    assert!(s.recording_error.is_none(), "{:?}", s.recording_error);
+    // Regression bounds, not the targets (README "Simulator"): what the CP controller
+    // reaches today on scenario 1, with margin.
+    assert!(s.fall.is_none(), "fell: {:?}", s.fall);
+    assert!(s.finished && s.steps >= 14);
+    assert!(s.cp_error_rms_m < 0.03, "CP error RMS {}", s.cp_error_rms_m);
+    assert!(
+        s.zmp_in_region_share > 0.5,
+        "ZMP in region {}",
+        s.zmp_in_region_share
+    );
+    // The targets that hold today: every foot lands within 1 cm of where the plan put it
+    // (relative to the support foot), and the COM estimate is within 1 cm RMS of the truth.
+    assert_eq!(s.landings.len(), 14);
+    assert_landings_within_1_cm(&s);
+    assert!(
+        s.com_estimate_error_rms_m < 0.01,
+        "COM estimate error RMS {}",
+        s.com_estimate_error_rms_m
+    );
+    let r = read_back(&rrd);
+    let model = capwalk::model::RobotModel::darwin_op().unwrap();
+    let links: Vec<String> = model.link_names().map(capwalk::viz::paths::link).collect();
+    for p in capwalk::viz::paths::SPEC_PATHS
+        .iter()
+        .copied()
+        .chain(["world/com/true", "events"])
+        .chain(links.iter().map(String::as_str))
+    {
+        assert!(r.timed.contains(p), "{p} has no data on sim_time");
+    }
+    let (t_change, text) = r
+        .events
+        .iter()
+        .find(|(_, e)| e.starts_with("step 3 ") && e.contains("command_change"))
+        .expect("the change 0.2 s into step 3 is manipulated at once");
+    let t_series = &r.series["plots/mwpg/T"];
+    let before = value_at(t_series, t_change - 0.005);
+    let after = value_at(t_series, *t_change);
+    // T of the plan in force: the 0.4 s single support, then, 0.2 s into it, the manipulated
+    // plan's 0.13 s remaining (SPEC §3.4).
+    assert!(
+        (before - 0.4).abs() < 1e-3 && (after - 0.13).abs() < 2e-3,
+        "T {before} → {after} ({text})"
+    );
+    let lambda = value_at(&r.series["plots/mwpg/lambda"], *t_change);
+    assert!((lambda - 0.845).abs() < 0.01, "λ {lambda}");
+    assert_inspect_matches(&rrd, &s);
+    // A minute of walking fits in 20 MB (README "Speed").
+    let mb_per_min = std::fs::metadata(&rrd).unwrap().len() as f64 / 1e6 / (s.duration_s / 60.0);
+    assert!(mb_per_min < 20.0, "{mb_per_min:.1} MB/min");
+
+    // Scenario 2: the infeasible third step in the events and in λ.
+    let rrd2 = dir.join("paper-2.rrd");
+    let s2 = run(
+        &scenario_file("paper-2.toml"),
+        capwalk::controller::Stabilizer::Cp,
+        Some(rrd2.clone()),
+    );
+    assert!(s2.fall.is_none(), "fell: {:?}", s2.fall);
+    assert!(s2.finished && s2.steps >= 10);
+    assert_landings_within_1_cm(&s2);
+    let r2 = read_back(&rrd2);
+    let (t_mod, _) = r2
+        .events
+        .iter()
+        .find(|(_, e)| e.starts_with("step 3 ") && e.contains("infeasible (λ = 0.885)"))
+        .expect("step 3 of scenario 2 is modified by Algorithm 1");
+    let lambda = value_at(&r2.series["plots/mwpg/lambda"], *t_mod);
+    assert!((lambda - 0.885).abs() < 1e-3, "λ {lambda}");
+    assert_eq!(s2.modifications.len(), 1);
+    assert_inspect_matches(&rrd2, &s2);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A live (paced) run killed with SIGINT closes its recording, and `inspect` reads it whole.
+#[test]
+fn a_run_interrupted_with_sigint_leaves_a_whole_recording() {
+    let dir = std::env::temp_dir().join(format!("capwalk-sigint-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("interrupted.rrd");
+    let scenario =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios/paper-1.toml");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_capwalk"))
+        .args(["run", "--headless", "--json", "--scenario"])
+        .arg(&scenario)
+        .arg("--save")
+        .arg(&rrd)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Settling takes a few seconds of wall time; then it walks in real time.
+    std::thread::sleep(std::time::Duration::from_secs(6));
+    let killed = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("\"ended\":\"interrupted\""), "{stdout}");
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    assert!(report.ticks > 100 && report.duration_s < 12.0, "{report:?}");
+    let r = read_back(&rrd);
+    assert!(r.events.iter().any(|(_, e)| e.starts_with("interrupted")));
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -191,3 +191,59 @@ pub fn tick_bench(
         bisection_iterations: config.feasibility.bisection_iterations,
     })
 }
+
+/// The real-time loop on the simulator with a recording, as a live run has it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LiveBench {
+    /// Loop period, µs, and overruns (periods over 1.5 ΔT).
+    pub loop_period_us: super::live::LoopStats,
+    /// Logging work on the loop's thread per tick, µs.
+    pub log_us_per_tick: super::session::LoggingStats,
+    /// Size of the (compacted) recording per minute of walking, MB.
+    pub recording_mb_per_min: f64,
+}
+
+/// Runs scenario 1 paced to real time (about 12 s of wall time), recording to a temporary file.
+pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
+    let scenario = crate::scenario::Scenario::from_toml_str(
+        include_str!("../../assets/scenarios/paper-1.toml"),
+        std::path::Path::new("assets/scenarios/paper-1.toml"),
+    )
+    .map_err(|e| BenchError::Run(e.to_string()))?;
+    let path = std::env::temp_dir().join(format!("capwalk-live-bench-{}.rrd", std::process::id()));
+    let run = super::run::RunOptions {
+        stabilizer: crate::controller::Stabilizer::Cp,
+        reference: config.gait.reference,
+        sim: crate::backend::sim::SimParams::default(),
+        save: Some(path.clone()),
+        use_truth: false,
+    };
+    let options = super::live::LiveOptions {
+        setup: Setup {
+            first_swing: scenario.first_swing,
+            region: scenario.region,
+            ..Setup::from_config(config)
+        },
+        sinks: crate::viz::Sinks {
+            save: Some(path.clone()),
+            ..crate::viz::Sinks::default()
+        },
+        run,
+        paced: true,
+        max_duration_s: Some(scenario.max_duration),
+        status: false,
+    };
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let mut input = crate::input::script::ScriptInput::new(scenario.clone());
+    let live = super::live::run_live(config, &options, "bench", &mut input, &never)
+        .map_err(|e| BenchError::Run(e.to_string()));
+    let size = std::fs::metadata(&path).map(|m| m.len());
+    let _ = std::fs::remove_file(&path);
+    let live = live?;
+    let bytes = size.map_err(|e| BenchError::Run(format!("recording: {e}")))?;
+    Ok(LiveBench {
+        loop_period_us: live.loop_us.unwrap_or_default(),
+        log_us_per_tick: live.run.logging_us,
+        recording_mb_per_min: bytes as f64 / 1e6 / (live.run.duration_s / 60.0).max(1e-9),
+    })
+}

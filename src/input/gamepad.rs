@@ -231,7 +231,7 @@ impl GamepadMapping {
         let mut actions = arrayvec::ArrayVec::new();
         let p = self.pad;
         for b in PadButton::ALL {
-            if !(s.pressed(b) && !self.previous.pressed(b)) {
+            if !s.pressed(b) || self.previous.pressed(b) {
                 continue;
             }
             if b == p.start_stop {

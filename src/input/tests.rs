@@ -24,7 +24,10 @@ fn dead_zone_removes_small_deflections_and_keeps_full_range() {
     assert!((dead_zone(-1.0, 0.15) + 1.0).abs() < 1e-12);
     assert!((dead_zone(0.575, 0.15) - 0.5).abs() < 1e-12);
     assert_eq!(dead_zone(f64::NAN, 0.15), 0.0);
-    assert!((dead_zone(7.0, 0.15) - 1.0).abs() < 1e-12, "clamped to the stick range");
+    assert!(
+        (dead_zone(7.0, 0.15) - 1.0).abs() < 1e-12,
+        "clamped to the stick range"
+    );
 }
 
 #[test]
@@ -36,9 +39,18 @@ fn stick_targets_have_the_robot_signs_and_maxima() {
         .with_axis(PadAxis::LeftStickX, -1.0)
         .with_axis(PadAxis::RightStickX, 1.0);
     let (f, side, turn) = m.targets(&s);
-    assert!((f - c.teleop.max_forward).abs() < 1e-12, "stick up is forward");
-    assert!((side - c.teleop.max_side_step).abs() < 1e-12, "stick left is a left step");
-    assert!((turn + c.teleop.max_turn).abs() < 1e-12, "right stick right turns right");
+    assert!(
+        (f - c.teleop.max_forward).abs() < 1e-12,
+        "stick up is forward"
+    );
+    assert!(
+        (side - c.teleop.max_side_step).abs() < 1e-12,
+        "stick left is a left step"
+    );
+    assert!(
+        (turn + c.teleop.max_turn).abs() < 1e-12,
+        "right stick right turns right"
+    );
     let trigger = PadState::default().with_button(PadButton::LeftTrigger2, 1.0);
     assert!(m.targets(&trigger).2 > 0.0, "the left trigger turns left");
     let small = PadState::default().with_axis(PadAxis::LeftStickY, 0.1);
@@ -52,7 +64,10 @@ fn a_held_stick_moves_the_drive_at_the_configured_rate() {
     let full = PadState::default().with_axis(PadAxis::LeftStickY, 1.0);
     m.update(&full, DT);
     let first = m.state.teleop.forward_m;
-    assert!((first - c.teleop.forward_rate * DT).abs() < 1e-12, "{first}");
+    assert!(
+        (first - c.teleop.forward_rate * DT).abs() < 1e-12,
+        "{first}"
+    );
     let ticks_to_max = (c.teleop.max_forward / (c.teleop.forward_rate * DT)).ceil() as usize;
     for _ in 0..ticks_to_max + 10 {
         m.update(&full, DT);
@@ -84,7 +99,10 @@ fn buttons_act_on_press_not_while_held() {
         &[Action::Push(c.teleop.push_impulse)]
     );
     let t0 = m.state.teleop.single_support_s;
-    m.update(&PadState::default().with_button(c.gamepad.period_up, 1.0), DT);
+    m.update(
+        &PadState::default().with_button(c.gamepad.period_up, 1.0),
+        DT,
+    );
     assert!((m.state.teleop.single_support_s - t0 - c.teleop.period_increment).abs() < 1e-12);
 }
 
@@ -92,7 +110,10 @@ fn buttons_act_on_press_not_while_held() {
 fn a_lost_pad_stops_the_walk_and_drops_the_drive() {
     let c = config();
     let mut m = GamepadMapping::new(&c);
-    m.update(&PadState::default().with_button(c.gamepad.start_stop, 1.0), DT);
+    m.update(
+        &PadState::default().with_button(c.gamepad.start_stop, 1.0),
+        DT,
+    );
     for _ in 0..200 {
         m.update(&PadState::default().with_axis(PadAxis::LeftStickY, 1.0), DT);
     }
@@ -158,11 +179,17 @@ fn key_presses_change_the_drive_one_increment_each() {
     for _ in 0..100 {
         k.handle(key(KeyCode::Up));
     }
-    assert!((k.state().teleop.forward_m - c.teleop.max_forward).abs() < 1e-12, "capped");
+    assert!(
+        (k.state().teleop.forward_m - c.teleop.max_forward).abs() < 1e-12,
+        "capped"
+    );
     k.handle(key(KeyCode::Char('0')));
     assert_eq!(k.state().teleop.forward_m, 0.0);
     assert_eq!(k.state().teleop.side_m, 0.0);
-    assert!((k.state().teleop.single_support_s - 0.45).abs() < 1e-12, "period kept");
+    assert!(
+        (k.state().teleop.single_support_s - 0.45).abs() < 1e-12,
+        "period kept"
+    );
     assert!(!k.state().walk);
     k.handle(key(KeyCode::Char(' ')));
     assert!(k.state().walk);
@@ -188,7 +215,12 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
         last: controller.output(),
     };
     let mut keys = KeyboardInput::new(
-        QueuedKeys::of(&[KeyCode::Char(' '), KeyCode::Up, KeyCode::Up, KeyCode::Char('p')]),
+        QueuedKeys::of(&[
+            KeyCode::Char(' '),
+            KeyCode::Up,
+            KeyCode::Up,
+            KeyCode::Char('p'),
+        ]),
         &c,
     );
     let mut intents = Vec::new();
@@ -196,7 +228,10 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
         intents.push(keys.poll(&ctx));
     }
     // A poll takes every key pressed since the last one.
-    assert_eq!(intents[0].actions.as_slice(), &[Action::Push(c.teleop.push_impulse)]);
+    assert_eq!(
+        intents[0].actions.as_slice(),
+        &[Action::Push(c.teleop.push_impulse)]
+    );
     assert!(intents[1..].iter().all(|i| i.actions.is_empty()));
     let last = intents.last().unwrap();
     assert!(last.request.walk);

@@ -1,7 +1,7 @@
 //! Per-tick values buffered as columns and sent to Rerun every few ticks with `send_columns`:
-//! one call per entity per batch instead of one `log` per entity per tick. That is what keeps the
-//! logging work of a tick in the tens of µs (README "Speed") at the cost of the live viewer being
-//! one batch (default 10 ticks, 50 ms) behind.
+//! one call per entity per batch instead of one `log` per entity per tick, made on a thread of
+//! its own. That keeps the logging work on the control loop's thread to a few µs per tick (README
+//! "Speed") at the cost of the live viewer being one batch (default 25 ticks, 125 ms) behind.
 
 use rerun::{RecordingStream, TimeColumn};
 
@@ -106,6 +106,28 @@ impl Columns {
         let c = &mut self.columns[id.0];
         c.times.pop();
         c.ticks.pop();
+    }
+
+    /// The filled columns; `self` keeps the same columns, empty.
+    pub fn take(&mut self) -> Columns {
+        let empty = self
+            .columns
+            .iter()
+            .map(|c| Column {
+                path: c.path.clone(),
+                times: Vec::new(),
+                ticks: Vec::new(),
+                values: match &c.values {
+                    Values::Scalar(_) => Values::Scalar(Vec::new()),
+                    Values::Point3(_) => Values::Point3(Vec::new()),
+                    Values::Point2(_) => Values::Point2(Vec::new()),
+                    Values::Transform(..) => Values::Transform(Vec::new(), Vec::new()),
+                },
+            })
+            .collect();
+        Columns {
+            columns: std::mem::replace(&mut self.columns, empty),
+        }
     }
 
     /// Sends every non-empty column and empties them (capacity stays).

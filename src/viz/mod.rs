@@ -163,6 +163,8 @@ pub struct Recorder {
     shown: Shown,
     soles: [SoleFootprint; 2],
     pending_ticks: u32,
+    /// The thread that sends the columns.
+    sender: Option<ColumnSender>,
     /// Wall time spent in [`Recorder::log`], ns per call.
     log_ns: Vec<u32>,
     /// The `.rrd` file written, if any.
@@ -296,6 +298,7 @@ impl Recorder {
                 y_max: 0.0,
             }; 2],
             pending_ticks: 0,
+            sender: None,
             log_ns: Vec::new(),
             file: None,
         }
@@ -376,6 +379,10 @@ impl Recorder {
             batch_ticks: params.batch_ticks.max(1),
             robot_every: params.robot_every.max(1),
         };
+        recorder.sender = Some(ColumnSender::spawn(rec.clone()).map_err(|e| VizError::Open {
+            path: "rerun".into(),
+            message: format!("cannot start the logging thread: {e}"),
+        })?);
         recorder.rec = Some(rec);
         recorder.file = sinks.save.clone();
         if let Err(e) = recorder.log_static(model) {
@@ -465,9 +472,7 @@ impl Recorder {
                     let t = b.link_from_box.translation.vector;
                     [t.x as f32, t.y as f32, t.z as f32]
                 });
-                let halves = boxes
-                    .iter()
-                    .map(|b| b.half_extents.map(|h| h as f32).into());
+                let halves = boxes.iter().map(|b| b.half_extents.map(|h| h as f32));
                 let quats = boxes.iter().map(|b| {
                     let q = b.link_from_box.rotation.coords;
                     rerun::Quaternion::from_xyzw([q.x as f32, q.y as f32, q.z as f32, q.w as f32])
@@ -544,7 +549,7 @@ impl Recorder {
         if let Some(p) = frame.loop_period_s {
             c.scalar(ids.loop_period, t, tick, 1e3 * p);
         }
-        if out.tick % u64::from(self.params.robot_every) == 0 {
+        if out.tick.is_multiple_of(u64::from(self.params.robot_every)) {
             let ground = |p: [f64; 2]| [p[0], p[1], 0.0];
             let zc = out.target_com[2];
             if let Some(z) = out.zmp_measured {
@@ -573,7 +578,7 @@ impl Recorder {
             );
         }
         if let Some(links) = frame.links
-            && out.tick % u64::from(self.params.robot_every) == 0
+            && out.tick.is_multiple_of(u64::from(self.params.robot_every))
         {
             for (id, pose) in ids.links.iter().zip(links) {
                 let p = pose.translation.vector;
@@ -591,9 +596,9 @@ impl Recorder {
 
     fn send_pending(&mut self) -> Result<(), VizError> {
         self.pending_ticks = 0;
-        match &self.rec {
-            Some(rec) => self.columns.send(rec),
-            None => Ok(()),
+        match &self.sender {
+            Some(sender) if self.rec.is_some() => sender.send(self.columns.take()),
+            _ => Ok(()),
         }
     }
 
@@ -806,6 +811,11 @@ impl Recorder {
         if let Err(e) = self.send_pending() {
             self.fail(e);
         }
+        if let Some(sender) = self.sender.take()
+            && let Err(e) = sender.join()
+        {
+            self.fail(e);
+        }
         match &self.rec {
             Some(rec) => rec.flush_blocking().map_err(log_err),
             None => Ok(()),
@@ -823,6 +833,43 @@ impl Recorder {
             Some(path) => compact(path),
             None => Ok(()),
         }
+    }
+}
+
+/// The thread that turns filled [`Columns`] into `send_columns` calls, so that this work is
+/// not the control loop's.
+struct ColumnSender {
+    tx: std::sync::mpsc::Sender<Columns>,
+    handle: std::thread::JoinHandle<Result<(), VizError>>,
+}
+
+impl ColumnSender {
+    fn spawn(rec: RecordingStream) -> std::io::Result<Self> {
+        let (tx, rx) = std::sync::mpsc::channel::<Columns>();
+        let handle = std::thread::Builder::new()
+            .name("capwalk-rerun".into())
+            .spawn(move || {
+                for mut batch in rx {
+                    batch.send(&rec)?;
+                }
+                Ok(())
+            })?;
+        Ok(Self { tx, handle })
+    }
+
+    /// Hands a batch over (an error if the thread has stopped on a failure).
+    fn send(&self, batch: Columns) -> Result<(), VizError> {
+        self.tx
+            .send(batch)
+            .map_err(|_| VizError::Log("the logging thread stopped".into()))
+    }
+
+    /// Waits until everything handed over is sent.
+    fn join(self) -> Result<(), VizError> {
+        drop(self.tx);
+        self.handle
+            .join()
+            .map_err(|_| VizError::Log("the logging thread panicked".into()))?
     }
 }
 
