@@ -378,6 +378,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         );
     }
     let options = capwalk::app::live::LiveOptions {
+        backend: capwalk::app::backends::BackendChoice::Sim(sim),
         run: capwalk::app::run::RunOptions {
             stabilizer: setup.stabilizer,
             reference: setup.reference,

@@ -136,14 +136,16 @@ fn bad_parameters_are_named() {
     frozen.legs.max_speed = 0.0;
     let err = Simulator::new(&model, frozen, 0.005).err().unwrap();
     assert!(err.to_string().contains("legs"), "{err}");
-    // Through the backend trait, a period that is not whole physics steps is refused.
-    use capwalk::backend::Backend;
-    let mut sim = Simulator::new(&model, SimParams::default(), 0.005).unwrap();
+    // A control period that is not whole physics steps is refused.
     for bad in [0.0, 0.0043, f64::NAN] {
-        let err = sim.write_targets(&Joints::default(), bad).err().unwrap();
-        assert!(err.to_string().contains("period"), "{err}");
+        let err = Simulator::new(&model, SimParams::default(), bad)
+            .err()
+            .unwrap();
+        assert!(
+            err.to_string().contains("period") || err.to_string().contains("dt"),
+            "{err}"
+        );
     }
-    assert!(sim.write_targets(&Joints::default(), 0.005).is_ok());
     let params = SimParams {
         friction: -1.0,
         ..SimParams::default()

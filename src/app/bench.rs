@@ -219,6 +219,7 @@ pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
         use_truth: false,
     };
     let options = super::live::LiveOptions {
+        backend: super::backends::BackendChoice::Sim(crate::backend::sim::SimParams::default()),
         setup: Setup {
             first_swing: scenario.first_swing,
             region: scenario.region,

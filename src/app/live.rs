@@ -22,6 +22,8 @@ use crate::walking::events::{Outcome, WalkEvent};
 /// How a live run is made.
 #[derive(Debug, Clone)]
 pub struct LiveOptions {
+    /// The robot.
+    pub backend: super::backends::BackendChoice,
     pub run: RunOptions,
     pub setup: Setup,
     /// Where the recording goes.
@@ -103,7 +105,15 @@ pub fn run_live(
     let model = RobotModel::darwin_op()?;
     let (recorder, hints) =
         Recorder::open(&options.sinks, name, &model, RecorderParams::default())?;
-    let mut session = Session::new(config, &options.setup, &options.run, recorder, name)?;
+    let backend = super::backends::open(&options.backend, &model, config)?;
+    let mut session = Session::new(
+        config,
+        &options.setup,
+        &options.run,
+        backend,
+        recorder,
+        name,
+    )?;
     for h in &hints {
         session.recorder().event(0.0, h, true);
     }
@@ -306,7 +316,7 @@ mod tests {
     #[test]
     fn dates_from_days() {
         assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(20_434), (2025, 12, 13));
+        assert_eq!(civil_from_days(20_434), (2025, 12, 12));
         assert_eq!(civil_from_days(11_016), (2000, 2, 29));
     }
 

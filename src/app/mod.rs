@@ -1,6 +1,7 @@
 //! The command-line tools, as library functions so that tests call exactly what users run.
 //! May use everything below it; prints nothing itself (`main.rs` does).
 
+pub mod backends;
 pub mod bench;
 pub mod inspect;
 pub mod live;

@@ -44,6 +44,8 @@ pub enum RunError {
     #[error(transparent)]
     Sim(#[from] SimError),
     #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
+    #[error(transparent)]
     Estimation(#[from] EstimationError),
     #[error(transparent)]
     Viz(#[from] VizError),
@@ -106,6 +108,7 @@ pub fn run_sim(
     options: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let live = super::live::LiveOptions {
+        backend: super::backends::BackendChoice::Sim(options.sim),
         run: options.clone(),
         setup: Setup {
             first_swing: scenario.first_swing,

@@ -1,4 +1,4 @@
-//! One closed-loop session on the simulator, tick by tick: input → command → controller → joint
+//! One closed-loop session on a backend (simulator or robot), tick by tick: input → command → controller → joint
 //! targets → backend → sensors → estimation → controller. The same for a scripted run at full
 //! speed (`run --input script`, tests) and a live one paced to real time (`app::live`): only
 //! who calls [`Session::tick`] and how often differs. Ground truth is only logged and measured
@@ -10,7 +10,7 @@ use super::run::{
     FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, RunError, RunOptions, RunSummary,
 };
 use crate::Side;
-use crate::backend::sim::{GroundTruth, Simulator};
+use crate::backend::{Backend, GroundTruth, Severity};
 use crate::config::Config;
 use crate::controller::{Controller, Measurement, Setup, TickOutput};
 use crate::estimation::com::ground_pose;
@@ -50,11 +50,12 @@ struct Stats {
     modifications: Vec<String>,
 }
 
-/// A closed loop on the simulator.
+/// A closed loop on a backend.
 pub struct Session {
     config: Config,
     controller: Controller,
-    sim: Simulator,
+    backend: Box<dyn Backend>,
+    ticks: u64,
     estimator: Estimator,
     recorder: Recorder,
     poses: LinkPoses,
@@ -70,37 +71,37 @@ pub struct Session {
     estimate: Estimate,
     name: String,
     wall: std::time::Instant,
-    t0: f64,
 }
 
 impl Session {
-    /// A robot standing in the walking posture, ready to walk: the servos ramp to it and the
-    /// estimator settles (1.5 s + 0.5 s of simulated time).
+    /// A robot standing in the walking posture, ready to walk: the backend brings the servos
+    /// there and the estimator settles (100 periods).
     pub fn new(
         config: &Config,
         setup: &Setup,
         options: &RunOptions,
+        mut backend: Box<dyn Backend>,
         recorder: Recorder,
         name: &str,
     ) -> Result<Self, RunError> {
         let controller = Controller::new(config, setup)?;
         let model = RobotModel::darwin_op()?;
         let dt = controller.dt_s();
-        let mut sim = Simulator::new(&model, options.sim, dt)?;
-        sim.ramp_to(&controller.output().joints, 1.5, 0.5)?;
+        backend.prepare(&controller.output().joints)?;
         let mut estimator =
             Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
         let mut estimate =
-            *estimator.update(&sim.sensors(), &planned_feet(controller.output()), dt);
+            *estimator.update(&backend.sensors(), &planned_feet(controller.output()), dt);
         for _ in 0..100 {
-            sim.step_period(&controller.output().joints)?;
-            estimate = *estimator.update(&sim.sensors(), &planned_feet(controller.output()), dt);
+            backend.step(&controller.output().joints)?;
+            estimate =
+                *estimator.update(&backend.sensors(), &planned_feet(controller.output()), dt);
         }
-        let t0 = sim.time_s();
         Ok(Self {
             config: *config,
             controller,
-            sim,
+            backend,
+            ticks: 0,
             estimator,
             recorder,
             poses: model.link_poses(),
@@ -115,7 +116,6 @@ impl Session {
             estimate,
             name: name.to_owned(),
             wall: std::time::Instant::now(),
-            t0,
         })
     }
 
@@ -142,10 +142,19 @@ impl Session {
         &mut self.recorder
     }
 
-    /// The simulator's true state now.
+    /// The simulator's true state now (`None` on a real robot).
     #[must_use]
-    pub fn truth(&self) -> GroundTruth {
-        self.sim.truth()
+    pub fn truth(&self) -> Option<GroundTruth> {
+        self.backend.truth()
+    }
+
+    /// Holds the posture of the last targets from now on (e-stop, a persistent fault).
+    fn hold(&mut self, t_s: f64, why: &str) {
+        if self.held.is_none() {
+            self.held = Some(self.controller.output().joints);
+            self.recorder
+                .event(t_s, &format!("{why}: posture held, walking stopped"), true);
+        }
     }
 
     /// One control period. `loop_period_s`: the measured period of a paced loop, for the
@@ -167,48 +176,56 @@ impl Session {
         for action in &intent.actions {
             match *action {
                 Action::Push(impulse) => {
-                    self.sim.push(impulse);
-                    self.recorder.event(
-                        t_now,
-                        &format!(
+                    let text = if self.backend.push(impulse) {
+                        format!(
                             "push: ({:.2}, {:.2}) N·s on the torso",
                             impulse[0], impulse[1]
-                        ),
-                        true,
-                    );
+                        )
+                    } else {
+                        format!("push: not available on the {} backend", self.backend.name())
+                    };
+                    self.recorder.event(t_now, &text, true);
                 }
-                Action::EStop if self.held.is_none() => {
-                    self.held = Some(self.controller.output().joints);
+                Action::EStop => self.hold(t_now, "e-stop"),
+                Action::TorqueOff => {
+                    self.hold(t_now, "torque off");
+                    self.backend.torque_off()?;
                     self.recorder
-                        .event(t_now, "e-stop: posture held, walking stopped", true);
+                        .event(t_now, "torque off: the servos are limp", true);
                 }
-                Action::EStop => {}
                 Action::Quit => return Ok(Some(End::Quit)),
             }
         }
+        for notice in self.backend.take_notices() {
+            let warn = notice.severity != Severity::Info;
+            self.recorder.event(t_now, &notice.text, warn);
+            if notice.severity == Severity::Stop {
+                self.hold(t_now, &format!("fault ({})", notice.text));
+            }
+        }
+        self.ticks += 1;
         if let Some(held) = self.held {
             // The controller no longer runs; the servos hold where they were.
-            self.sim.step_period(&held)?;
+            self.backend.step(&held)?;
             self.estimate = *self.estimator.update(
-                &self.sim.sensors(),
+                &self.backend.sensors(),
                 &planned_feet(self.controller.output()),
                 dt,
             );
             return Ok(self.fallen(t_now + dt).map(End::Fell));
         }
         let estimate = self.estimate;
-        let truth = self.sim.truth();
-        let measurement = if self.use_truth {
-            true_measurement(&truth, self.controller.lipm().tc(), &estimate)
-        } else {
-            estimate.measurement()
+        let truth = self.backend.truth();
+        let measurement = match (&truth, self.use_truth) {
+            (Some(truth), true) => true_measurement(truth, self.controller.lipm().tc(), &estimate),
+            _ => estimate.measurement(),
         };
         let before = self.controller.output().desired;
         let out = self.controller.tick(&intent.request, &measurement);
-        self.sim.step_period(&out.joints)?;
-        let frame = self.sim.sensors();
+        self.backend.step(&out.joints)?;
+        let frame = self.backend.sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
-        let truth_after = self.sim.truth();
+        let truth_after = self.backend.truth();
         // Statistics of the tick (what `inspect` recomputes from the recording).
         let stats = &mut self.stats;
         // As the recording logs it: changes after the first tick.
@@ -232,17 +249,19 @@ impl Session {
             stats.cp_n += 1;
             // The estimate is anchored on the planned feet, the truth stands on the real ones:
             // compare the COM relative to the more loaded foot in each.
-            let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
-                Side::Left
-            } else {
-                Side::Right
-            };
-            let est = estimate.feet[side.index()]
-                .inverse_transform_point([estimate.com[0], estimate.com[1]]);
-            let real = ground_pose(&truth.soles[side.index()])
-                .inverse_transform_point([truth.com[0], truth.com[1]]);
-            stats.com_sq += (est[0] - real[0]).powi(2) + (est[1] - real[1]).powi(2);
-            stats.com_n += 1;
+            if let Some(truth) = &truth {
+                let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
+                    Side::Left
+                } else {
+                    Side::Right
+                };
+                let est = estimate.feet[side.index()]
+                    .inverse_transform_point([estimate.com[0], estimate.com[1]]);
+                let real = ground_pose(&truth.soles[side.index()])
+                    .inverse_transform_point([truth.com[0], truth.com[1]]);
+                stats.com_sq += (est[0] - real[0]).powi(2) + (est[1] - real[1]).powi(2);
+                stats.com_n += 1;
+            }
         }
         if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
             stats.ss += 1;
@@ -265,7 +284,9 @@ impl Session {
             }
         }
         // A landing is judged once the foot has settled: at the end of the next double support.
-        if out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing {
+        if let Some(truth_after) = &truth_after
+            && (out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing)
+        {
             for (step, foot, planned, planned_support) in self.pending.drain(..) {
                 let real = ground_pose(&truth_after.soles[foot.index()]);
                 let real_support = ground_pose(&truth_after.soles[foot.other().index()]);
@@ -279,17 +300,28 @@ impl Session {
                 });
             }
         }
-        // The viewer shows the robot where the simulator has it.
-        self.model.forward_kinematics(
-            &truth_after.world_from_torso,
-            &truth_after.joints,
-            &mut self.poses,
-        );
+        // The viewer shows the robot where the simulator has it; a real one where its encoders
+        // and the estimated torso pose put it.
+        match &truth_after {
+            Some(t) => {
+                self.model
+                    .forward_kinematics(&t.world_from_torso, &t.joints, &mut self.poses);
+            }
+            None => {
+                let joints =
+                    Joints::from_fn(|id| crate::sensors::ticks_to_angle(frame.encoders[id]));
+                self.model.forward_kinematics(
+                    &self.estimate.world_from_torso,
+                    &joints,
+                    &mut self.poses,
+                );
+            }
+        }
         self.recorder.log(&Frame {
             out,
             estimate: &estimate,
             links: Some(self.poses.as_slice()),
-            true_com: Some(truth.com),
+            true_com: truth.map(|t| t.com),
             loop_period_s,
         });
         let out_t = out.t_s;
@@ -329,7 +361,7 @@ impl Session {
         };
         RunSummary {
             scenario: self.name.clone(),
-            duration_s: self.sim.time_s() - self.t0,
+            duration_s: self.ticks as f64 * self.controller.dt_s(),
             recorded_span_s: s.first_t.map_or(0.0, |f| s.last_t - f),
             steps: self.steps,
             fall: self.fall.clone(),
@@ -347,7 +379,7 @@ impl Session {
             com_estimate_error_rms_m: rms(s.com_sq, s.com_n),
             command_changes: s.command_changes,
             modifications: s.modifications.clone(),
-            real_time_factor: (self.sim.time_s() - self.t0)
+            real_time_factor: self.ticks as f64 * self.controller.dt_s()
                 / self.wall.elapsed().as_secs_f64().max(1e-9),
             logging_us: LoggingStats::of(self.recorder.log_ns()),
             recording_error: self.recorder.failure().map(str::to_owned),

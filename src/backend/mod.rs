@@ -1,27 +1,80 @@
 //! Backends: where joint targets go and sensor frames come from. One small trait, the same for the
-//! simulator, the real robot and the bus emulator (SPEC §4). A backend knows nothing of the
-//! walking method: it gets joint angles and gives raw sensor readings.
+//! simulator, the real robot over its bus and the bus emulator (SPEC §4). A backend knows nothing
+//! of the walking method: it gets joint angles and gives raw sensor readings.
 //!
-//! May use everything below the app: the model, sensors, rapier3d (simulator), serialport (robot).
+//! May use everything below the app: the model, sensors, rapier3d (simulator), the bus
+//! (robot).
 
 pub mod sim;
 
 use crate::model::Joints;
 use crate::sensors::SensorFrame;
 
+pub use sim::GroundTruth;
+
 /// Why a backend stopped working.
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
     #[error("simulator: {0}")]
     Sim(#[from] sim::SimError),
+    /// The robot or its bus (the message says which device and what).
+    #[error("robot: {0}")]
+    Robot(String),
+}
+
+/// How serious a backend's notice is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    /// Worth knowing (a retried timeout).
+    Info,
+    /// Something is wrong but walking may go on (a servo running hot).
+    Warning,
+    /// Walking must stop: hold the posture (a servo gone, an FSR board silent).
+    Stop,
+}
+
+/// Something a backend wants the person (status line, event log) and the loop to know.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Notice {
+    pub severity: Severity,
+    pub text: String,
 }
 
 /// A robot, simulated or real, driven one control period at a time.
 pub trait Backend {
+    /// Brings the robot from wherever it is to `start` (servo convention, rad), slowly, and lets
+    /// it settle there.
+    fn prepare(&mut self, start: &Joints<f64>) -> Result<(), BackendError>;
+
     /// Sends the joint targets (servo convention, rad) for the next control period and lets the
-    /// period pass (the simulator steps its physics; the real robot waits for its tick).
-    fn write_targets(&mut self, targets: &Joints<f64>, period_s: f64) -> Result<(), BackendError>;
+    /// period pass (the simulator steps its physics; the robot exchanges one cycle on its bus).
+    fn step(&mut self, targets: &Joints<f64>) -> Result<(), BackendError>;
 
     /// The sensors at the end of the last period, raw units.
-    fn read_sensors(&mut self) -> Result<SensorFrame, BackendError>;
+    fn sensors(&self) -> SensorFrame;
+
+    /// What really happened (simulator only), for the viewer and tests, never for control.
+    fn truth(&self) -> Option<GroundTruth> {
+        None
+    }
+
+    /// Pushes the torso (simulator only): horizontal impulse, world, N·s. `false`: this backend
+    /// cannot.
+    fn push(&mut self, impulse: [f64; 2]) -> bool {
+        let _ = impulse;
+        false
+    }
+
+    /// Switches every servo's torque off: a deliberate act, never an exit path.
+    fn torque_off(&mut self) -> Result<(), BackendError> {
+        Ok(())
+    }
+
+    /// Notices since the last call (faults, retries), oldest first.
+    fn take_notices(&mut self) -> Vec<Notice> {
+        Vec::new()
+    }
+
+    /// Short name for recordings and the status line.
+    fn name(&self) -> &str;
 }

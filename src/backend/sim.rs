@@ -133,8 +133,11 @@ impl SimParams {
             return bad("physics_dt", "must be in (0, 0.01] s");
         }
         let steps = control_dt / self.physics_dt;
-        if (steps - steps.round()).abs() > 1e-9 {
-            return bad("physics_dt", "must divide the control period");
+        if !(steps.is_finite() && steps >= 0.5 && (steps - steps.round()).abs() <= 1e-6) {
+            return bad(
+                "physics_dt",
+                "must divide the control period (a whole number of physics steps per period)",
+            );
         }
         if !(1..=16).contains(&self.solver_iterations) {
             return bad("solver_iterations", "must be 1..=16");
@@ -665,24 +668,29 @@ fn bilinear_split(positions: &[[f64; 3]; 4], forces: &[f64; 4]) -> [f64; 4] {
 }
 
 impl Backend for Simulator {
-    fn write_targets(&mut self, targets: &Joints<f64>, period_s: f64) -> Result<(), BackendError> {
-        let steps = period_s / self.params.physics_dt;
-        if !(period_s.is_finite() && steps >= 0.5 && (steps - steps.round()).abs() < 1e-6) {
-            return Err(SimError::Parameter {
-                key: "period",
-                reason: format!(
-                    "a control period of {period_s} s is not a whole number of {} s physics steps",
-                    self.params.physics_dt
-                ),
-            }
-            .into());
-        }
-        self.period_s = period_s;
+    fn prepare(&mut self, start: &Joints<f64>) -> Result<(), BackendError> {
+        Ok(self.ramp_to(start, 1.5, 0.5)?)
+    }
+
+    fn step(&mut self, targets: &Joints<f64>) -> Result<(), BackendError> {
         Ok(self.step_period(targets)?)
     }
 
-    fn read_sensors(&mut self) -> Result<SensorFrame, BackendError> {
-        Ok(self.sensors())
+    fn sensors(&self) -> SensorFrame {
+        Simulator::sensors(self)
+    }
+
+    fn truth(&self) -> Option<GroundTruth> {
+        Some(Simulator::truth(self))
+    }
+
+    fn push(&mut self, impulse: [f64; 2]) -> bool {
+        Simulator::push(self, impulse);
+        true
+    }
+
+    fn name(&self) -> &str {
+        "sim"
     }
 }
 

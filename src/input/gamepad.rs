@@ -100,6 +100,8 @@ pub struct GamepadConfig {
     pub estop: PadButton,
     /// Push the torso (simulator).
     pub push: PadButton,
+    /// Torque off (robot): the servos go limp. Deliberate: never bind it next to e-stop.
+    pub torque_off: PadButton,
     /// Single support shorter / longer by `teleop.period_increment`.
     pub period_down: PadButton,
     pub period_up: PadButton,
@@ -115,6 +117,7 @@ impl GamepadConfig {
             self.start_stop,
             self.estop,
             self.push,
+            self.torque_off,
             self.period_down,
             self.period_up,
         ];
@@ -240,6 +243,8 @@ impl GamepadMapping {
                 actions.push(Action::EStop);
             } else if b == p.push {
                 actions.push(Action::Push(t.push_impulse));
+            } else if b == p.torque_off {
+                actions.push(Action::TorqueOff);
             } else if b == p.period_down {
                 d.single_support_s -= t.period_increment;
             } else if b == p.period_up {

@@ -11,6 +11,7 @@
 //! | `0` | back to stepping in place |
 //! | space | start / stop walking |
 //! | `x` | e-stop: hold the posture at once |
+//! | `T` (shift-t) | torque off: the servos go limp (after holding; deliberate, robot only) |
 //! | `p` | push the torso (simulator) |
 //! | Esc, Ctrl-C | quit (in raw mode Ctrl-C is a key, not a signal) |
 //!
@@ -168,6 +169,7 @@ impl<S: KeySource> KeyboardInput<S> {
             }
             KeyCode::Char(' ') => self.state.walk = !self.state.walk,
             KeyCode::Char('x') => return Some(Action::EStop),
+            KeyCode::Char('T') => return Some(Action::TorqueOff),
             KeyCode::Char('p') => return Some(Action::Push(c.push_impulse)),
             _ => {}
         }
@@ -202,7 +204,7 @@ impl<S: KeySource> Input for KeyboardInput<S> {
     }
 
     fn help(&self) -> String {
-        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  p push  \
+        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  T torque off  p push  \
          Esc quit"
             .into()
     }

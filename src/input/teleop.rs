@@ -156,6 +156,8 @@ pub enum Action {
     EStop,
     /// Push the (simulated) torso: horizontal impulse, world, N·s.
     Push([f64; 2]),
+    /// Switch the servos' torque off (after holding): deliberate, never part of an exit.
+    TorqueOff,
     /// End the run (the walk is stopped first where possible).
     Quit,
 }

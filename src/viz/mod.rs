@@ -379,10 +379,12 @@ impl Recorder {
             batch_ticks: params.batch_ticks.max(1),
             robot_every: params.robot_every.max(1),
         };
-        recorder.sender = Some(ColumnSender::spawn(rec.clone()).map_err(|e| VizError::Open {
-            path: "rerun".into(),
-            message: format!("cannot start the logging thread: {e}"),
-        })?);
+        recorder.sender = Some(
+            ColumnSender::spawn(rec.clone()).map_err(|e| VizError::Open {
+                path: "rerun".into(),
+                message: format!("cannot start the logging thread: {e}"),
+            })?,
+        );
         recorder.rec = Some(rec);
         recorder.file = sinks.save.clone();
         if let Err(e) = recorder.log_static(model) {
