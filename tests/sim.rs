@@ -493,6 +493,23 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let lambda = value_at(&r.series["plots/mwpg/lambda"], *t_change);
     assert!((lambda - 0.845).abs() < 0.01, "λ {lambda}");
     assert_inspect_matches(&rrd, &s);
+    // A file cut short is summarised as far as it goes, with a warning; garbage is refused.
+    let bytes = std::fs::read(&rrd).unwrap();
+    let cut = dir.join("cut.rrd");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    match capwalk::app::inspect::inspect(&cut) {
+        Ok(report) => {
+            assert!(!report.warnings.is_empty(), "no warning for a cut file");
+            assert!(report.warnings[0].contains("footer"), "{:?}", report.warnings);
+            assert!(report.duration_s <= s.recorded_span_s + 1e-9);
+        }
+        Err(e) => assert!(e.to_string().contains("cut.rrd"), "{e}"),
+    }
+    let garbage = dir.join("garbage.rrd");
+    std::fs::write(&garbage, b"this is not a recording at all").unwrap();
+    let err = capwalk::app::inspect::inspect(&garbage).unwrap_err();
+    assert!(err.to_string().contains("garbage.rrd"), "{err}");
+    assert!(capwalk::app::inspect::inspect(&dir.join("missing.rrd")).is_err());
     // A minute of walking fits in 20 MB (README "Speed").
     let mb_per_min = std::fs::metadata(&rrd).unwrap().len() as f64 / 1e6 / (s.duration_s / 60.0);
     assert!(mb_per_min < 20.0, "{mb_per_min:.1} MB/min");

@@ -147,7 +147,8 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
     let mut collected = Collected::default();
     let mut warnings = Vec::new();
     let mut messages = 0usize;
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
+    let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
+    for msg in decoder.by_ref() {
         match msg {
             Ok(LogMsg::ArrowMsg(store, arrow)) if store.is_recording() => {
                 match Chunk::from_arrow_msg(&arrow) {
@@ -171,6 +172,15 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
                 break;
             }
         }
+    }
+    // A recording that was closed has a footer; one cut short (a killed writer, a copy that
+    // stopped) has not, and may have lost its last moments.
+    if warnings.is_empty() && !decoder.rrd_manifests().is_ok_and(|m| !m.is_empty()) {
+        warnings.push(
+            "the recording has no footer: it was not closed (cut short, or its writer was \
+             killed), so its end may be missing; this is what was readable"
+                .into(),
+        );
     }
     let mut c = collected;
     for s in c.scalars.values_mut() {
