@@ -500,7 +500,11 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     match capwalk::app::inspect::inspect(&cut) {
         Ok(report) => {
             assert!(!report.warnings.is_empty(), "no warning for a cut file");
-            assert!(report.warnings[0].contains("footer"), "{:?}", report.warnings);
+            assert!(
+                report.warnings[0].contains("footer"),
+                "{:?}",
+                report.warnings
+            );
             assert!(report.duration_s <= s.recorded_span_s + 1e-9);
         }
         Err(e) => assert!(e.to_string().contains("cut.rrd"), "{e}"),

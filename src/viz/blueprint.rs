@@ -61,5 +61,10 @@ pub fn default_blueprint() -> Blueprint {
     .with_selection_panel(
         SelectionPanel::new().with_state(rerun::blueprint::components::PanelState::Collapsed),
     )
-    .with_time_panel(TimePanel::new().with_timeline("sim_time"))
+    .with_time_panel(
+        TimePanel::new()
+            .with_timeline("sim_time")
+            // Live: show the newest tick; a finished recording opens at its end.
+            .with_play_state(rerun::blueprint::components::PlayState::Following),
+    )
 }

@@ -463,8 +463,16 @@ impl Recorder {
         }
         for path in SCALAR_PATHS.iter().chain(&paths::COMMAND) {
             let name = path.rsplit('/').next().unwrap_or(path);
-            rec.log_static(*path, &rerun::SeriesLines::new().with_names([name]))
-                .map_err(log_err)?;
+            let mut lines = rerun::SeriesLines::new().with_names([name]);
+            // Logged on change: drawn as a staircase, never as ramps between changes.
+            if path.starts_with("plots/mwpg/")
+                || path.starts_with("plots/command/")
+                || *path == paths::PHASE
+            {
+                lines =
+                    lines.with_interpolation_mode(rerun::components::InterpolationMode::StepAfter);
+            }
+            rec.log_static(*path, &lines).map_err(log_err)?;
         }
         for link in model.links() {
             let path = paths::link(&link.name);
