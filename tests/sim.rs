@@ -580,3 +580,102 @@ fn a_run_interrupted_with_sigint_leaves_a_whole_recording() {
     assert!(r.events.iter().any(|(_, e)| e.starts_with("interrupted")));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Keys pressed at given polls (one poll per control tick).
+struct TimedKeys {
+    poll: usize,
+    keys: Vec<(usize, crossterm::event::KeyCode)>,
+}
+
+impl capwalk::input::keyboard::KeySource for TimedKeys {
+    fn next_key(&mut self) -> Option<crossterm::event::KeyEvent> {
+        // Called until it returns None once per poll: count polls on the None.
+        match self.keys.first() {
+            Some(&(at, code)) if at <= self.poll => {
+                self.keys.remove(0);
+                Some(crossterm::event::KeyEvent::new(
+                    code,
+                    crossterm::event::KeyModifiers::NONE,
+                ))
+            }
+            _ => {
+                self.poll += 1;
+                None
+            }
+        }
+    }
+}
+
+/// The keyboard drives the same loop as a script: start, two presses of ↑ (2 cm steps), a push,
+/// an e-stop (the posture is held: the joint targets stop changing), Esc. The recording says so.
+#[test]
+fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
+    use crossterm::event::KeyCode;
+    let config = Config::default_config().unwrap();
+    let dir = std::env::temp_dir().join(format!("capwalk-keys-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("keys.rrd");
+    let keys = TimedKeys {
+        poll: 0,
+        keys: vec![
+            (10, KeyCode::Char(' ')),
+            (300, KeyCode::Up),
+            (300, KeyCode::Up),
+            (900, KeyCode::Char('p')),
+            (1200, KeyCode::Char('x')),
+            (1300, KeyCode::Esc),
+        ],
+    };
+    let mut input = capwalk::input::keyboard::KeyboardInput::new(keys, &config);
+    let options = capwalk::app::live::LiveOptions {
+        backend: capwalk::app::backends::BackendChoice::Sim(SimParams::default()),
+        run: capwalk::app::run::RunOptions {
+            stabilizer: capwalk::controller::Stabilizer::Cp,
+            reference: config.gait.reference,
+            sim: SimParams::default(),
+            save: Some(rrd.clone()),
+            use_truth: false,
+        },
+        setup: capwalk::controller::Setup::from_config(&config),
+        sinks: capwalk::viz::Sinks {
+            save: Some(rrd.clone()),
+            ..Default::default()
+        },
+        paced: false,
+        max_duration_s: Some(20.0),
+        status: false,
+    };
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let live =
+        capwalk::app::live::run_live(&config, &options, "keyboard", &mut input, &never).unwrap();
+    assert_eq!(live.ended, "quit");
+    assert!(live.run.fall.is_none(), "{:?}", live.run.fall);
+    assert!(live.run.steps >= 4, "{} steps", live.run.steps);
+    assert_eq!(
+        live.run.command_changes, 1,
+        "the two presses came in one poll"
+    );
+    let r = read_back(&rrd);
+    let forward = &r.series["plots/command/F_r"];
+    assert!(
+        forward.iter().any(|(_, v)| (v - 0.02).abs() < 1e-9),
+        "2 cm steps applied"
+    );
+    let e_stop = r
+        .events
+        .iter()
+        .find(|(_, e)| e.starts_with("e-stop"))
+        .expect("the e-stop is in the event log")
+        .0;
+    assert!(
+        r.events
+            .iter()
+            .any(|(_, e)| e.starts_with("push: (0.00, 1.00)"))
+    );
+    // Held: no controller tick after the e-stop (the plots end there), and the robot is up.
+    let last_plot = r.series["plots/cp/error"].last().unwrap().0;
+    assert!(last_plot <= e_stop + 1e-9, "plots go on after the e-stop");
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    std::fs::remove_dir_all(&dir).ok();
+}
