@@ -66,13 +66,18 @@ pub struct SimBench {
     pub solver_iterations: usize,
 }
 
-/// Runs scenario 1 on the simulator twice, without and with a recording (to a temporary file).
-pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
-    let scenario = crate::scenario::Scenario::from_toml_str(
+/// The paper's scenario 1, as shipped (compiled in: the benchmark runs from anywhere).
+fn paper_1() -> Result<crate::scenario::Scenario, BenchError> {
+    crate::scenario::Scenario::from_toml_str(
         include_str!("../../assets/scenarios/paper-1.toml"),
         std::path::Path::new("assets/scenarios/paper-1.toml"),
     )
-    .map_err(|e| BenchError::Run(e.to_string()))?;
+    .map_err(|e| BenchError::Run(e.to_string()))
+}
+
+/// Runs scenario 1 on the simulator twice, without and with a recording (to a temporary file).
+pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
+    let scenario = paper_1()?;
     let sim = crate::backend::sim::SimParams::default();
     let mut options = super::run::RunOptions {
         stabilizer: crate::controller::Stabilizer::Cp,
@@ -205,11 +210,7 @@ pub struct LiveBench {
 
 /// Runs scenario 1 paced to real time (about 12 s of wall time), recording to a temporary file.
 pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
-    let scenario = crate::scenario::Scenario::from_toml_str(
-        include_str!("../../assets/scenarios/paper-1.toml"),
-        std::path::Path::new("assets/scenarios/paper-1.toml"),
-    )
-    .map_err(|e| BenchError::Run(e.to_string()))?;
+    let scenario = paper_1()?;
     let path = std::env::temp_dir().join(format!("capwalk-live-bench-{}.rrd", std::process::id()));
     let run = super::run::RunOptions {
         stabilizer: crate::controller::Stabilizer::Cp,
