@@ -123,6 +123,8 @@ pub struct Config {
     pub teleop: crate::input::TeleopConfig,
     /// Gamepad bindings.
     pub gamepad: crate::input::gamepad::GamepadConfig,
+    /// The real robot's bus: ramp, gains, timeouts, retries, fault thresholds.
+    pub robot: crate::backend::robot::RobotConfig,
 }
 
 impl Config {
@@ -251,6 +253,7 @@ impl Config {
         }
         self.teleop.validate()?;
         self.gamepad.validate()?;
+        self.robot.validate()?;
         Ok(())
     }
 }

@@ -42,10 +42,12 @@ impl From<Reference> for ReferenceMode {
     }
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum BackendKind {
     /// The rapier3d simulation.
     Sim,
+    /// The real robot on its serial port (`--port`), or the bus emulator's pseudo-terminal.
+    Robot,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -60,9 +62,12 @@ enum InputKind {
 
 #[derive(clap::Args)]
 struct RunArgs {
-    /// The robot: `sim` (rapier3d).
+    /// The robot: `sim` (rapier3d) or `robot` (the real one on `--port`, docs/robot.md).
     #[arg(long, value_enum, default_value = "sim")]
     backend: BackendKind,
+    /// The CM-730's serial port for `--backend robot` (`capwalk emulate` prints one to use).
+    #[arg(long, default_value = "/dev/ttyUSB0")]
+    port: String,
     /// Where commands come from. Default: a gamepad if one is connected, else the keyboard on a
     /// terminal, else the demo scenario; `--scenario` alone means `script`.
     #[arg(long, value_enum)]
@@ -144,6 +149,20 @@ enum Commands {
         #[arg(long)]
         json: bool,
     },
+    /// Answer as the robot's bus (CM-730, 20 MX-28, 2 FSR boards) on a pseudo-terminal until
+    /// Ctrl-C; prints the path for `run --backend robot --port <path>` on one line.
+    Emulate {
+        /// The simulated robot behind the bus (goals drive it, its sensors are read).
+        #[arg(long)]
+        sim: bool,
+        /// Faults to inject, e.g. `timeout:0.01,overload@13:6.0,fsr_dead@112:8.0,unplug:20`
+        /// (docs/robot.md; times in s of control time, one period per SYNC_WRITE).
+        #[arg(long, default_value = "none")]
+        faults: String,
+        /// Seed of the random faults.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// Time the controller tick (steady walking, and Algorithm 1 at full N).
     Bench {
         /// Print one JSON object.
@@ -201,6 +220,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Commands::Run(args) => run_command(&config, args)?,
+        Commands::Emulate { sim, faults, seed } => emulate_command(&config, sim, &faults, seed)?,
         Commands::Inspect { file, json } => {
             let report = capwalk::app::inspect::inspect(&file)?;
             if json {
@@ -219,7 +239,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let bench = capwalk::app::bench::tick_bench(&config, ticks, ticks / 10)?;
             let sim = capwalk::app::bench::sim_bench(&config)?;
             let live = capwalk::app::bench::live_bench(&config)?;
-            let bus = capwalk::bus::cycle::darwin_cycle_budget();
+            let bus = capwalk::bus::cycle::robot_cycle_budget();
+            let all_positions = capwalk::bus::cycle::all_positions_cycle_budget();
+            let roundtrip = capwalk::app::emulate::roundtrip_bench(&config, 400)?;
             if json {
                 let all = serde_json::json!({
                     "tick_ns": bench.tick_ns,
@@ -234,6 +256,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "recording_mb_per_min": live.recording_mb_per_min,
                     "bus_us_per_tick": bus.total_us,
                     "bus_bytes_per_tick": bus.bytes_written + bus.bytes_read,
+                    "bus_us_per_tick_all_positions": all_positions.total_us,
+                    "bus_roundtrip_us": roundtrip.median_us,
+                    "bus_roundtrip_p99_us": roundtrip.p99_us,
                 });
                 println!("{all}");
             } else {
@@ -269,10 +294,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     g.mean, g.p50, g.p99, live.recording_mb_per_min
                 );
                 println!(
-                    "bus at 1 Mbps: {} bytes per tick, {:.0} µs of the {:.0} µs period",
+                    "bus at 1 Mbps: {} bytes per tick, {:.0} µs of the {:.0} µs period ({:.0} µs if \
+                     every present position were read too)",
                     bus.bytes_written + bus.bytes_read,
                     bus.total_us,
-                    config.control.dt * 1e6
+                    config.control.dt * 1e6,
+                    all_positions.total_us
+                );
+                println!(
+                    "bus round trip through the emulator on a pty (SYNC_WRITE + BULK_READ, emulated \
+                     1 Mbps timing): median {:.0} µs, p99 {:.0} µs over {} ticks",
+                    roundtrip.median_us, roundtrip.p99_us, roundtrip.ticks
                 );
             }
         }
@@ -292,7 +324,13 @@ fn viewer_available() -> bool {
 fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     use capwalk::input::Input;
     use std::io::IsTerminal as _;
-    let BackendKind::Sim = args.backend;
+    if args.backend == BackendKind::Robot && args.fast && !args.port.starts_with("/dev/pts/") {
+        anyhow::bail!(
+            "--fast drives the robot faster than real time: only for the emulator's \
+             pseudo-terminal (/dev/pts/N), never for {}",
+            args.port
+        );
+    }
     let defaults = capwalk::backend::sim::SimParams::default();
     let sim = capwalk::backend::sim::SimParams {
         friction: args.friction.unwrap_or(defaults.friction),
@@ -378,7 +416,15 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         );
     }
     let options = capwalk::app::live::LiveOptions {
-        backend: capwalk::app::backends::BackendChoice::Sim(sim),
+        backend: match args.backend {
+            BackendKind::Sim => capwalk::app::backends::BackendChoice::Sim(sim),
+            BackendKind::Robot => {
+                capwalk::app::backends::BackendChoice::Robot(capwalk::app::backends::RobotPort {
+                    path: args.port.clone(),
+                    pace: !args.fast,
+                })
+            }
+        },
         run: capwalk::app::run::RunOptions {
             stabilizer: setup.stabilizer,
             reference: setup.reference,
@@ -433,6 +479,21 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
                 l.p50, l.p99, l.max, l.overruns, l.ticks
             );
         }
+        if let Some(b) = &live.bus {
+            println!(
+                "bus: {} ticks, {:.0} µs last tick, {:.0} µs longest; {} timeouts, {} checksum \
+                 errors, {} error-bit reports, {} retries ({} ok), {} reads lost",
+                b.ticks,
+                b.tick_us,
+                b.max_tick_us,
+                b.timeouts,
+                b.checksum_errors,
+                b.error_reports,
+                b.retries,
+                b.retries_ok,
+                b.lost
+            );
+        }
         if let Some(path) = &save {
             println!(
                 "recording: {} (open it with `rerun {}`)",
@@ -450,6 +511,48 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     if kind == InputKind::Script && live.ended != "finished" && live.ended != "interrupted" {
         anyhow::bail!("the scenario did not end within its max_duration");
     }
+    Ok(())
+}
+
+fn emulate_command(config: &Config, sim: bool, faults: &str, seed: u64) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let faults = capwalk::bus::emulator::Faults::parse(faults)?;
+    let options = capwalk::app::emulate::EmulateOptions {
+        sim: sim.then(capwalk::backend::sim::SimParams::default),
+        faults: faults.clone(),
+        seed,
+        timing: true,
+    };
+    let stop = capwalk::app::live::interrupt_flag()?;
+    let emulator = capwalk::app::emulate::start(config, &options)?;
+    let path = emulator.path().unwrap_or("?").to_owned();
+    println!("{path}");
+    std::io::stdout().flush().context("writing the path")?;
+    eprintln!(
+        "capwalk: emulating the DARwIn-OP bus{} on {path} (faults: {faults}); drive it with \
+         `capwalk run --backend robot --port {path}`; Ctrl-C ends",
+        if sim {
+            " with the simulated robot behind it"
+        } else {
+            ""
+        }
+    );
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) && !emulator.is_finished() {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let stats = emulator.with_emulator(|e| e.stats());
+    let end = emulator.stop()?;
+    eprintln!(
+        "capwalk: emulator ended ({end:?}): {} instructions ({} SYNC_WRITE, {} BULK_READ), {} \
+         answers, {} dropped and {} corrupted by faults, {} bad packets",
+        stats.instructions,
+        stats.sync_writes,
+        stats.bulk_reads,
+        stats.replies,
+        stats.dropped,
+        stats.corrupted,
+        stats.bad_packets
+    );
     Ok(())
 }
 

@@ -2,6 +2,7 @@
 
 use super::run::RunError;
 use crate::backend::Backend;
+use crate::backend::robot::{Robot, open_port};
 use crate::backend::sim::{SimParams, Simulator};
 use crate::config::Config;
 use crate::model::RobotModel;
@@ -11,9 +12,22 @@ use crate::model::RobotModel;
 pub enum BackendChoice {
     /// The rapier3d simulation.
     Sim(SimParams),
+    /// The real robot (or the bus emulator) on a serial port.
+    Robot(RobotPort),
 }
 
-/// Opens the backend, ready for [`Backend::prepare`].
+/// Where the real robot is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RobotPort {
+    /// The serial port of the CM-730, e.g. `/dev/ttyUSB0` (or an emulator's `/dev/pts/N`).
+    pub path: String,
+    /// Every bus tick waits for its time (ramp included). Off only for an emulator in lockstep
+    /// (`capwalk emulate`, tests): a real robot driven faster than real time would jerk.
+    pub pace: bool,
+}
+
+/// Opens the backend, ready for [`Backend::prepare`]. For the robot: opens the port, powers
+/// the servos and reads them (see [`Robot::connect`]).
 pub fn open(
     choice: &BackendChoice,
     model: &RobotModel,
@@ -22,6 +36,12 @@ pub fn open(
     match choice {
         BackendChoice::Sim(params) => {
             Ok(Box::new(Simulator::new(model, *params, config.control.dt)?))
+        }
+        BackendChoice::Robot(port) => {
+            let serial = open_port(&port.path).map_err(crate::backend::BackendError::from)?;
+            let robot = Robot::connect(serial, &config.robot, model, config.control.dt, port.pace)
+                .map_err(crate::backend::BackendError::from)?;
+            Ok(Box::new(robot))
         }
     }
 }

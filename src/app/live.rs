@@ -77,6 +77,8 @@ pub struct LiveSummary {
     pub loop_us: Option<LoopStats>,
     /// Sinks left out (no viewer) and other hints.
     pub hints: Vec<String>,
+    /// The real robot's bus counts at the end.
+    pub bus: Option<crate::backend::robot::BusStats>,
 }
 
 /// A flag set by Ctrl-C / SIGTERM (installed once per process).
@@ -103,9 +105,20 @@ pub fn run_live(
     stop: &AtomicBool,
 ) -> Result<LiveSummary, RunError> {
     let model = RobotModel::darwin_op()?;
-    let (recorder, hints) =
+    let (mut recorder, hints) =
         Recorder::open(&options.sinks, name, &model, RecorderParams::default())?;
-    let backend = super::backends::open(&options.backend, &model, config)?;
+    if matches!(options.backend, super::backends::BackendChoice::Robot(_)) {
+        recorder.enable_wall_time();
+    }
+    let backend = match super::backends::open(&options.backend, &model, config) {
+        Ok(b) => b,
+        Err(e) => {
+            // Nothing ran: the recording says why and is closed.
+            recorder.event(0.0, &format!("aborted: {e}"), true);
+            let _ = recorder.finish();
+            return Err(e);
+        }
+    };
     let mut session = Session::new(
         config,
         &options.setup,
@@ -164,7 +177,24 @@ pub fn run_live(
             }
         }
         if let Some(s) = &mut status {
-            s.show(session.output(), session.estopped(), &periods, dt);
+            let bus = session.bus_stats().map(|b| {
+                format!(
+                    "bus {:.1} ms, {} timeouts, {} checksum, {} error bits, {} lost",
+                    1e-3 * b.tick_us,
+                    b.timeouts,
+                    b.checksum_errors,
+                    b.error_reports,
+                    b.lost
+                )
+            });
+            s.show(
+                session.output(),
+                session.estopped(),
+                &periods,
+                dt,
+                bus.as_deref(),
+                session.last_notice(),
+            );
         }
         if options.paced {
             let now = Instant::now();
@@ -179,11 +209,13 @@ pub fn run_live(
     }
     drop(status);
     let finished = ended == "finished";
+    let bus = session.bus_stats();
     Ok(LiveSummary {
         run: session.finish(finished),
         ended,
         loop_us: options.paced.then(|| LoopStats::of(&periods, dt)),
         hints,
+        bus,
     })
 }
 
@@ -206,7 +238,15 @@ impl StatusLine {
         }
     }
 
-    fn show(&mut self, out: &TickOutput, estopped: bool, periods: &[f64], dt: f64) {
+    fn show(
+        &mut self,
+        out: &TickOutput,
+        estopped: bool,
+        periods: &[f64],
+        dt: f64,
+        bus: Option<&str>,
+        backend_notice: Option<&str>,
+    ) {
         for e in out.events.iter() {
             match e {
                 WalkEvent::Manipulation(m) => {
@@ -237,9 +277,11 @@ impl StatusLine {
         } else {
             format!("{} step {}", out.phase.name(), out.step)
         };
+        let bus = bus.map_or(String::new(), |b| format!("{b} | "));
+        let notice = backend_notice.or(self.notice.as_deref());
         let line = format!(
             "{state} | F {:+.1} cm  S {:.1}/{:.1} cm  θ {:+.0}°  T {:.2} s | {} | loop max {:.1} ms \
-             (ΔT {:.0} ms) | {}",
+             (ΔT {:.0} ms) | {bus}{}",
             100.0 * c[4],
             100.0 * c[6],
             100.0 * c[7],
@@ -248,7 +290,7 @@ impl StatusLine {
             self.last_decision,
             1e3 * worst,
             1e3 * dt,
-            self.notice.as_deref().unwrap_or(&self.help),
+            notice.unwrap_or(&self.help),
         );
         // A pseudo-terminal may report no size at all.
         let width = crossterm::terminal::size()

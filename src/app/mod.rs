@@ -3,6 +3,7 @@
 
 pub mod backends;
 pub mod bench;
+pub mod emulate;
 pub mod inspect;
 pub mod live;
 pub mod plan;

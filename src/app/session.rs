@@ -71,6 +71,8 @@ pub struct Session {
     estimate: Estimate,
     name: String,
     wall: std::time::Instant,
+    /// The backend's last notice, for the status line.
+    last_notice: Option<String>,
 }
 
 impl Session {
@@ -116,6 +118,7 @@ impl Session {
             estimate,
             name: name.to_owned(),
             wall: std::time::Instant::now(),
+            last_notice: None,
         })
     }
 
@@ -140,6 +143,24 @@ impl Session {
     /// The recorder (for a line in the event log from the app).
     pub fn recorder(&mut self) -> &mut Recorder {
         &mut self.recorder
+    }
+
+    /// The backend's last notice (a bus fault, a retry), for the status line.
+    #[must_use]
+    pub fn last_notice(&self) -> Option<&str> {
+        self.last_notice.as_deref()
+    }
+
+    /// The bus's counts (real robot only).
+    #[must_use]
+    pub fn bus_stats(&self) -> Option<crate::backend::robot::BusStats> {
+        self.backend.bus_stats()
+    }
+
+    /// The backend's name (`sim`, `robot`).
+    #[must_use]
+    pub fn backend_name(&self) -> &str {
+        self.backend.name()
     }
 
     /// The simulator's true state now (`None` on a real robot).
@@ -199,6 +220,7 @@ impl Session {
         for notice in self.backend.take_notices() {
             let warn = notice.severity != Severity::Info;
             self.recorder.event(t_now, &notice.text, warn);
+            self.last_notice = Some(notice.text.clone());
             if notice.severity == Severity::Stop {
                 self.hold(t_now, &format!("fault ({})", notice.text));
             }
@@ -323,6 +345,7 @@ impl Session {
             links: Some(self.poses.as_slice()),
             true_com: truth.map(|t| t.com),
             loop_period_s,
+            bus: self.backend.bus_stats(),
         });
         let out_t = out.t_s;
         let done = input.observe(self.controller.output());

@@ -5,6 +5,7 @@
 //! May use everything below the app: the model, sensors, rapier3d (simulator), the bus
 //! (robot).
 
+pub mod robot;
 pub mod sim;
 
 use crate::model::Joints;
@@ -73,6 +74,11 @@ pub trait Backend {
     /// Notices since the last call (faults, retries), oldest first.
     fn take_notices(&mut self) -> Vec<Notice> {
         Vec::new()
+    }
+
+    /// The bus's counts (real robot only), for the status line and the recording.
+    fn bus_stats(&self) -> Option<robot::BusStats> {
+        None
     }
 
     /// Short name for recordings and the status line.

@@ -148,3 +148,59 @@ pub fn darwin_cycle_budget() -> BusBudget {
     });
     cycle_budget(&all, &sensor_bulk_read(), 0.0)
 }
+
+/// The robot backend's per-tick BULK_READ: [`sensor_bulk_read`]'s three blocks, then, if
+/// `servo` is given, that servo's present position (2 bytes from 36). Reading one servo per
+/// tick, round robin, is how the driver sees servo error bits (a SYNC_WRITE is never answered)
+/// at 110 µs a tick instead of the 2.2 ms all twenty would cost.
+#[must_use]
+pub fn robot_bulk_read(servo: Option<u8>) -> Instruction {
+    let mut items = match sensor_bulk_read() {
+        Instruction::BulkRead(items) => items,
+        _ => Vec::new(),
+    };
+    if let Some(id) = servo {
+        items.push(BulkReadItem {
+            length: 2,
+            id,
+            address: mx28::PRESENT_POSITION,
+        });
+    }
+    Instruction::BulkRead(items)
+}
+
+/// The robot backend's cycle: the 20-servo SYNC_WRITE and [`robot_bulk_read`] with one servo,
+/// return delay 0. For `capwalk bench`'s `bus_us_per_tick`.
+#[must_use]
+pub fn robot_cycle_budget() -> BusBudget {
+    let all = uniform_goal_sync_write(ServoCommand {
+        goal_ticks: 2048,
+        p_gain: 32,
+        i_gain: 0,
+        d_gain: 0,
+    });
+    cycle_budget(&all, &robot_bulk_read(Some(1)), 0.0)
+}
+
+/// The cycle if every servo's present position were bulk-read too (2 bytes from 36 of IDs
+/// 1..=20, like the framework's Webots variant, §2.5): the alternative the robot backend does
+/// not take (docs/robot.md, "Encoders").
+#[must_use]
+pub fn all_positions_cycle_budget() -> BusBudget {
+    let all = uniform_goal_sync_write(ServoCommand {
+        goal_ticks: 2048,
+        p_gain: 32,
+        i_gain: 0,
+        d_gain: 0,
+    });
+    let mut items = match sensor_bulk_read() {
+        Instruction::BulkRead(items) => items,
+        _ => Vec::new(),
+    };
+    items.extend(JointId::ALL.map(|j| BulkReadItem {
+        length: 2,
+        id: j.dynamixel_id(),
+        address: mx28::PRESENT_POSITION,
+    }));
+    cycle_budget(&all, &Instruction::BulkRead(items), 0.0)
+}

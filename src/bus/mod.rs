@@ -2,7 +2,7 @@
 //! the CM-730, MX-28 and FSR boards (§2.6, §2.8, §2.9), and a software bus that answers like the
 //! real one (SPEC §4, the bus emulator).
 //!
-//! May use: std, thiserror, serialport (the emulator's pty only), [`crate::model::JointId`] and
+//! May use: std, thiserror, serialport (the pty, the host's port), [`crate::model::JointId`] and
 //! [`crate::sensors::SensorFrame`]. Dynamixel IDs live here and nowhere else (STYLE.md 5).
 //!
 //! | module | what |
@@ -12,10 +12,12 @@
 //! | [`table`] | control-table addresses, bus IDs, the bulk-read blocks ↔ raw sensor values |
 //! | [`cycle`] | the packets of one control cycle and their wire time ([`cycle::darwin_cycle_budget`]) |
 //! | [`emulator`] | the software CM-730 + 20 MX-28 + 2 FSR boards, faults, the pty server |
+//! | [`host`] | the host's end: instructions out, the answers they ask for back within a deadline |
 
 pub mod cycle;
 pub mod decoder;
 pub mod emulator;
+pub mod host;
 pub mod protocol;
 pub mod table;
 

@@ -20,6 +20,9 @@ struct Column {
     path: String,
     times: Vec<f64>,
     ticks: Vec<i64>,
+    /// Wall time of each row, s since the Unix epoch (only while [`Columns::set_wall_time`]
+    /// gives one).
+    walls: Vec<f64>,
     values: Values,
 }
 
@@ -31,7 +34,12 @@ pub struct ColumnId(usize);
 #[derive(Default)]
 pub struct Columns {
     columns: Vec<Column>,
+    /// The wall time stamped on the rows added now, s since the Unix epoch.
+    wall_s: Option<f64>,
 }
+
+/// The wall-time timeline of robot runs (a timestamp, s since the Unix epoch).
+pub const WALL_TIME: &str = "wall_time";
 
 /// The kind of a new column.
 #[derive(Debug, Clone, Copy)]
@@ -55,15 +63,25 @@ impl Columns {
             path: path.to_owned(),
             times: Vec::new(),
             ticks: Vec::new(),
+            walls: Vec::new(),
             values,
         });
         ColumnId(self.columns.len() - 1)
+    }
+
+    /// From now on, rows are stamped with this wall time too (s since the Unix epoch) and sent
+    /// on the [`WALL_TIME`] timeline.
+    pub fn set_wall_time(&mut self, wall_s: f64) {
+        self.wall_s = Some(wall_s);
     }
 
     fn stamp(&mut self, id: ColumnId, t_s: f64, tick: i64) -> &mut Values {
         let c = &mut self.columns[id.0];
         c.times.push(t_s);
         c.ticks.push(tick);
+        if let Some(w) = self.wall_s {
+            c.walls.push(w);
+        }
         &mut c.values
     }
 
@@ -106,6 +124,9 @@ impl Columns {
         let c = &mut self.columns[id.0];
         c.times.pop();
         c.ticks.pop();
+        if self.wall_s.is_some() {
+            c.walls.pop();
+        }
     }
 
     /// The filled columns; `self` keeps the same columns, empty.
@@ -117,6 +138,7 @@ impl Columns {
                 path: c.path.clone(),
                 times: Vec::new(),
                 ticks: Vec::new(),
+                walls: Vec::new(),
                 values: match &c.values {
                     Values::Scalar(_) => Values::Scalar(Vec::new()),
                     Values::Point3(_) => Values::Point3(Vec::new()),
@@ -127,6 +149,7 @@ impl Columns {
             .collect();
         Columns {
             columns: std::mem::replace(&mut self.columns, empty),
+            wall_s: self.wall_s,
         }
     }
 
@@ -136,10 +159,16 @@ impl Columns {
             if c.times.is_empty() {
                 continue;
             }
-            let index = [
+            let mut index = vec![
                 TimeColumn::new_duration_secs("sim_time", c.times.iter().copied()),
                 TimeColumn::new_sequence("tick", c.ticks.iter().copied()),
             ];
+            if c.walls.len() == c.times.len() {
+                index.push(TimeColumn::new_timestamp_secs_since_epoch(
+                    WALL_TIME,
+                    c.walls.iter().copied(),
+                ));
+            }
             let sent = match &mut c.values {
                 Values::Scalar(v) => {
                     let cols = rerun::Scalars::new(v.drain(..)).columns_of_unit_batches();
@@ -168,6 +197,7 @@ impl Columns {
             sent.map_err(log_err)?;
             c.times.clear();
             c.ticks.clear();
+            c.walls.clear();
         }
         Ok(())
     }

@@ -95,6 +95,8 @@ pub struct Frame<'a> {
     pub true_com: Option<[f64; 3]>,
     /// Live runs: the period of the real-time loop that ended this tick, s.
     pub loop_period_s: Option<f64>,
+    /// Real robot: the bus's counts after this tick.
+    pub bus: Option<crate::backend::robot::BusStats>,
 }
 
 /// Per-tick columns.
@@ -105,6 +107,7 @@ struct Ids {
     scalars: [ColumnId; 17],
     command: [ColumnId; 10],
     loop_period: ColumnId,
+    bus: [ColumnId; 7],
     top: [ColumnId; 5],
     links: Vec<ColumnId>,
 }
@@ -169,6 +172,8 @@ pub struct Recorder {
     log_ns: Vec<u32>,
     /// The `.rrd` file written, if any.
     file: Option<PathBuf>,
+    /// Stamp everything with the wall time too (robot runs).
+    wall_time: bool,
 }
 
 const GREY: Color = Color(rerun::datatypes::Rgba32(0x9696_96ff));
@@ -301,7 +306,21 @@ impl Recorder {
             sender: None,
             log_ns: Vec::new(),
             file: None,
+            wall_time: false,
         }
+    }
+
+    /// From now on every row and event is also stamped on the `wall_time` timeline (UTC):
+    /// robot runs (SPEC §6).
+    pub fn enable_wall_time(&mut self) {
+        self.wall_time = true;
+    }
+
+    /// Seconds since the Unix epoch, now.
+    fn wall_now() -> f64 {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64())
     }
 
     /// Records to an `.rrd` file only.
@@ -434,6 +453,7 @@ impl Recorder {
             scalars: SCALAR_PATHS.map(|p| self.columns.add(p, Kind::Scalar)),
             command: paths::COMMAND.map(|p| self.columns.add(p, Kind::Scalar)),
             loop_period: self.columns.add(paths::LOOP_PERIOD, Kind::Scalar),
+            bus: paths::BUS.map(|p| self.columns.add(p, Kind::Scalar)),
             top: TOP_PATHS.map(|p| self.columns.add(p, Kind::Point2)),
             links: Vec::new(),
         };
@@ -461,7 +481,11 @@ impl Recorder {
             )
             .map_err(log_err)?;
         }
-        for path in SCALAR_PATHS.iter().chain(&paths::COMMAND) {
+        for path in SCALAR_PATHS
+            .iter()
+            .chain(&paths::COMMAND)
+            .chain(&paths::BUS)
+        {
             let name = path.rsplit('/').next().unwrap_or(path);
             let mut lines = rerun::SeriesLines::new().with_names([name]);
             // Logged on change: drawn as a staircase, never as ramps between changes.
@@ -524,6 +548,9 @@ impl Recorder {
         };
         let out = frame.out;
         let (t, tick) = (out.t_s, out.tick as i64);
+        if self.wall_time {
+            self.columns.set_wall_time(Self::wall_now());
+        }
         let c = &mut self.columns;
         let est = frame.estimate;
         let n = &out.nominal;
@@ -558,6 +585,20 @@ impl Recorder {
         }
         if let Some(p) = frame.loop_period_s {
             c.scalar(ids.loop_period, t, tick, 1e3 * p);
+        }
+        if let Some(b) = &frame.bus {
+            let values = [
+                b.tick_bytes as f64,
+                b.tick_us,
+                b.timeouts as f64,
+                b.checksum_errors as f64,
+                b.error_reports as f64,
+                b.retries as f64,
+                b.lost as f64,
+            ];
+            for (id, v) in ids.bus.iter().zip(values) {
+                c.scalar(*id, t, tick, v);
+            }
         }
         if out.tick.is_multiple_of(u64::from(self.params.robot_every)) {
             let ground = |p: [f64; 2]| [p[0], p[1], 0.0];
@@ -621,6 +662,9 @@ impl Recorder {
         let out = frame.out;
         rec.set_duration_secs("sim_time", out.t_s);
         rec.set_time_sequence("tick", out.tick as i64);
+        if self.wall_time {
+            rec.set_timestamp_secs_since_epoch(paths::WALL_TIME, Self::wall_now());
+        }
         let shown = &mut self.shown;
         let soles = self.soles;
         let foot_strip = |side: Side, pose: &Pose2| outline(pose, &soles[side.index()]);
@@ -795,6 +839,9 @@ impl Recorder {
             return Ok(());
         };
         rec.set_duration_secs("sim_time", t_s);
+        if self.wall_time {
+            rec.set_timestamp_secs_since_epoch(paths::WALL_TIME, Self::wall_now());
+        }
         let level = if warning {
             rerun::TextLogLevel::WARN
         } else {

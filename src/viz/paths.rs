@@ -6,6 +6,12 @@
 //! - [`PHASE`] — the walking phase as a number ([`phase_code`]), so that a recording alone tells
 //!   single support from double support (`inspect` needs it);
 //! - [`LOOP_PERIOD`] — the measured period of the real-time loop, ms (live runs only);
+//! - [`BUS`] — the real robot's bus, each tick (`run --backend robot` only): `plots/bus/bytes`
+//!   (bytes written and read this tick), `plots/bus/tick_us` (the tick's exchanges, µs), and the
+//!   counts since connect `plots/bus/timeouts`, `…/checksum_errors`, `…/error_reports` (status
+//!   packets with an error bit), `…/retries`, `…/lost` (reads still failed after the retries);
+//! - the `wall_time` timeline (a timestamp, UTC) beside `sim_time` and `tick` on robot runs,
+//!   on every per-tick entity and on `events` (SPEC §6: "wall time on the real robot");
 //! - `top/…` — a 2D top view of footprints, region, ZMP, CP and COM in plane coordinates
 //!   (x forward → right, y left → up, m), because the Rust blueprint API of rerun 0.36 cannot aim a
 //!   3D camera straight down.
@@ -66,6 +72,18 @@ pub const PHASE: &str = "plots/robot/phase";
 /// Extension: real-time loop period, ms.
 pub const LOOP_PERIOD: &str = "plots/loop/period_ms";
 pub const EVENTS: &str = "events";
+/// Extension: the real robot's bus statistics (module doc), in this order.
+pub const BUS: [&str; 7] = [
+    "plots/bus/bytes",
+    "plots/bus/tick_us",
+    "plots/bus/timeouts",
+    "plots/bus/checksum_errors",
+    "plots/bus/error_reports",
+    "plots/bus/retries",
+    "plots/bus/lost",
+];
+/// Extension: the wall-time timeline of robot runs.
+pub const WALL_TIME: &str = super::columns::WALL_TIME;
 
 pub const TOP_FOOTPRINTS: &str = "top/footprints";
 pub const TOP_SUPPORT: &str = "top/support";

@@ -33,7 +33,8 @@ mod tests;
 pub use device::Model;
 pub use faults::{DeadFault, ErrorFault, FaultSpecError, Faults};
 pub use pty::{
-    EmulatorThread, NamedPty, ServeEnd, ServeError, ServeOptions, open_named_pty, serve,
+    EmulatorThread, NamedPty, Plant, ServeEnd, ServeError, ServeOptions, open_named_pty, serve,
+    serve_with,
 };
 
 use self::device::Device;

@@ -10,6 +10,16 @@
 //!
 //! When the [`Faults`](super::Faults) pull the cable, [`serve`] returns and the port is dropped:
 //! the host sees its end hang up, like a USB adapter that was unplugged.
+//!
+//! A [`Plant`] (a simulated robot) may sit behind the emulator, in lockstep with the host: the
+//! goals of each SYNC_WRITE drive one control period of it, computed once the BULK_READ that
+//! follows has been answered (or when the next SYNC_WRITE comes if none did), and its sensors
+//! become the devices' registers when the next SYNC_WRITE arrives. So every read of a tick
+//! (the BULK_READ and any retry) reports the robot as it was when the tick began, before the
+//! goals just written act, as on the real bus where they have had no time to; the plant's
+//! computing time falls between two ticks instead of delaying an answer; and a retried answer
+//! carries the same data as the lost one. While the host is silent the simulated world stands
+//! still.
 
 use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -21,8 +31,22 @@ use serialport::{SerialPort, TTYPort};
 use thiserror::Error;
 
 use super::super::decoder::{CAPACITY, Decoder};
-use super::super::protocol::MAX_PACKET_BYTES;
+use super::super::protocol::{MAX_PACKET_BYTES, instruction};
 use super::{Emulator, Reply};
+use crate::model::Joints;
+use crate::sensors::SensorFrame;
+
+/// A robot behind the emulator (module doc), e.g. the rapier3d simulator.
+pub trait Plant: Send {
+    /// What its sensors read now.
+    fn sensors(&self) -> SensorFrame;
+
+    /// One control period with the servos driven to `goals`, ticks; the sensors at its end.
+    ///
+    /// # Errors
+    /// The plant cannot go on (the message says why); serving ends.
+    fn step(&mut self, goals: &Joints<u16>) -> Result<SensorFrame, String>;
+}
 
 /// Bytes read from the port at once; the decoder never overflows with it (pulled after each).
 const READ_CHUNK: usize = 512;
@@ -67,6 +91,8 @@ pub enum ServeError {
     Io(#[from] io::Error),
     #[error("the emulator thread panicked")]
     Panicked,
+    #[error("the robot behind the emulator: {0}")]
+    Plant(String),
 }
 
 fn lock(emulator: &Mutex<Emulator>) -> MutexGuard<'_, Emulator> {
@@ -87,12 +113,42 @@ fn is_idle(e: &io::Error) -> bool {
 /// # Errors
 /// The port failed otherwise.
 pub fn serve(
-    mut port: TTYPort,
+    port: TTYPort,
     emulator: &Mutex<Emulator>,
     stop: &AtomicBool,
     options: &ServeOptions,
 ) -> Result<ServeEnd, ServeError> {
+    serve_with(port, emulator, None, stop, options)
+}
+
+/// One control period of the plant with the emulator's goals; the sensors at its end.
+fn step_plant(
+    plant: &mut dyn Plant,
+    emulator: &Mutex<Emulator>,
+) -> Result<SensorFrame, ServeError> {
+    let goals = lock(emulator).goal_ticks();
+    plant.step(&goals).map_err(ServeError::Plant)
+}
+
+/// [`serve`] with a [`Plant`] behind the emulator (module doc).
+///
+/// # Errors
+/// The port failed, or the plant could not go on.
+pub fn serve_with(
+    mut port: TTYPort,
+    emulator: &Mutex<Emulator>,
+    mut plant: Option<&mut dyn Plant>,
+    stop: &AtomicBool,
+    options: &ServeOptions,
+) -> Result<ServeEnd, ServeError> {
     port.set_timeout(options.poll)?;
+    if let Some(p) = plant.as_deref() {
+        lock(emulator).set_sensors(&p.sensors());
+    }
+    // A SYNC_WRITE whose period the plant has not run yet.
+    let mut pending = false;
+    // The sensors at the end of the last period run, for the registers at the next SYNC_WRITE.
+    let mut next_sensors: Option<SensorFrame> = None;
     let mut decoder = Decoder::new();
     let mut buf = [0u8; READ_CHUNK];
     loop {
@@ -117,6 +173,17 @@ pub fn serve(
                 Err(e) => e.wire_len(),
             };
             due += wire_time(options.byte_time, request_bytes);
+            let code = decoded.as_ref().ok().map(|f| f.code);
+            if code == Some(instruction::SYNC_WRITE)
+                && let Some(p) = plant.as_deref_mut()
+            {
+                if std::mem::take(&mut pending) {
+                    next_sensors = Some(step_plant(p, emulator)?);
+                }
+                if let Some(frame) = next_sensors.take() {
+                    lock(emulator).set_sensors(&frame);
+                }
+            }
             let (replies, unplugged) = {
                 let mut e = lock(emulator);
                 (e.handle_decoded(&decoded), e.is_unplugged())
@@ -130,6 +197,15 @@ pub fn serve(
                 if !send(&mut port, reply, due)? {
                     return Ok(ServeEnd::HostClosed);
                 }
+            }
+            match code {
+                Some(instruction::SYNC_WRITE) => pending = plant.is_some(),
+                Some(instruction::BULK_READ) if std::mem::take(&mut pending) => {
+                    if let Some(p) = plant.as_deref_mut() {
+                        next_sensors = Some(step_plant(p, emulator)?);
+                    }
+                }
+                _ => {}
             }
         }
     }
@@ -220,22 +296,37 @@ impl EmulatorThread {
         emulator: Emulator,
         options: ServeOptions,
     ) -> io::Result<EmulatorThread> {
-        Self::start(port, emulator, options, None, None)
+        Self::start(port, emulator, None, options, None, None)
     }
 
-    /// Serves `emulator` on a named pty; the host side stays open between connections, so the
-    /// thread runs until stopped or unplugged.
+    /// [`EmulatorThread::spawn`] with a [`Plant`] behind the emulator.
+    ///
+    /// # Errors
+    /// The thread could not be started.
+    pub fn spawn_with_plant(
+        port: TTYPort,
+        emulator: Emulator,
+        plant: Box<dyn Plant>,
+        options: ServeOptions,
+    ) -> io::Result<EmulatorThread> {
+        Self::start(port, emulator, Some(plant), options, None, None)
+    }
+
+    /// Serves `emulator` on a named pty, with `plant` behind it if given; the host side stays
+    /// open between connections, so the thread runs until stopped or unplugged.
     ///
     /// # Errors
     /// The thread could not be started.
     pub fn spawn_named(
         pty: NamedPty,
         emulator: Emulator,
+        plant: Option<Box<dyn Plant>>,
         options: ServeOptions,
     ) -> io::Result<EmulatorThread> {
         Self::start(
             pty.master,
             emulator,
+            plant,
             options,
             Some(pty.slave),
             Some(pty.path),
@@ -245,6 +336,7 @@ impl EmulatorThread {
     fn start(
         port: TTYPort,
         emulator: Emulator,
+        plant: Option<Box<dyn Plant>>,
         options: ServeOptions,
         host_side: Option<TTYPort>,
         path: Option<String>,
@@ -255,7 +347,14 @@ impl EmulatorThread {
             let (emulator, stop) = (Arc::clone(&emulator), Arc::clone(&stop));
             thread::Builder::new()
                 .name("bus-emulator".into())
-                .spawn(move || serve(port, &emulator, &stop, &options))?
+                .spawn(move || {
+                    let mut plant = plant;
+                    let plant: Option<&mut dyn Plant> = match &mut plant {
+                        Some(p) => Some(p.as_mut()),
+                        None => None,
+                    };
+                    serve_with(port, &emulator, plant, &stop, &options)
+                })?
         };
         Ok(EmulatorThread {
             emulator,

@@ -687,6 +687,7 @@ fn a_named_pty_serves_a_host_that_opens_its_path() {
     let emu = EmulatorThread::spawn_named(
         pty,
         Emulator::new(EmulatorOptions::default()),
+        None,
         ServeOptions::default(),
     )
     .unwrap();

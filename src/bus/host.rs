@@ -1,0 +1,330 @@
+//! The host's side of the bus: instructions out, the status packets they ask for back, within a
+//! deadline. No policy here (retries, thresholds: [`crate::backend::robot`]); only what one
+//! exchange did, and a port that is gone told apart from a reply that did not come.
+//!
+//! Timing: an exchange's deadline is the wire time at 1 Mbps of the request and of every expected
+//! answer (10 µs per byte, darwin-op.md §2.7) plus a margin for the USB adapter's latency (the
+//! framework allows `byte_time·len + 5 ms`, §2.5). Devices answer in the order asked (§2.7
+//! BULK_READ), so once a later device has answered, an earlier one that has not never will: the
+//! exchange ends there instead of waiting for the deadline.
+
+use std::io::{self, Read, Write};
+use std::time::{Duration, Instant};
+
+use serialport::{ClearBuffer, SerialPort, TTYPort};
+use thiserror::Error;
+
+use super::decoder::{DecodeError, Decoder};
+use super::protocol::{BYTE_TIME_US_1MBPS, EncodeError, Instruction, OVERHEAD_BYTES, StatusPacket};
+
+/// A byte stream to the bus: a serial port, or anything that reads and writes like one.
+pub trait BusPort: Read + Write {
+    /// How long one `read` may wait for the first byte, or one `write` for room in the output
+    /// buffer. Ports that cannot change it keep their own (an exchange then overruns its
+    /// deadline by at most that much).
+    fn set_io_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        let _ = timeout;
+        Ok(())
+    }
+
+    /// Drops bytes received but not read yet (a late answer of an earlier exchange).
+    fn discard_input(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+
+    /// The port's name for messages (`/dev/ttyUSB0`).
+    fn port_name(&self) -> String {
+        "the serial port".into()
+    }
+}
+
+impl BusPort for Box<dyn SerialPort> {
+    fn set_io_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        self.set_timeout(timeout).map_err(io::Error::from)
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        self.clear(ClearBuffer::Input).map_err(io::Error::from)
+    }
+
+    fn port_name(&self) -> String {
+        self.name().unwrap_or_else(|| "the serial port".into())
+    }
+}
+
+impl BusPort for TTYPort {
+    fn set_io_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        self.set_timeout(timeout).map_err(io::Error::from)
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        self.clear(ClearBuffer::Input).map_err(io::Error::from)
+    }
+
+    fn port_name(&self) -> String {
+        self.name().unwrap_or_else(|| "the pseudo-terminal".into())
+    }
+}
+
+/// The port failed: nothing more can be said on this bus.
+#[derive(Debug, Error)]
+pub enum LinkError {
+    /// End of file, hang-up, `ENXIO`, `EIO`, `ENODEV`, broken pipe: the USB adapter is gone.
+    #[error("{port} is gone ({source}): the USB cable was pulled or the adapter died")]
+    Gone { port: String, source: io::Error },
+    #[error("{port}: {source}")]
+    Io { port: String, source: io::Error },
+    #[error("cannot encode the instruction: {0}")]
+    Encode(#[from] EncodeError),
+}
+
+/// How much longer than its wire time a write may take before the port counts as stuck.
+pub const WRITE_SLACK: Duration = Duration::from_millis(50);
+
+/// Linux errno values that mean the device behind the file is gone.
+const GONE_ERRNO: [i32; 3] = [
+    5,  // EIO: a pty whose other end closed, a USB serial adapter being removed
+    6,  // ENXIO: the device was removed
+    19, // ENODEV
+];
+
+fn is_idle(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+    )
+}
+
+fn is_gone(e: &io::Error) -> bool {
+    matches!(
+        e.kind(),
+        io::ErrorKind::BrokenPipe
+            | io::ErrorKind::NotConnected
+            | io::ErrorKind::UnexpectedEof
+            | io::ErrorKind::ConnectionReset
+    ) || e.raw_os_error().is_some_and(|n| GONE_ERRNO.contains(&n))
+}
+
+/// An answer that did not come back usable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplyFault {
+    /// Nothing from this device before the deadline (or after a later device answered).
+    Timeout,
+    /// A packet from this device whose checksum was wrong.
+    Checksum,
+}
+
+impl ReplyFault {
+    /// For messages.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ReplyFault::Timeout => "timeout",
+            ReplyFault::Checksum => "checksum error",
+        }
+    }
+}
+
+/// An answer an exchange waits for: a status packet from `id` with `params` data bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Expect {
+    pub id: u8,
+    pub params: usize,
+}
+
+/// What one exchange did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exchange {
+    /// One per [`Expect`], in order. A packet with the wrong number of data bytes is returned as
+    /// it came: the caller checks the data.
+    pub replies: Vec<Result<StatusPacket, ReplyFault>>,
+    pub bytes_written: usize,
+    pub bytes_read: usize,
+    /// From the first byte written to the last answer (or the deadline).
+    pub elapsed: Duration,
+    /// Bytes that were no expected answer (garbage, strays, a malformed header).
+    pub stray_bytes: usize,
+}
+
+/// The host end of the bus.
+pub struct Host<P: BusPort> {
+    port: P,
+    decoder: Decoder,
+    /// Added to every exchange's wire time.
+    margin: Duration,
+    name: String,
+}
+
+/// Wire time of `bytes` at 1 Mbps.
+#[must_use]
+pub fn wire_time(bytes: usize) -> Duration {
+    Duration::from_secs_f64(bytes as f64 * BYTE_TIME_US_1MBPS * 1e-6)
+}
+
+impl<P: BusPort> Host<P> {
+    /// A host on `port`, allowing `margin` beyond the wire time for every exchange.
+    pub fn new(port: P, margin: Duration) -> Host<P> {
+        let name = port.port_name();
+        Host {
+            port,
+            decoder: Decoder::new(),
+            margin,
+            name,
+        }
+    }
+
+    /// The port's name.
+    #[must_use]
+    pub fn port_name(&self) -> &str {
+        &self.name
+    }
+
+    /// The margin beyond the wire time.
+    #[must_use]
+    pub fn margin(&self) -> Duration {
+        self.margin
+    }
+
+    /// The port (tests, and closing it).
+    pub fn into_port(self) -> P {
+        self.port
+    }
+
+    fn fail(&self, source: io::Error) -> LinkError {
+        let port = self.name.clone();
+        if is_gone(&source) {
+            LinkError::Gone { port, source }
+        } else {
+            LinkError::Io { port, source }
+        }
+    }
+
+    /// Sends `instructions` back to back (one write) and waits for `expect`, at most until
+    /// `limit` if given (else the wire time plus the margin).
+    ///
+    /// # Errors
+    /// [`LinkError`] if the port fails or is gone; missing or bad answers are not errors (they
+    /// are in [`Exchange::replies`]).
+    pub fn exchange(
+        &mut self,
+        instructions: &[&Instruction],
+        expect: &[Expect],
+        limit: Option<Instant>,
+    ) -> Result<Exchange, LinkError> {
+        let mut bytes = Vec::new();
+        for i in instructions {
+            bytes.extend_from_slice(&i.encode()?);
+        }
+        let answer_bytes: usize = expect.iter().map(|e| OVERHEAD_BYTES + e.params).sum();
+        // A late answer of an earlier exchange must not pass for this one's.
+        self.port.discard_input().map_err(|e| self.fail(e))?;
+        self.decoder.clear();
+        let skipped_before = self.decoder.stats().skipped_bytes;
+        let start = Instant::now();
+        let own = start + wire_time(bytes.len() + answer_bytes) + self.margin;
+        let deadline = limit.map_or(own, |l| l.min(own));
+        self.write(&bytes)?;
+        let mut replies: Vec<Option<Result<StatusPacket, ReplyFault>>> = vec![None; expect.len()];
+        let mut next = 0usize;
+        let mut bytes_read = 0usize;
+        let mut stray_bytes = 0usize;
+        let mut buf = [0u8; 512];
+        while next < expect.len() {
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            self.port
+                .set_io_timeout(deadline - now)
+                .map_err(|e| self.fail(e))?;
+            let n = match self.port.read(&mut buf) {
+                Ok(0) => {
+                    return Err(
+                        self.fail(io::Error::new(io::ErrorKind::UnexpectedEof, "end of file"))
+                    );
+                }
+                Ok(n) => n,
+                Err(e) if is_idle(&e) => continue,
+                Err(e) => return Err(self.fail(e)),
+            };
+            bytes_read += n;
+            self.decoder.push(&buf[..n]);
+            while let Some(decoded) = self.decoder.pull() {
+                let (id, result, len) = match decoded {
+                    Ok(frame) => {
+                        let len = frame.wire_len();
+                        (frame.id, Ok(StatusPacket::from(frame)), len)
+                    }
+                    Err(e @ DecodeError::Checksum { .. }) => {
+                        (e.id(), Err(ReplyFault::Checksum), e.wire_len())
+                    }
+                    Err(e @ DecodeError::Length { .. }) => {
+                        stray_bytes += e.wire_len();
+                        continue;
+                    }
+                };
+                // Answers come in the order asked: the first pending slot of this ID from here.
+                match (next..expect.len()).find(|&k| expect[k].id == id) {
+                    Some(k) => {
+                        replies[k] = Some(result);
+                        next = k + 1;
+                    }
+                    None => stray_bytes += len,
+                }
+            }
+        }
+        let skipped = self.decoder.stats().skipped_bytes - skipped_before;
+        let skipped = usize::try_from(skipped).unwrap_or(usize::MAX);
+        Ok(Exchange {
+            replies: replies
+                .into_iter()
+                .map(|r| r.unwrap_or(Err(ReplyFault::Timeout)))
+                .collect(),
+            bytes_written: bytes.len(),
+            bytes_read,
+            elapsed: start.elapsed(),
+            stray_bytes: stray_bytes + skipped,
+        })
+    }
+
+    /// Writes `bytes`, allowing their wire time plus [`WRITE_SLACK`] (a port that takes longer is
+    /// stuck: an error, not a fault to retry).
+    fn write(&mut self, bytes: &[u8]) -> Result<(), LinkError> {
+        let timeout = wire_time(bytes.len()) + WRITE_SLACK.max(self.margin);
+        self.port
+            .set_io_timeout(timeout)
+            .and_then(|()| self.port.write_all(bytes))
+            .and_then(|()| self.port.flush())
+            .map_err(|e| self.fail(e))
+    }
+
+    /// Sends instructions nobody answers (SYNC_WRITE, broadcasts).
+    ///
+    /// # Errors
+    /// [`LinkError`] if the port fails or is gone.
+    pub fn send(&mut self, instructions: &[&Instruction]) -> Result<usize, LinkError> {
+        let mut bytes = Vec::new();
+        for i in instructions {
+            bytes.extend_from_slice(&i.encode()?);
+        }
+        self.write(&bytes)?;
+        Ok(bytes.len())
+    }
+
+    /// One instruction answered by one device, `params` data bytes expected.
+    ///
+    /// # Errors
+    /// [`LinkError`] if the port fails or is gone.
+    pub fn request(
+        &mut self,
+        instruction: &Instruction,
+        params: usize,
+    ) -> Result<Result<StatusPacket, ReplyFault>, LinkError> {
+        let expect = [Expect {
+            id: instruction.id(),
+            params,
+        }];
+        let mut x = self.exchange(&[instruction], &expect, None)?;
+        Ok(x.replies.pop().unwrap_or(Err(ReplyFault::Timeout)))
+    }
+}

@@ -1,0 +1,504 @@
+//! The real-robot backend against the bus emulator on a pseudo-terminal (headless, in CI): connect,
+//! ramp, walk with the simulator behind the bus, the goals on the wire, and every injected fault
+//! with its event and its safe behaviour.
+//!
+//! The simulator behind the emulator costs ~3 ms per period in a debug build, so the tests run the
+//! host unpaced (the emulator is in lockstep: one simulated period per SYNC_WRITE) with a reply
+//! margin wide enough for that on a loaded machine (`reply_margin_ms` 100 instead of 2) and room
+//! for retries (`tick_budget_ms` 400): an answer that is only late is then retried within its
+//! tick, and the lockstep emulator answers a retry with the same data, so runs are reproducible.
+
+#![allow(clippy::unwrap_used)]
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use capwalk::app::backends::{BackendChoice, RobotPort};
+use capwalk::app::emulate::{EmulateOptions, start};
+use capwalk::app::live::{LiveOptions, run_live};
+use capwalk::app::run::{RunError, RunOptions};
+use capwalk::app::session::{End, Session};
+use capwalk::backend::robot::{Robot, RobotError, open_port};
+use capwalk::backend::{Backend, BackendError, Severity};
+use capwalk::bus::emulator::{EmulatorThread, Faults, ServeEnd};
+use capwalk::config::Config;
+use capwalk::controller::Setup;
+use capwalk::input::script::ScriptInput;
+use capwalk::model::{JointId, Joints, RobotModel};
+use capwalk::scenario::Scenario;
+use capwalk::sensors::{angle_to_ticks, fsr_to_force};
+use capwalk::viz::Recorder;
+
+fn config() -> Config {
+    let mut c = Config::default_config().unwrap();
+    c.robot.reply_margin_ms = 100.0;
+    c.robot.tick_budget_ms = 400.0;
+    c.robot.power_on_wait_s = 0.05;
+    c
+}
+
+fn scenario() -> Scenario {
+    Scenario::from_file(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios/paper-1.toml"),
+    )
+    .unwrap()
+}
+
+fn emulator(faults: &str, sim: bool) -> EmulatorThread {
+    let options = EmulateOptions {
+        sim: sim.then(capwalk::backend::sim::SimParams::default),
+        faults: Faults::parse(faults).unwrap(),
+        seed: 7,
+        timing: true,
+    };
+    start(&config(), &options).unwrap()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("capwalk-robot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn run_options(save: Option<PathBuf>) -> RunOptions {
+    let c = config();
+    RunOptions {
+        stabilizer: capwalk::controller::Stabilizer::Cp,
+        reference: c.gait.reference,
+        sim: capwalk::backend::sim::SimParams::default(),
+        save,
+        use_truth: false,
+    }
+}
+
+fn setup(s: &Scenario) -> Setup {
+    Setup {
+        first_swing: s.first_swing,
+        region: s.region,
+        ..Setup::from_config(&config())
+    }
+}
+
+/// The `events` of a recording, text only.
+fn events(path: &Path) -> Vec<String> {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let mut out = Vec::new();
+    for msg in DecoderApp::decode_lazy(file) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        if !store.is_recording() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if chunk.is_static() || chunk.entity_path().to_string().trim_start_matches('/') != "events"
+        {
+            continue;
+        }
+        let id = rerun::TextLog::descriptor_text().component;
+        for v in chunk.iter_slices::<String>(id) {
+            out.extend(v.iter().map(ToString::to_string));
+        }
+    }
+    out
+}
+
+/// The timelines and entity paths with data in a recording.
+fn timelines_and_paths(path: &Path) -> (BTreeSet<String>, BTreeSet<String>) {
+    use rerun::external::re_log_encoding::DecoderApp;
+    use rerun::log::{Chunk, LogMsg};
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    let (mut timelines, mut paths) = (BTreeSet::new(), BTreeSet::new());
+    for msg in DecoderApp::decode_lazy(file) {
+        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
+            continue;
+        };
+        if !store.is_recording() {
+            continue;
+        }
+        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+        if chunk.is_static() {
+            continue;
+        }
+        paths.insert(
+            chunk
+                .entity_path()
+                .to_string()
+                .trim_start_matches('/')
+                .to_owned(),
+        );
+        timelines.extend(chunk.timelines().keys().map(ToString::to_string));
+    }
+    (timelines, paths)
+}
+
+/// Scenario 1 through the real protocol with the simulator behind the emulator: the robot connects,
+/// ramps, walks all 13 steps and stands again without falling, and every tick the goals the
+/// emulated servos hold are exactly the controller's joints in ticks.
+#[test]
+fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_commands() {
+    let config = config();
+    let model = RobotModel::darwin_op().unwrap();
+    let emu = emulator("none", true);
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    assert!(JointId::ALL.iter().all(|&j| robot.present()[j]));
+    let s = scenario();
+    let rrd = temp("walk.rrd");
+    let recorder = Recorder::to_file(&rrd, "robot-walk", &model).unwrap();
+    let mut session = Session::new(
+        &config,
+        &setup(&s),
+        &run_options(Some(rrd.clone())),
+        Box::new(robot),
+        recorder,
+        "robot-walk",
+    )
+    .unwrap();
+    // Directions (darwin-op.md §2.1-2.2): in the walking posture the knees are bent, right knee
+    // positive (ticks above 2048), left knee its mirror (4096 − v), hips flexed the other way.
+    let goals = emu.with_emulator(|e| e.goal_ticks());
+    let (rk, lk) = (goals[JointId::RKnee], goals[JointId::LKnee]);
+    assert!(rk > 2048 + 200 && lk < 2048 - 200, "knees {rk} {lk}");
+    assert!(
+        (i32::from(rk) + i32::from(lk) - 4096).abs() <= 2,
+        "knees {rk} {lk}"
+    );
+    assert!(goals[JointId::RHipPitch] < 2048 && goals[JointId::LHipPitch] > 2048);
+    let mut input = ScriptInput::new(s.clone());
+    let max_ticks = (s.max_duration / config.control.dt) as usize;
+    let mut end = None;
+    let mut compared = 0;
+    for _ in 0..max_ticks {
+        let e = session.tick(&mut input, None).unwrap();
+        let commanded = model.clamp_to_limits(&session.output().joints);
+        let goals = emu.with_emulator(|e| e.goal_ticks());
+        for j in JointId::ALL {
+            assert_eq!(
+                goals[j],
+                angle_to_ticks(commanded[j]),
+                "{} at t = {:.3} s",
+                j.urdf_name(),
+                session.output().t_s
+            );
+        }
+        compared += 1;
+        if e.is_some() {
+            end = e;
+            break;
+        }
+    }
+    assert_eq!(
+        end,
+        Some(End::Finished),
+        "after {compared} ticks; bus {:?}",
+        session.bus_stats()
+    );
+    let summary = session.finish(true);
+    assert!(summary.fall.is_none() && summary.steps >= 13, "{summary:?}");
+    // The simulated robot behind the bus stands on its feet at the end: upright, its weight on
+    // the FSRs.
+    let sensors = emu.with_emulator(|e| e.sensors());
+    let load: f64 = sensors.fsr.iter().flatten().map(|&r| fsr_to_force(r)).sum();
+    assert!(
+        (load - 2.9 * 9.81).abs() < 0.25 * 2.9 * 9.81,
+        "FSR load {load} N"
+    );
+    assert!(
+        (i32::from(sensors.accel[2]) - 640).abs() < 20,
+        "{:?}",
+        sensors.accel
+    );
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    assert!(report.falls.is_empty() && report.steps >= 13, "{report:?}");
+    println!(
+        "scenario 1 through the bus: {} ticks compared, {} steps, CP error RMS {:.1} mm",
+        compared,
+        summary.steps,
+        1e3 * summary.cp_error_rms_m
+    );
+}
+
+/// Goals outside the joint limits are sent as the limits, never beyond; a target that is not a
+/// number keeps the last goal.
+#[test]
+fn goals_never_leave_the_joint_limits() {
+    let config = config();
+    let model = RobotModel::darwin_op().unwrap();
+    let emu = emulator("none", false);
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    for wild in [10.0, -10.0] {
+        robot.step(&Joints::splat(wild)).unwrap();
+        let goals = emu.with_emulator(|e| e.goal_ticks());
+        for j in JointId::ALL {
+            let (lower, upper) = model.joint_limits(j);
+            let limit = if wild > 0.0 { upper } else { lower };
+            assert_eq!(goals[j], angle_to_ticks(limit), "{}", j.urdf_name());
+        }
+    }
+    let before = emu.with_emulator(|e| e.goal_ticks());
+    robot.step(&Joints::splat(f64::NAN)).unwrap();
+    assert_eq!(emu.with_emulator(|e| e.goal_ticks()), before);
+    // The encoder estimate is the goal sent.
+    assert_eq!(robot.sensors().encoders, before);
+}
+
+/// A missing leg servo refuses the connection by joint name; a missing arm servo is a warning and
+/// its joint is left out of every packet; a silent CM-730 or a missing port says so.
+#[test]
+fn missing_devices_are_named() {
+    let config = config();
+    let model = RobotModel::darwin_op().unwrap();
+    let connect = |faults: &str| {
+        let emu = emulator(faults, false);
+        let port = open_port(emu.path().unwrap()).unwrap();
+        (
+            Robot::connect(port, &config.robot, &model, config.control.dt, false),
+            emu,
+        )
+    };
+    let (r, _emu) = connect("dead@13:0,dead@18:0");
+    let e = r.err().unwrap();
+    assert!(matches!(e, RobotError::MissingLegServos { .. }), "{e}");
+    let text = e.to_string();
+    assert!(
+        text.contains("r_knee (ID 13)") && text.contains("l_ank_roll (ID 18)"),
+        "{text}"
+    );
+
+    let (r, emu) = connect("dead@5:0");
+    let mut robot = r.unwrap();
+    let notices = robot.take_notices();
+    assert!(
+        notices
+            .iter()
+            .any(|n| n.severity == Severity::Warning && n.text.contains("r_el (ID 5)")),
+        "{notices:?}"
+    );
+    assert!(!robot.present()[JointId::RElbow]);
+    let boot = emu.with_emulator(|e| e.servo(JointId::RElbow).goal_ticks);
+    robot.step(&Joints::splat(0.3)).unwrap();
+    assert_eq!(
+        emu.with_emulator(|e| e.servo(JointId::RElbow).goal_ticks),
+        boot
+    );
+    assert_eq!(
+        emu.with_emulator(|e| e.servo(JointId::LElbow).goal_ticks),
+        angle_to_ticks(0.3)
+    );
+
+    let (r, _emu) = connect("dead@200:0");
+    assert!(matches!(r.err().unwrap(), RobotError::NoCm730 { .. }));
+    let (r, _emu) = connect("fsr_dead@112:0");
+    let text = r.err().unwrap().to_string();
+    assert!(text.contains("112 (left foot)"), "{text}");
+
+    let e = open_port("/dev/capwalk-no-such-port")
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("/dev/capwalk-no-such-port") && e.contains("plugged"),
+        "{e}"
+    );
+}
+
+/// What a faulty run did.
+struct Faulty {
+    result: Result<capwalk::app::live::LiveSummary, RunError>,
+    events: Vec<String>,
+    end: Option<Result<ServeEnd, String>>,
+}
+
+/// Scenario 1 under `faults` through `run_live` (what `capwalk run --backend robot` does), at
+/// most `max_s` of control time after the settling, recorded; the recording must be complete.
+fn faulty_run(name: &str, faults: &str, max_s: f64) -> Faulty {
+    let emu = emulator(faults, true);
+    let s = scenario();
+    let rrd = temp(&format!("{name}.rrd"));
+    let options = LiveOptions {
+        backend: BackendChoice::Robot(RobotPort {
+            path: emu.path().unwrap().to_owned(),
+            pace: false,
+        }),
+        run: run_options(Some(rrd.clone())),
+        setup: setup(&s),
+        sinks: capwalk::viz::Sinks {
+            save: Some(rrd.clone()),
+            ..Default::default()
+        },
+        paced: false,
+        max_duration_s: Some(max_s),
+        status: false,
+    };
+    let mut input = ScriptInput::new(s);
+    let never = AtomicBool::new(false);
+    let result = run_live(&config(), &options, name, &mut input, &never);
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{name}: {:?}", report.warnings);
+    assert!(report.falls.is_empty(), "{name}: {report:?}");
+    let (timelines, paths) = timelines_and_paths(&rrd);
+    assert!(timelines.contains("wall_time"), "{timelines:?}");
+    assert!(paths.contains("plots/bus/tick_us"), "{paths:?}");
+    let end = emu
+        .is_finished()
+        .then(|| emu.stop().map_err(|e| e.to_string()));
+    Faulty {
+        result,
+        events: events(&rrd),
+        end,
+    }
+}
+
+fn has(events: &[String], needle: &str) -> bool {
+    events.iter().any(|e| e.contains(needle))
+}
+
+/// Dropped and corrupted answers are retried within the tick: the walk goes on to its end, each
+/// kind is in the event log, and the bus counts them.
+#[test]
+fn timeouts_and_checksum_errors_are_retried_and_the_walk_goes_on() {
+    let f = faulty_run("transient", "timeout:0.003,checksum:0.01", 20.0);
+    let live = f.result.unwrap();
+    assert_eq!(live.ended, "finished", "{:?}", f.events);
+    assert!(live.run.fall.is_none());
+    let bus = live.bus.unwrap();
+    assert!(bus.timeouts > 0 && bus.checksum_errors > 0, "{bus:?}");
+    assert!(bus.retries_ok > 0, "{bus:?}");
+    assert!(has(&f.events, "timeout from"), "{:?}", f.events);
+    assert!(has(&f.events, "checksum error from"), "{:?}", f.events);
+    assert!(!has(&f.events, "posture held"), "{:?}", f.events);
+}
+
+/// Walking starts at about 3 s of emulator time (connect, 2 s ramp, 0.5 s settle, 0.5 s of
+/// estimator settling): the persistent faults come at 4 s, in the middle of the walk.
+const FAULT_AT: &str = "4.0";
+
+fn assert_held(name: &str, f: &Faulty, fault_text: &str) {
+    let live = f.result.as_ref().unwrap();
+    assert_eq!(live.ended, "max_duration", "{name}: {:?}", f.events);
+    assert!(live.run.fall.is_none(), "{name}");
+    assert!(has(&f.events, fault_text), "{name}: {:?}", f.events);
+    assert!(
+        f.events
+            .iter()
+            .any(|e| e.starts_with("fault (") && e.contains("posture held")),
+        "{name}: {:?}",
+        f.events
+    );
+    // Held, not walked to the end.
+    assert!(live.run.steps < 13, "{name}: {} steps", live.run.steps);
+}
+
+/// A servo reporting overload (or overheating) stops walking and holds the posture.
+#[test]
+fn servo_error_bits_stop_walking_and_hold() {
+    for (name, faults, text) in [
+        (
+            "overload",
+            format!("overload@13:{FAULT_AT}"),
+            "servo r_knee (ID 13) reports overload",
+        ),
+        (
+            "overheating",
+            format!("overheating@3:{FAULT_AT}"),
+            "servo r_sho_roll (ID 3) reports overheating",
+        ),
+    ] {
+        let f = faulty_run(name, &faults, 2.0);
+        assert_held(name, &f, text);
+        assert!(has(&f.events, "answers in a row"), "{name}: {:?}", f.events);
+    }
+}
+
+/// The CM-730 reporting input voltage, or an FSR board going silent, stops walking and holds.
+#[test]
+fn a_low_voltage_or_a_dead_fsr_board_stops_walking_and_holds() {
+    let f = faulty_run("voltage", &format!("voltage@200:{FAULT_AT}"), 2.0);
+    assert_held("voltage", &f, "the CM-730 (ID 200) reports input voltage");
+    let f = faulty_run("fsr_dead", &format!("fsr_dead@112:{FAULT_AT}"), 2.0);
+    assert_held("fsr_dead", &f, "FSR board 112 (left foot) not answering");
+    assert!(
+        has(&f.events, "has not answered for 20 ticks"),
+        "{:?}",
+        f.events
+    );
+}
+
+/// Pulling the cable ends the run with an error naming the port, the recording closed and
+/// complete; the emulator saw the cable go.
+#[test]
+fn pulling_the_cable_ends_the_run_cleanly() {
+    let f = faulty_run("unplug", &format!("unplug:{FAULT_AT}"), 5.0);
+    let e = f.result.err().unwrap();
+    let text = e.to_string();
+    assert!(
+        matches!(e, RunError::Backend(BackendError::Robot(_))) && text.contains("is gone"),
+        "{text}"
+    );
+    assert!(has(&f.events, "aborted: robot:"), "{:?}", f.events);
+    assert!(
+        matches!(f.end, Some(Ok(ServeEnd::Unplugged))),
+        "{:?}",
+        f.end.is_some()
+    );
+}
+
+/// Torque off writes torque enable 0 to every servo and no goal after it; dropping the robot
+/// leaves the torque on and the last goal held.
+#[test]
+fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
+    let config = config();
+    let model = RobotModel::darwin_op().unwrap();
+    let emu = emulator("none", false);
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    robot.step(&Joints::splat(0.2)).unwrap();
+    drop(robot);
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    let held = model.clamp_to_limits(&Joints::splat(0.2));
+    for j in JointId::ALL {
+        let s = emu.with_emulator(|e| e.servo(j));
+        assert!(s.torque_enabled, "{}", j.urdf_name());
+        assert_eq!(s.goal_ticks, angle_to_ticks(held[j]), "{}", j.urdf_name());
+    }
+    // The emulator serves a named pty: the port can be opened again (it was released).
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    robot.torque_off().unwrap();
+    robot.step(&Joints::splat(-0.2)).unwrap();
+    for j in JointId::ALL {
+        let s = emu.with_emulator(|e| e.servo(j));
+        assert!(!s.torque_enabled, "{}", j.urdf_name());
+        assert_eq!(s.goal_ticks, angle_to_ticks(held[j]), "{}", j.urdf_name());
+    }
+}
+
+/// One tick's SYNC_WRITE + BULK_READ fits the 5 ms period with margin, on the wire and through
+/// the emulator's 1 Mbps timing on a pty.
+#[test]
+fn a_tick_fits_the_bus_budget() {
+    let budget = capwalk::bus::cycle::robot_cycle_budget();
+    assert_eq!(budget.bytes_written, 148 + 19);
+    assert_eq!(budget.bytes_read, 36 + 16 + 16 + 8);
+    assert!(budget.total_us < 0.6 * 5000.0, "{budget:?}");
+    let all = capwalk::bus::cycle::all_positions_cycle_budget();
+    assert!(all.total_us > 0.85 * 5000.0, "{all:?}");
+    let rt =
+        capwalk::app::emulate::roundtrip_bench(&Config::default_config().unwrap(), 200).unwrap();
+    // Never faster than the wire, and well inside the period.
+    assert!(rt.median_us >= budget.total_us, "{rt:?}");
+    assert!(rt.median_us < 4500.0, "{rt:?}");
+    println!(
+        "bus: {} bytes per tick, {:.0} µs on the wire, measured round trip median {:.0} µs, p99 {:.0} µs",
+        budget.bytes_written + budget.bytes_read,
+        budget.total_us,
+        rt.median_us,
+        rt.p99_us
+    );
+}
