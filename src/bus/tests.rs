@@ -636,3 +636,156 @@ fn darwin_cycle_fits_five_milliseconds() {
     assert_eq!(slow.bytes_written, 8 + 16);
     assert!((slow.total_us - (92.0 * 10.0 + 1500.0)).abs() < 1e-9);
 }
+
+// ---- the host's end ----
+
+mod host {
+    use std::collections::VecDeque;
+    use std::io::{self, Read, Write};
+    use std::time::{Duration, Instant};
+
+    use super::super::cycle::{robot_bulk_read, robot_cycle_budget};
+    use super::super::host::{BusPort, Expect, Host, LinkError, ReplyFault};
+    use super::super::protocol::{ErrorBits, Instruction, StatusPacket};
+
+    /// A port that gives canned bytes, then times out (or ends, or fails).
+    struct FakePort {
+        input: VecDeque<u8>,
+        written: Vec<u8>,
+        then: Option<io::Error>,
+    }
+
+    impl FakePort {
+        fn new(input: Vec<u8>) -> FakePort {
+            FakePort {
+                input: input.into(),
+                written: Vec::new(),
+                then: None,
+            }
+        }
+    }
+
+    impl Read for FakePort {
+        fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+            if self.input.is_empty() {
+                return match self.then.take() {
+                    Some(e) => Err(e),
+                    None => {
+                        std::thread::sleep(Duration::from_millis(1));
+                        Err(io::Error::new(io::ErrorKind::TimedOut, "timed out"))
+                    }
+                };
+            }
+            // A few bytes at a time, as a serial port delivers them.
+            let n = buf.len().min(self.input.len()).min(7);
+            for b in buf.iter_mut().take(n) {
+                *b = self.input.pop_front().unwrap_or(0);
+            }
+            Ok(n)
+        }
+    }
+
+    impl Write for FakePort {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            self.written.extend_from_slice(buf);
+            Ok(buf.len())
+        }
+
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl BusPort for FakePort {}
+
+    fn status(id: u8, error: ErrorBits, params: Vec<u8>) -> Vec<u8> {
+        StatusPacket { id, error, params }.encode().unwrap()
+    }
+
+    fn expect_tick() -> Vec<Expect> {
+        [(200, 30), (112, 10), (111, 10), (13, 2)]
+            .map(|(id, params)| Expect { id, params })
+            .to_vec()
+    }
+
+    #[test]
+    fn answers_are_matched_in_order_through_garbage_and_bad_checksums() {
+        let mut input = vec![0x00, 0xFF, 0x13];
+        input.extend(status(200, ErrorBits::empty(), vec![1; 30]));
+        let mut bad = status(112, ErrorBits::empty(), vec![2; 10]);
+        if let Some(c) = bad.last_mut() {
+            *c = !*c;
+        }
+        input.extend(bad);
+        input.extend([0xAA, 0x55]);
+        input.extend(status(111, ErrorBits::empty(), vec![3; 10]));
+        input.extend(status(13, ErrorBits::OVERLOAD, vec![0, 8]));
+        let mut host = Host::new(FakePort::new(input), Duration::from_millis(50));
+        let bulk = robot_bulk_read(Some(13));
+        let x = host.exchange(&[&bulk], &expect_tick(), None).unwrap();
+        assert_eq!(x.replies[0].as_ref().unwrap().params, vec![1; 30]);
+        assert_eq!(x.replies[1], Err(ReplyFault::Checksum));
+        assert_eq!(x.replies[2].as_ref().unwrap().params, vec![3; 10]);
+        assert_eq!(x.replies[3].as_ref().unwrap().error, ErrorBits::OVERLOAD);
+        // The garbage (3 + 2) and the corrupted packet's 16 bytes, which the decoder skips.
+        assert_eq!(x.stray_bytes, 3 + 16 + 2);
+        assert_eq!(x.bytes_written, bulk.wire_len());
+        assert_eq!(host.into_port().written, bulk.encode().unwrap());
+    }
+
+    #[test]
+    fn a_later_answer_ends_the_wait_for_an_earlier_one() {
+        let mut input = status(112, ErrorBits::empty(), vec![2; 10]);
+        input.extend(status(111, ErrorBits::empty(), vec![3; 10]));
+        input.extend(status(13, ErrorBits::empty(), vec![0, 8]));
+        // A margin far beyond the test's patience: only the order of the answers ends it early.
+        let mut host = Host::new(FakePort::new(input), Duration::from_secs(5));
+        let start = Instant::now();
+        let x = host
+            .exchange(&[&robot_bulk_read(Some(13))], &expect_tick(), None)
+            .unwrap();
+        assert!(start.elapsed() < Duration::from_secs(1));
+        assert_eq!(x.replies[0], Err(ReplyFault::Timeout));
+        assert!(x.replies[1..].iter().all(Result::is_ok));
+        // The last one missing: the wait lasts until the deadline (wire time + margin) only.
+        let mut host = Host::new(FakePort::new(Vec::new()), Duration::from_millis(20));
+        let start = Instant::now();
+        let x = host
+            .exchange(
+                &[&Instruction::Ping { id: 1 }],
+                &[Expect { id: 1, params: 0 }],
+                None,
+            )
+            .unwrap();
+        let waited = start.elapsed();
+        assert!(waited >= Duration::from_millis(20) && waited < Duration::from_millis(500));
+        assert_eq!(x.replies, vec![Err(ReplyFault::Timeout)]);
+    }
+
+    #[test]
+    fn a_port_that_is_gone_is_an_error_not_a_timeout() {
+        for (e, gone) in [
+            (io::Error::new(io::ErrorKind::BrokenPipe, "hang-up"), true),
+            (io::Error::from_raw_os_error(6), true), // ENXIO
+            (io::Error::from_raw_os_error(5), true), // EIO
+            (io::Error::new(io::ErrorKind::InvalidInput, "bad"), false),
+        ] {
+            let mut port = FakePort::new(Vec::new());
+            port.then = Some(e);
+            let mut host = Host::new(port, Duration::from_millis(50));
+            let r = host.request(&Instruction::Ping { id: 200 }, 0);
+            match r {
+                Err(LinkError::Gone { .. }) => assert!(gone),
+                Err(LinkError::Io { .. }) => assert!(!gone),
+                other => panic!("{other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn the_robot_cycle_fits_five_milliseconds_with_margin() {
+        let b = robot_cycle_budget();
+        assert_eq!(b.bytes_written + b.bytes_read, 243);
+        assert!((b.total_us - 2430.0).abs() < 1e-9);
+    }
+}
