@@ -321,6 +321,10 @@ fn viewer_available() -> bool {
     display && on_path
 }
 
+/// `run --backend robot --fast` (the emulator's pty only): how long answers are awaited, ms.
+const FAST_REPLY_MARGIN_MS: f64 = 100.0;
+const FAST_TICK_BUDGET_MS: f64 = 200.0;
+
 fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     use capwalk::input::Input;
     use std::io::IsTerminal as _;
@@ -440,8 +444,15 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             .or(scenario.as_ref().map(|s| s.max_duration)),
         status: !args.json && std::io::stderr().is_terminal(),
     };
+    // Unpaced on the emulator (lockstep), real-time margins mean nothing: wait for answers as
+    // the tests do, so that a late answer is not taken for a lost one and runs are reproducible.
+    let mut config = *config;
+    if args.backend == BackendKind::Robot && args.fast {
+        config.robot.reply_margin_ms = config.robot.reply_margin_ms.max(FAST_REPLY_MARGIN_MS);
+        config.robot.tick_budget_ms = config.robot.tick_budget_ms.max(FAST_TICK_BUDGET_MS);
+    }
     let stop = capwalk::app::live::interrupt_flag()?;
-    let result = capwalk::app::live::run_live(config, &options, &name, input.as_mut(), &stop);
+    let result = capwalk::app::live::run_live(&config, &options, &name, input.as_mut(), &stop);
     drop(input);
     let live = result?;
     for h in &live.hints {

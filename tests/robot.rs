@@ -4,8 +4,8 @@
 //!
 //! The simulator behind the emulator costs ~3 ms per period in a debug build, so the tests run the
 //! host unpaced (the emulator is in lockstep: one simulated period per SYNC_WRITE) with a reply
-//! margin wide enough for that on a loaded machine (`reply_margin_ms` 100 instead of 2) and room
-//! for retries (`tick_budget_ms` 400): an answer that is only late is then retried within its
+//! margin wide enough for that on a loaded machine (`reply_margin_ms` 100 instead of 2, answers
+//! awaited for `tick_budget_ms` 200 instead of 4.5): an answer that is only late is then retried within its
 //! tick, and the lockstep emulator answers a retry with the same data, so runs are reproducible.
 
 #![allow(clippy::unwrap_used)]
@@ -33,7 +33,7 @@ use capwalk::viz::Recorder;
 fn config() -> Config {
     let mut c = Config::default_config().unwrap();
     c.robot.reply_margin_ms = 100.0;
-    c.robot.tick_budget_ms = 400.0;
+    c.robot.tick_budget_ms = 200.0;
     c.robot.power_on_wait_s = 0.05;
     c
 }

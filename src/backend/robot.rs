@@ -17,8 +17,10 @@
 //! - Encoders: the robot does not bulk-read all present positions (2.2 ms more a tick: 4.5 of the
 //!   5 ms, no room for a retry). [`Backend::sensors`] reports the goals sent as the encoders, as
 //!   the ROBOTIS framework's own walking does.
-//! - Faults, each counted in [`BusStats`]: a device's answer that times out or fails its
-//!   checksum is retried with a READ while the tick's bus time stays under `robot.tick_budget_ms`
+//! - Faults, each counted in [`BusStats`]: the tick's answers are awaited until
+//!   `robot.tick_budget_ms` (a late answer is better than a retry, which would discard it); a
+//!   device's answer that is missing (a later device answered, or the budget is over) or fails
+//!   its checksum is retried with a READ while the tick's bus time stays under the budget
 //!   (never for a device already given up on)
 //!   (a notice [`Severity::Info`], at most one per kind per `robot.notice_interval_s`). A CM-730
 //!   or FSR board unanswered `robot.board_fault_ticks` ticks in a row, or a servo that fails or
@@ -696,7 +698,8 @@ impl<P: BusPort> Robot<P> {
         let write = self.torque_on.then(|| self.cycle_write());
         let mut packets: Vec<&Instruction> = write.iter().collect();
         packets.push(&bulk);
-        let x = self.host.exchange(&packets, &expect, None)?;
+        // Answers are awaited until the tick's budget: a late one is better than a retry.
+        let x = self.host.exchange_until(&packets, &expect, budget_end)?;
         let mut bytes = (x.bytes_written + x.bytes_read) as u64;
         self.stats.bytes_written += x.bytes_written as u64;
         self.stats.bytes_read += x.bytes_read as u64;

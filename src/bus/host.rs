@@ -211,6 +211,32 @@ impl<P: BusPort> Host<P> {
         expect: &[Expect],
         limit: Option<Instant>,
     ) -> Result<Exchange, LinkError> {
+        self.exchange_with(instructions, expect, |own| {
+            limit.map_or(own, |l| l.min(own))
+        })
+    }
+
+    /// [`Host::exchange`], waiting for the answers until `until` or the wire time plus the
+    /// margin, whichever is later: an answer that is only late is better waited for than asked
+    /// again (asking again discards it).
+    ///
+    /// # Errors
+    /// [`LinkError`] if the port fails or is gone.
+    pub fn exchange_until(
+        &mut self,
+        instructions: &[&Instruction],
+        expect: &[Expect],
+        until: Instant,
+    ) -> Result<Exchange, LinkError> {
+        self.exchange_with(instructions, expect, |own| until.max(own))
+    }
+
+    fn exchange_with(
+        &mut self,
+        instructions: &[&Instruction],
+        expect: &[Expect],
+        deadline_of: impl FnOnce(Instant) -> Instant,
+    ) -> Result<Exchange, LinkError> {
         let mut bytes = Vec::new();
         for i in instructions {
             bytes.extend_from_slice(&i.encode()?);
@@ -222,7 +248,7 @@ impl<P: BusPort> Host<P> {
         let skipped_before = self.decoder.stats().skipped_bytes;
         let start = Instant::now();
         let own = start + wire_time(bytes.len() + answer_bytes) + self.margin;
-        let deadline = limit.map_or(own, |l| l.min(own));
+        let deadline = deadline_of(own);
         self.write(&bytes)?;
         let mut replies: Vec<Option<Result<StatusPacket, ReplyFault>>> = vec![None; expect.len()];
         let mut next = 0usize;
