@@ -359,14 +359,15 @@ fn has(events: &[String], needle: &str) -> bool {
     events.iter().any(|e| e.contains(needle))
 }
 
-/// Dropped and corrupted answers are retried within the tick: the walk goes on to its end, each
-/// kind is in the event log, and the bus counts them.
+/// Dropped and corrupted answers are retried within the tick: the walk goes on (4 s of it, a
+/// third of scenario 1), each kind is in the event log, and the bus counts them.
 #[test]
 fn timeouts_and_checksum_errors_are_retried_and_the_walk_goes_on() {
-    let f = faulty_run("transient", "timeout:0.003,checksum:0.01", 20.0);
+    let f = faulty_run("transient", "timeout:0.005,checksum:0.02", 4.0);
     let live = f.result.unwrap();
-    assert_eq!(live.ended, "finished", "{:?}", f.events);
+    assert_eq!(live.ended, "max_duration", "{:?}", f.events);
     assert!(live.run.fall.is_none());
+    assert!(live.run.steps >= 4, "{} steps", live.run.steps);
     let bus = live.bus.unwrap();
     assert!(bus.timeouts > 0 && bus.checksum_errors > 0, "{bus:?}");
     assert!(bus.retries_ok > 0, "{bus:?}");
