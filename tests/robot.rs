@@ -503,3 +503,46 @@ fn a_tick_fits_the_bus_budget() {
         rt.p99_us
     );
 }
+
+/// A persistent fault holds the posture on the wire: once the session has taken the stop, every
+/// tick's SYNC_WRITE carries the same goals (the robot stands where it was), and the bus is still
+/// read.
+#[test]
+fn a_stop_holds_the_same_goals_on_the_wire() {
+    let config = config();
+    let model = RobotModel::darwin_op().unwrap();
+    let emu = emulator("overload@13:3.3", true);
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let s = scenario();
+    let mut session = Session::new(
+        &config,
+        &setup(&s),
+        &run_options(None),
+        Box::new(robot),
+        Recorder::disabled(),
+        "robot-hold",
+    )
+    .unwrap();
+    let mut input = ScriptInput::new(s);
+    let mut held_at = None;
+    for tick in 0..400 {
+        assert_eq!(session.tick(&mut input, None).unwrap(), None);
+        if session.estopped() {
+            held_at = Some(tick);
+            break;
+        }
+    }
+    let held_at = held_at.expect("the overload stopped walking");
+    assert!(held_at > 20, "walking had started: {held_at}");
+    let held = emu.with_emulator(|e| (e.goal_ticks(), e.sync_writes_received()));
+    let reads = session.bus_stats().unwrap().ticks;
+    for _ in 0..40 {
+        assert_eq!(session.tick(&mut input, None).unwrap(), None);
+    }
+    let after = emu.with_emulator(|e| (e.goal_ticks(), e.sync_writes_received()));
+    assert_eq!(after.0, held.0);
+    assert_eq!(after.1, held.1 + 40);
+    assert_eq!(session.bus_stats().unwrap().ticks, reads + 40);
+    assert!(session.last_notice().unwrap().contains("r_knee"));
+}
