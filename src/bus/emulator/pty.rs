@@ -234,11 +234,10 @@ fn send(port: &mut TTYPort, reply: &Reply, due: Instant) -> Result<bool, ServeEr
 /// `capwalk emulate`.
 ///
 /// Limitation: a host opening the path in serialport's default exclusive mode sets `TIOCEXCL`
-/// on the terminal, and on a pty that flag outlives the host's close. Without root a second
-/// open then fails with "busy". Clearing it from here needs the `TIOCNXCL` ioctl, which
-/// serialport only offers bundled with a `flock` that would in turn lock the next exclusive host
-/// out. So a host reconnects to a running emulator only as root or when it opens with
-/// `.exclusive(false)`; otherwise restart the emulator.
+/// on the terminal, and on a pty that flag outlives the host. serialport clears it when the host
+/// closes its port normally (its `close` issues `TIOCNXCL`), so `capwalk run` can be run again and
+/// again against one emulator; a host killed before it could close leaves it set, and without
+/// root the next open then fails with "busy": restart the emulator.
 #[derive(Debug)]
 pub struct NamedPty {
     master: TTYPort,
