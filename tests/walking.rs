@@ -205,7 +205,9 @@ proptest! {
             prop_assert!(plan.duration_s > 0.0);
             prop_assert!(plan.switch_s >= 0.0 && plan.switch_s <= plan.duration_s);
             let landed = integrate_by_ticks(&lipm, &plan, w0);
-            prop_assert!(landed.distance(&wd) < 1e-9, "{landed:?} vs {wd:?}");
+            // 10 nm: the tick-by-tick integration of extreme plans (a 1.7 cm lateral move in
+            // 50 ms) rounds off at a few nm.
+            prop_assert!(landed.distance(&wd) < 1e-8, "{landed:?} vs {wd:?} ({plan:?})");
         }
     }
 

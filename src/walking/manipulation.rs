@@ -126,6 +126,10 @@ impl ZmpPlan {
     }
 }
 
+/// Shortest single support the sagittal closed form may return, s: far below any control period
+/// and `feasibility.t_min`, far above where its round-off dominates.
+pub const MIN_CLOSED_FORM_T_S: f64 = 1e-3;
+
 /// Sagittal manipulation: `(P, T)` from `w0` to `wd`, or `None` if there is none with `T > 0`.
 ///
 /// The closed form is tried first. When it has no answer or does not land (xd ≈ x0, where it is
@@ -154,7 +158,9 @@ pub fn solve_sagittal(
         let ratio = (wd.cp() - p) / (w0.cp() - p);
         if ratio.is_finite() && ratio > 1.0 {
             let t = lipm.tc() * ratio.ln();
-            if lands(p, t) {
+            // A near-degenerate dx gives an exact but absurd answer (P of hundreds of metres for
+            // microseconds); below a millisecond it is treated as the degenerate case below.
+            if t >= MIN_CLOSED_FORM_T_S && lands(p, t) {
                 return Some((p, t));
             }
         }
