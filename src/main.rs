@@ -363,6 +363,14 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         (Some(_), _) => anyhow::bail!("--scenario needs --input script"),
         (None, _) => None,
     };
+    // Said before the keyboard takes the terminal.
+    let spawn = args.spawn || (!args.headless && !args.fast && viewer_available());
+    if !spawn && args.connect.is_none() && !args.headless && !args.fast {
+        eprintln!(
+            "capwalk: no viewer (none on PATH or no display): headless; `pip install \
+             rerun-sdk==0.36.3` for one"
+        );
+    }
     // The keyboard owns the terminal (raw mode) until `input` is dropped, on every exit path.
     let mut input: Box<dyn Input> = match kind {
         InputKind::Gamepad => {
@@ -411,14 +419,9 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     };
     let sinks = capwalk::viz::Sinks {
         save: save.clone(),
-        spawn: args.spawn || (!args.headless && !args.fast && viewer_available()),
+        spawn,
         connect: args.connect.clone(),
     };
-    if !sinks.spawn && sinks.connect.is_none() && !args.headless && !args.fast {
-        eprintln!(
-            "capwalk: no viewer (none on PATH or no display): headless; `pip install rerun-sdk==0.36.3` for one"
-        );
-    }
     let options = capwalk::app::live::LiveOptions {
         backend: match args.backend {
             BackendKind::Sim => capwalk::app::backends::BackendChoice::Sim(sim),

@@ -135,7 +135,12 @@ pub fn run_live(
     let max_ticks = options
         .max_duration_s
         .map_or(u64::MAX, |d| (d / dt).ceil() as u64);
-    let mut status = options.status.then(|| StatusLine::new(input.help()));
+    let mut status = options.status.then(|| {
+        let mut line = StatusLine::new(input.help());
+        // A viewer that could not be reached is the first thing to say.
+        line.notice = hints.first().cloned();
+        line
+    });
     let mut periods = Vec::new();
     let mut next = Instant::now() + period;
     let mut last_start: Option<Instant> = None;

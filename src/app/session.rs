@@ -71,7 +71,7 @@ pub struct Session {
     estimate: Estimate,
     name: String,
     wall: std::time::Instant,
-    /// The backend's last notice, for the status line.
+    /// The last notice of the backend or the input, for the status line.
     last_notice: Option<String>,
 }
 
@@ -145,7 +145,8 @@ impl Session {
         &mut self.recorder
     }
 
-    /// The backend's last notice (a bus fault, a retry), for the status line.
+    /// The last notice (a bus fault, a retry, a gamepad that came or went), for the status
+    /// line.
     #[must_use]
     pub fn last_notice(&self) -> Option<&str> {
         self.last_notice.as_deref()
@@ -193,6 +194,7 @@ impl Session {
         let t_now = self.controller.output().t_s;
         if let Some(notice) = &intent.notice {
             self.recorder.event(t_now, notice, true);
+            self.last_notice = Some(notice.clone());
         }
         for action in &intent.actions {
             match *action {

@@ -1,6 +1,7 @@
 //! The default layout of a capwalk recording: nothing needs clicking (SPEC §6). Left: the 3D scene
 //! above the top view. Middle: CP and ZMP per axis, reference/desired against measured. Right: the
-//! MWPG parameters, the CP error, the command in force and the event log.
+//! MWPG parameters, the CP error, the command in force and the event log. The loop period of live
+//! runs sits under the ZMP plots.
 
 use rerun::blueprint::{
     Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView,
@@ -30,6 +31,7 @@ pub fn default_blueprint() -> Blueprint {
             plot("CP y (m)", "/plots/cp/y"),
             plot("ZMP x (m)", "/plots/zmp/x"),
             plot("ZMP y (m)", "/plots/zmp/y"),
+            plot("control loop period (ms), live runs", "/plots/loop"),
         ])
         .into(),
         Vertical::new([
