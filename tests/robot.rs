@@ -546,3 +546,85 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
     assert_eq!(session.bus_stats().unwrap().ticks, reads + 40);
     assert!(session.last_notice().unwrap().contains("r_knee"));
 }
+
+/// A script that the person quits after `after` ticks, in the middle of a step.
+struct QuitAfter {
+    script: ScriptInput,
+    polls: usize,
+    after: usize,
+}
+
+impl capwalk::input::Input for QuitAfter {
+    fn name(&self) -> &str {
+        "quit-after"
+    }
+
+    fn poll(&mut self, ctx: &capwalk::input::PollContext<'_>) -> capwalk::input::Intent {
+        self.polls += 1;
+        let mut intent = self.script.poll(ctx);
+        if self.polls == self.after {
+            intent.actions.push(capwalk::input::Action::Quit);
+        }
+        intent
+    }
+
+    fn observe(&mut self, out: &capwalk::controller::TickOutput) -> bool {
+        self.script.observe(out)
+    }
+}
+
+/// On the robot a quit does not end the run mid-stride: the step in progress is finished and the
+/// robot stands before the recording closes.
+#[test]
+fn quitting_on_the_robot_finishes_the_step_and_stands_first() {
+    let emu = emulator("", true);
+    let s = scenario();
+    let rrd = temp("quit.rrd");
+    let options = LiveOptions {
+        backend: BackendChoice::Robot(RobotPort {
+            path: emu.path().unwrap().to_owned(),
+            pace: false,
+        }),
+        run: run_options(Some(rrd.clone())),
+        setup: setup(&s),
+        sinks: capwalk::viz::Sinks {
+            save: Some(rrd.clone()),
+            ..Default::default()
+        },
+        paced: false,
+        max_duration_s: Some(20.0),
+        status: false,
+    };
+    // 3.5 s in: walking, 8 cm steps.
+    let mut input = QuitAfter {
+        script: ScriptInput::new(s),
+        polls: 0,
+        after: 700,
+    };
+    let live = run_live(
+        &config(),
+        &options,
+        "quit",
+        &mut input,
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    assert_eq!(live.ended, "quit");
+    assert!(live.run.fall.is_none());
+    let ev = events(&rrd);
+    let asked = ev
+        .iter()
+        .position(|e| e.starts_with("quit: stopping walking"))
+        .expect("the quit is in the event log");
+    let stood = ev
+        .iter()
+        .position(|e| e.starts_with("quit: standing"))
+        .expect("the robot stood before the run ended");
+    assert!(asked < stood);
+    assert!(
+        ev[asked..stood].iter().any(|e| e.contains("foot lands")),
+        "{ev:?}"
+    );
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+}

@@ -96,7 +96,33 @@ pub fn interrupt_flag() -> Result<Arc<AtomicBool>, ctrlc::Error> {
     Ok(FLAG.get_or_init(|| flag).clone())
 }
 
+/// Longest a real robot is given to finish its step and stand before a quit or a signal ends
+/// the run, s (a step, the stop double support, and one deferred step in place).
+pub const WIND_DOWN_S: f64 = 4.0;
+
+/// Asks to stand with the command in force: the step in progress is finished, the stop double
+/// support brings the COM to rest between the feet.
+struct Stand;
+
+impl Input for Stand {
+    fn name(&self) -> &str {
+        "stand"
+    }
+
+    fn poll(&mut self, ctx: &crate::input::PollContext<'_>) -> crate::input::Intent {
+        crate::input::Intent::request(crate::controller::WalkRequest {
+            walk: false,
+            command: ctx.last.desired,
+        })
+    }
+}
+
 /// Runs a session until it ends. `stop` is polled every tick.
+///
+/// On the simulator a quit or a signal ends the run at once. On the real robot it first stops
+/// walking: the loop goes on with a stand request until the robot stands (or [`WIND_DOWN_S`]
+/// passes, or the posture is already held), so that no exit leaves it mid-stride; the servos then
+/// keep holding the last goal.
 pub fn run_live(
     config: &Config,
     options: &LiveOptions,
@@ -146,15 +172,32 @@ pub fn run_live(
     let mut last_start: Option<Instant> = None;
     let mut ended = "max_duration";
     let mut tick = 0u64;
-    while tick < max_ticks {
-        tick += 1;
-        if stop.load(Ordering::SeqCst) {
-            let t = session.output().t_s;
-            session
-                .recorder()
-                .event(t, "interrupted (signal): recording closed", true);
-            ended = "interrupted";
+    let robot = matches!(options.backend, super::backends::BackendChoice::Robot(_));
+    // Why the run ends and by which tick, once a real robot is winding down.
+    let mut winding: Option<(&'static str, u64)> = None;
+    let wind_down_ticks = (WIND_DOWN_S / dt).ceil() as u64;
+    let mut stand = Stand;
+    loop {
+        if tick >= max_ticks {
             break;
+        }
+        tick += 1;
+        if winding.is_none() && stop.load(Ordering::SeqCst) {
+            let t = session.output().t_s;
+            if robot {
+                session.recorder().event(
+                    t,
+                    "interrupted (signal): stopping walking before the run ends",
+                    true,
+                );
+                winding = Some(("interrupted", tick + wind_down_ticks));
+            } else {
+                session
+                    .recorder()
+                    .event(t, "interrupted (signal): recording closed", true);
+                ended = "interrupted";
+                break;
+            }
         }
         let start = Instant::now();
         let measured = last_start.map(|l| (start - l).as_secs_f64());
@@ -164,9 +207,20 @@ pub fn run_live(
         {
             periods.push(p);
         }
-        let result = session.tick(input, if options.paced { measured } else { None });
+        let period_seen = if options.paced { measured } else { None };
+        let result = match winding {
+            Some(_) => session.tick(&mut stand, period_seen),
+            None => session.tick(input, period_seen),
+        };
         match result {
             Ok(None) => {}
+            Ok(Some(End::Quit)) if robot && winding.is_none() => {
+                let t = session.output().t_s;
+                session
+                    .recorder()
+                    .event(t, "quit: stopping walking before the run ends", true);
+                winding = Some(("quit", tick + wind_down_ticks));
+            }
             Ok(Some(end)) => {
                 ended = match end {
                     End::Finished => "finished",
@@ -179,6 +233,22 @@ pub fn run_live(
                 drop(status.take());
                 session.abort(&e);
                 return Err(e);
+            }
+        }
+        if let Some((why, by)) = winding {
+            let standing = session.output().phase == crate::walking::walker::PhaseKind::Standing;
+            if standing || session.estopped() || tick >= by {
+                let t = session.output().t_s;
+                let how = if standing {
+                    "standing"
+                } else {
+                    "holding the posture"
+                };
+                session
+                    .recorder()
+                    .event(t, &format!("{why}: {how}; recording closed"), !standing);
+                ended = why;
+                break;
             }
         }
         if let Some(s) = &mut status {
