@@ -344,6 +344,13 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     let kind = match (args.input, &args.scenario) {
         (Some(k), _) => k,
         (None, Some(_)) => InputKind::Script,
+        (None, None) if args.backend == BackendKind::Robot => {
+            // A real robot never starts walking a demo by itself.
+            anyhow::bail!(
+                "--backend robot needs --input gamepad|keyboard|script (the robot never walks a \
+                 demo on its own)"
+            )
+        }
         (None, None) => {
             if capwalk::input::gamepad::GamepadInput::open(config, true).is_ok() {
                 InputKind::Gamepad

@@ -100,27 +100,39 @@ pub fn interrupt_flag() -> Result<Arc<AtomicBool>, ctrlc::Error> {
 /// the run, s (a step, the stop double support, and one deferred step in place).
 pub const WIND_DOWN_S: f64 = 4.0;
 
-/// Asks to stand with the command in force: the step in progress is finished, the stop double
-/// support brings the COM to rest between the feet.
-struct Stand;
+/// The person's input while a real robot winds down: it asks to stand with the command in force
+/// (the step in progress is finished, the stop double support brings the COM to rest between the
+/// feet), and only the person's e-stop and torque off still count.
+struct WindDown<'a>(&'a mut dyn Input);
 
-impl Input for Stand {
+impl Input for WindDown<'_> {
     fn name(&self) -> &str {
         "stand"
     }
 
     fn poll(&mut self, ctx: &crate::input::PollContext<'_>) -> crate::input::Intent {
-        crate::input::Intent::request(crate::controller::WalkRequest {
+        let person = self.0.poll(ctx);
+        let mut intent = crate::input::Intent::request(crate::controller::WalkRequest {
             walk: false,
             command: ctx.last.desired,
-        })
+        });
+        intent.notice = person.notice;
+        for a in person.actions {
+            if matches!(
+                a,
+                crate::input::Action::EStop | crate::input::Action::TorqueOff
+            ) {
+                intent.actions.push(a);
+            }
+        }
+        intent
     }
 }
 
 /// Runs a session until it ends. `stop` is polled every tick.
 ///
-/// On the simulator a quit or a signal ends the run at once. On the real robot it first stops
-/// walking: the loop goes on with a stand request until the robot stands (or [`WIND_DOWN_S`]
+/// On the simulator a quit, a signal or the end of `max_duration_s` ends the run at once. On the
+/// real robot each of them first stops walking: the loop goes on with a stand request until the robot stands (or [`WIND_DOWN_S`]
 /// passes, or the posture is already held), so that no exit leaves it mid-stride; the servos then
 /// keep holding the last goal.
 pub fn run_live(
@@ -176,10 +188,19 @@ pub fn run_live(
     // Why the run ends and by which tick, once a real robot is winding down.
     let mut winding: Option<(&'static str, u64)> = None;
     let wind_down_ticks = (WIND_DOWN_S / dt).ceil() as u64;
-    let mut stand = Stand;
     loop {
-        if tick >= max_ticks {
-            break;
+        if tick >= max_ticks && winding.is_none() {
+            if !robot {
+                break;
+            }
+            // The time is up, but a real robot is not left mid-stride.
+            let t = session.output().t_s;
+            session.recorder().event(
+                t,
+                "max duration: stopping walking before the run ends",
+                true,
+            );
+            winding = Some(("max_duration", tick + wind_down_ticks));
         }
         tick += 1;
         if winding.is_none() && stop.load(Ordering::SeqCst) {
@@ -209,7 +230,7 @@ pub fn run_live(
         }
         let period_seen = if options.paced { measured } else { None };
         let result = match winding {
-            Some(_) => session.tick(&mut stand, period_seen),
+            Some(_) => session.tick(&mut WindDown(&mut *input), period_seen),
             None => session.tick(input, period_seen),
         };
         match result {

@@ -213,8 +213,12 @@ impl Session {
                 Action::TorqueOff => {
                     self.hold(t_now, "torque off");
                     self.backend.torque_off()?;
-                    self.recorder
-                        .event(t_now, "torque off: the servos are limp", true);
+                    let text = if self.backend.truth().is_some() {
+                        "torque off: not simulated, the servos keep holding"
+                    } else {
+                        "torque off: the servos are limp"
+                    };
+                    self.recorder.event(t_now, text, true);
                 }
                 Action::Quit => return Ok(Some(End::Quit)),
             }
@@ -245,11 +249,18 @@ impl Session {
             _ => estimate.measurement(),
         };
         let before = self.controller.output().desired;
+        let tc = self.controller.lipm().tc();
         let out = self.controller.tick(&intent.request, &measurement);
         self.backend.step(&out.joints)?;
         let frame = self.backend.sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
         let truth_after = self.backend.truth();
+        // What is measured at t + ΔT, the time of this output: what the recording shows and the
+        // statistics use (and what the controller's next tick will get).
+        let measured = match (&truth_after, self.use_truth) {
+            (Some(t), true) => true_measurement(t, tc, &self.estimate),
+            _ => self.estimate.measurement(),
+        };
         // Statistics of the tick (what `inspect` recomputes from the recording).
         let stats = &mut self.stats;
         // As the recording logs it: changes after the first tick.
@@ -267,7 +278,7 @@ impl Session {
             }
         }
         if out.phase != PhaseKind::Standing {
-            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(out.cp_measured);
+            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(measured.cp);
             stats.cp_sq += e.norm_squared();
             stats.cp_max = stats.cp_max.max(e.norm());
             stats.cp_n += 1;
@@ -290,7 +301,7 @@ impl Session {
         if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
             stats.ss += 1;
             let region = ConvexPolygon::hull(&out.region);
-            if out.zmp_measured.is_some_and(|z| region.contains(z)) {
+            if measured.zmp.is_some_and(|z| region.contains(z)) {
                 stats.ss_in_region += 1;
             }
             if frame.fsr[swing.other().index()].contains(&0) {
@@ -343,9 +354,10 @@ impl Session {
         }
         self.recorder.log(&Frame {
             out,
-            estimate: &estimate,
+            estimate: &self.estimate,
+            measurement: &measured,
             links: Some(self.poses.as_slice()),
-            true_com: truth.map(|t| t.com),
+            true_com: truth_after.map(|t| t.com),
             loop_period_s,
             bus: self.backend.bus_stats(),
         });

@@ -526,7 +526,12 @@ impl<P: BusPort> Robot<P> {
 
     /// The servo read this tick: one in trouble again, else the next present one.
     fn health_servo(&mut self) -> Option<JointId> {
-        if let Some(j) = self.recheck.take() {
+        // A servo already given up on is not read again: the others keep their turns.
+        if let Some(j) = self
+            .recheck
+            .take()
+            .filter(|j| !self.health[j.index()].stopped)
+        {
             return Some(j);
         }
         for _ in 0..JointId::COUNT {

@@ -413,8 +413,8 @@ impl Input for GamepadInput {
         let p = &self.mapping.pad;
         format!(
             "left stick step  right stick turn  {:?} walk/stop  {:?} e-stop  {:?} push  {:?}/{:?} \
-             period  (Ctrl-C quits)",
-            p.start_stop, p.estop, p.push, p.period_down, p.period_up
+             period  {:?} torque off  (Ctrl-C quits)",
+            p.start_stop, p.estop, p.push, p.period_down, p.period_up, p.torque_off
         )
     }
 }

@@ -87,7 +87,11 @@ impl Default for RecorderParams {
 #[derive(Debug, Clone, Copy)]
 pub struct Frame<'a> {
     pub out: &'a TickOutput,
+    /// The estimate at `out.t_s` (after the period the output commanded).
     pub estimate: &'a Estimate,
+    /// The measured CP and ZMP at `out.t_s` (the estimate's, or the simulator's true ones under
+    /// `--use-truth`).
+    pub measurement: &'a crate::controller::Measurement,
     /// World pose of every link, in model order (simulator: the true ones; robot: FK of the
     /// encoders placed by the estimate).
     pub links: Option<&'a [Isometry3<f64>]>,
@@ -155,6 +159,9 @@ struct Shown {
     command: [Stepped; 10],
     phase: Stepped,
 }
+
+/// Footprints kept per foot on `world/footprints/{left,right}` (the last 50 m or so of walking).
+pub const MAX_FOOTPRINTS: usize = 100;
 
 /// A Rerun recording (or none).
 pub struct Recorder {
@@ -554,7 +561,7 @@ impl Recorder {
         let c = &mut self.columns;
         let est = frame.estimate;
         let n = &out.nominal;
-        let (r, m) = (n.reference_cp, out.cp_measured);
+        let (r, m) = (n.reference_cp, frame.measurement.cp);
         let s = &ids.scalars;
         c.scalar(s[0], t, tick, r[0]);
         c.scalar(s[1], t, tick, m[0]);
@@ -563,7 +570,7 @@ impl Recorder {
         c.scalar(s[4], t, tick, (r[0] - m[0]).hypot(r[1] - m[1]));
         c.scalar(s[5], t, tick, out.desired_zmp[0]);
         c.scalar(s[7], t, tick, out.desired_zmp[1]);
-        if let Some(z) = out.zmp_measured {
+        if let Some(z) = frame.measurement.zmp {
             c.scalar(s[6], t, tick, z[0]);
             c.scalar(s[8], t, tick, z[1]);
         }
@@ -603,14 +610,14 @@ impl Recorder {
         if out.tick.is_multiple_of(u64::from(self.params.robot_every)) {
             let ground = |p: [f64; 2]| [p[0], p[1], 0.0];
             let zc = out.target_com[2];
-            if let Some(z) = out.zmp_measured {
+            if let Some(z) = frame.measurement.zmp {
                 c.point3(ids.points[0], t, tick, ground(z));
                 c.point2(ids.top[0], t, tick, top(z).map(f64::from));
             }
             c.point3(ids.points[1], t, tick, ground(out.desired_zmp));
             c.point3(ids.points[2], t, tick, ground(n.modifiable_zmp));
             c.point3(ids.points[3], t, tick, ground(n.zmp));
-            c.point3(ids.points[4], t, tick, ground(out.cp_measured));
+            c.point3(ids.points[4], t, tick, ground(frame.measurement.cp));
             c.point3(ids.points[5], t, tick, ground(n.reference_cp));
             c.point3(ids.points[6], t, tick, [n.com[0], n.com[1], zc]);
             c.point3(ids.points[7], t, tick, out.target_com);
@@ -619,7 +626,12 @@ impl Recorder {
                 c.point3(ids.points[9], t, tick, com);
             }
             c.point2(ids.top[1], t, tick, top(out.desired_zmp).map(f64::from));
-            c.point2(ids.top[2], t, tick, top(out.cp_measured).map(f64::from));
+            c.point2(
+                ids.top[2],
+                t,
+                tick,
+                top(frame.measurement.cp).map(f64::from),
+            );
             c.point2(ids.top[3], t, tick, top(n.reference_cp).map(f64::from));
             c.point2(
                 ids.top[4],
@@ -677,7 +689,12 @@ impl Recorder {
         }
         for e in out.events.iter() {
             if let WalkEvent::Landing { foot, pose, .. } = e {
-                shown.footprints[foot.index()].push(*pose);
+                let list = &mut shown.footprints[foot.index()];
+                list.push(*pose);
+                // Each landing re-logs the list: bounded, so hours of driving stay cheap.
+                if list.len() > MAX_FOOTPRINTS {
+                    list.remove(0);
+                }
                 footprints_changed = true;
             }
         }

@@ -2,6 +2,10 @@
 //! analysis against these; `capwalk inspect` and the tests read them back. SI units, world frame,
 //! Z up.
 //!
+//! Where this differs from SPEC §6: `plots/command/…` has the command's own four durations
+//! `T_lss`, `T_rss`, `T_lds`, `T_rds` (SPEC §3.2) instead of `T_ss`, `T_ds`, since the legs may
+//! differ; `world/footprints/{left,right}` keep the last [`super::MAX_FOOTPRINTS`] of each foot.
+//!
 //! Beside SPEC §6 (all of which is logged):
 //! - [`PHASE`] — the walking phase as a number ([`phase_code`]), so that a recording alone tells
 //!   single support from double support (`inspect` needs it);
