@@ -675,6 +675,12 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     // Held: no controller tick after the e-stop (the plots end there), and the robot is up.
     let last_plot = r.series["plots/cp/error"].last().unwrap().0;
     assert!(last_plot <= e_stop + 1e-9, "plots go on after the e-stop");
+    // …but time goes on: the held robot and its torso are still logged until the quit.
+    let last_tilt = r.series["plots/robot/torso_tilt"].last().unwrap().0;
+    assert!(
+        last_tilt > e_stop + 0.4,
+        "nothing logged while held ({last_tilt} vs {e_stop})"
+    );
     let report = capwalk::app::inspect::inspect(&rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
     std::fs::remove_dir_all(&dir).ok();

@@ -68,6 +68,8 @@ pub struct Session {
     fall: Option<(f64, String)>,
     /// Joint targets held since an e-stop.
     held: Option<Joints<f64>>,
+    /// Periods since the hold began.
+    held_ticks: u64,
     estimate: Estimate,
     name: String,
     wall: std::time::Instant,
@@ -115,6 +117,7 @@ impl Session {
             steps: 0,
             fall: None,
             held: None,
+            held_ticks: 0,
             estimate,
             name: name.to_owned(),
             wall: std::time::Instant::now(),
@@ -233,14 +236,33 @@ impl Session {
         }
         self.ticks += 1;
         if let Some(held) = self.held {
-            // The controller no longer runs; the servos hold where they were.
+            // The controller no longer runs; the servos hold where they were, and time goes on.
+            self.held_ticks += 1;
             self.backend.step(&held)?;
-            self.estimate = *self.estimator.update(
-                &self.backend.sensors(),
-                &planned_feet(self.controller.output()),
-                dt,
+            let frame = self.backend.sensors();
+            self.estimate =
+                *self
+                    .estimator
+                    .update(&frame, &planned_feet(self.controller.output()), dt);
+            let t = t_now + self.held_ticks as f64 * dt;
+            let tick = self.controller.output().tick + self.held_ticks;
+            let truth = self.backend.truth();
+            robot_poses(
+                &self.model,
+                truth.as_ref(),
+                &self.estimate,
+                &frame,
+                &mut self.poses,
             );
-            return Ok(self.fallen(t_now + dt).map(End::Fell));
+            self.recorder.log_held(&crate::viz::HeldFrame {
+                t_s: t,
+                tick,
+                estimate: &self.estimate,
+                links: Some(self.poses.as_slice()),
+                bus: self.backend.bus_stats(),
+                loop_period_s,
+            });
+            return Ok(self.fallen(t).map(End::Fell));
         }
         let estimate = self.estimate;
         let truth = self.backend.truth();
@@ -335,23 +357,13 @@ impl Session {
                 });
             }
         }
-        // The viewer shows the robot where the simulator has it; a real one where its encoders
-        // and the estimated torso pose put it.
-        match &truth_after {
-            Some(t) => {
-                self.model
-                    .forward_kinematics(&t.world_from_torso, &t.joints, &mut self.poses);
-            }
-            None => {
-                let joints =
-                    Joints::from_fn(|id| crate::sensors::ticks_to_angle(frame.encoders[id]));
-                self.model.forward_kinematics(
-                    &self.estimate.world_from_torso,
-                    &joints,
-                    &mut self.poses,
-                );
-            }
-        }
+        robot_poses(
+            &self.model,
+            truth_after.as_ref(),
+            &self.estimate,
+            &frame,
+            &mut self.poses,
+        );
         self.recorder.log(&Frame {
             out,
             estimate: &self.estimate,
@@ -466,6 +478,24 @@ impl LoggingStats {
             p50: at(0.5),
             p99: at(0.99),
             max: at(1.0),
+        }
+    }
+}
+
+/// The viewer's robot: where the simulator has it, or where a real one's encoders and the
+/// estimated torso pose put it.
+fn robot_poses(
+    model: &RobotModel,
+    truth: Option<&GroundTruth>,
+    estimate: &Estimate,
+    frame: &crate::sensors::SensorFrame,
+    poses: &mut LinkPoses,
+) {
+    match truth {
+        Some(t) => model.forward_kinematics(&t.world_from_torso, &t.joints, poses),
+        None => {
+            let joints = Joints::from_fn(|id| crate::sensors::ticks_to_angle(frame.encoders[id]));
+            model.forward_kinematics(&estimate.world_from_torso, &joints, poses);
         }
     }
 }

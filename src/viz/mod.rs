@@ -103,6 +103,47 @@ pub struct Frame<'a> {
     pub bus: Option<crate::backend::robot::BusStats>,
 }
 
+/// What a held tick shows (see [`Recorder::log_held`]).
+#[derive(Debug, Clone, Copy)]
+pub struct HeldFrame<'a> {
+    /// Time and tick of this held period (they go on after the last controller output).
+    pub t_s: f64,
+    pub tick: u64,
+    pub estimate: &'a Estimate,
+    pub links: Option<&'a [Isometry3<f64>]>,
+    pub bus: Option<crate::backend::robot::BusStats>,
+    pub loop_period_s: Option<f64>,
+}
+
+fn log_bus(
+    c: &mut Columns,
+    ids: &[ColumnId; 7],
+    t: f64,
+    tick: i64,
+    b: &crate::backend::robot::BusStats,
+) {
+    let values = [
+        b.tick_bytes as f64,
+        b.tick_us,
+        b.timeouts as f64,
+        b.checksum_errors as f64,
+        b.error_reports as f64,
+        b.retries as f64,
+        b.lost as f64,
+    ];
+    for (id, v) in ids.iter().zip(values) {
+        c.scalar(*id, t, tick, v);
+    }
+}
+
+fn log_links(c: &mut Columns, ids: &[ColumnId], t: f64, tick: i64, links: &[Isometry3<f64>]) {
+    for (id, pose) in ids.iter().zip(links) {
+        let p = pose.translation.vector;
+        let q = pose.rotation.coords;
+        c.transform(*id, t, tick, [p.x, p.y, p.z], [q.x, q.y, q.z, q.w]);
+    }
+}
+
 /// Per-tick columns.
 struct Ids {
     /// In [`POINT_PATHS`] order (the last one is the true COM).
@@ -594,18 +635,7 @@ impl Recorder {
             c.scalar(ids.loop_period, t, tick, 1e3 * p);
         }
         if let Some(b) = &frame.bus {
-            let values = [
-                b.tick_bytes as f64,
-                b.tick_us,
-                b.timeouts as f64,
-                b.checksum_errors as f64,
-                b.error_reports as f64,
-                b.retries as f64,
-                b.lost as f64,
-            ];
-            for (id, v) in ids.bus.iter().zip(values) {
-                c.scalar(*id, t, tick, v);
-            }
+            log_bus(c, &ids.bus, t, tick, b);
         }
         if out.tick.is_multiple_of(u64::from(self.params.robot_every)) {
             let ground = |p: [f64; 2]| [p[0], p[1], 0.0];
@@ -643,11 +673,7 @@ impl Recorder {
         if let Some(links) = frame.links
             && out.tick.is_multiple_of(u64::from(self.params.robot_every))
         {
-            for (id, pose) in ids.links.iter().zip(links) {
-                let p = pose.translation.vector;
-                let q = pose.rotation.coords;
-                c.transform(*id, t, tick, [p.x, p.y, p.z], [q.x, q.y, q.z, q.w]);
-            }
+            log_links(c, &ids.links, t, tick, links);
         }
         self.log_changes(frame)?;
         self.pending_ticks += 1;
@@ -655,6 +681,41 @@ impl Recorder {
             self.send_pending()?;
         }
         Ok(())
+    }
+
+    /// A tick while the posture is held (e-stop, a fault): the controller no longer runs, so there
+    /// is no output to show, but time goes on and the robot, its torso, the loop period and the
+    /// bus are still logged, at `t_s` / `tick`.
+    pub fn log_held(&mut self, held: &HeldFrame<'_>) {
+        if self.rec.is_none() {
+            return;
+        }
+        let start = Instant::now();
+        if let Some(ids) = &self.ids {
+            let c = &mut self.columns;
+            let (t, tick) = (held.t_s, held.tick as i64);
+            c.scalar(ids.scalars[14], t, tick, held.estimate.torso_height_m);
+            c.scalar(ids.scalars[15], t, tick, held.estimate.torso_tilt_rad);
+            if let Some(p) = held.loop_period_s {
+                c.scalar(ids.loop_period, t, tick, 1e3 * p);
+            }
+            if let Some(b) = &held.bus {
+                log_bus(c, &ids.bus, t, tick, b);
+            }
+            if let Some(links) = held.links
+                && held.tick.is_multiple_of(u64::from(self.params.robot_every))
+            {
+                log_links(c, &ids.links, t, tick, links);
+            }
+            self.pending_ticks += 1;
+        }
+        if self.pending_ticks >= self.params.batch_ticks
+            && let Err(e) = self.send_pending()
+        {
+            self.fail(e);
+        }
+        self.log_ns
+            .push(start.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
     }
 
     fn send_pending(&mut self) -> Result<(), VizError> {
