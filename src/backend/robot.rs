@@ -42,7 +42,7 @@ use crate::Side;
 use crate::bus::cycle::{ServoCommand, goal_sync_write, robot_bulk_read};
 use crate::bus::host::{BusPort, Expect, Host, LinkError, ReplyFault};
 use crate::bus::protocol::{EncodeError, ErrorBits, Instruction, StatusPacket, SyncWrite};
-use crate::bus::table::{Cm730Block, FsrBlock, id, mx28};
+use crate::bus::table::{Cm730Block, FsrBlock, id, mx28, slot};
 use crate::model::{JointId, Joints, RobotModel};
 use crate::sensors::{SensorFrame, angle_to_ticks, ticks_to_angle};
 
@@ -239,12 +239,6 @@ pub struct BusStats {
     pub stray_bytes: u64,
 }
 
-/// A device slot: servos 0..20 (joint index), then the boards.
-const FSR_LEFT_SLOT: usize = 20;
-const FSR_RIGHT_SLOT: usize = 21;
-const CM730_SLOT: usize = 22;
-const SLOTS: usize = 23;
-
 /// Error bits that mean a servo (or board) is in trouble.
 const TROUBLE: ErrorBits = ErrorBits::from_bits(
     ErrorBits::OVERLOAD.bits() | ErrorBits::OVERHEATING.bits() | ErrorBits::INPUT_VOLTAGE.bits(),
@@ -286,7 +280,7 @@ pub struct Robot<P: BusPort = Box<dyn SerialPort>> {
     health_next: usize,
     /// A servo to read again next tick.
     recheck: Option<JointId>,
-    health: [Health; SLOTS],
+    health: [Health; slot::COUNT],
     stats: BusStats,
     notices: Vec<Notice>,
     /// Per transient kind: the tick of the last notice, and faults since.
@@ -296,27 +290,14 @@ pub struct Robot<P: BusPort = Box<dyn SerialPort>> {
 
 fn slot_name(slot: usize) -> String {
     match slot {
-        CM730_SLOT => "the CM-730 (ID 200)".into(),
-        FSR_LEFT_SLOT => format!("FSR board {} (left foot)", id::FSR_LEFT),
-        FSR_RIGHT_SLOT => format!("FSR board {} (right foot)", id::FSR_RIGHT),
+        slot::CM730 => "the CM-730 (ID 200)".into(),
+        slot::FSR_LEFT => format!("FSR board {} (left foot)", id::FSR_LEFT),
+        slot::FSR_RIGHT => format!("FSR board {} (right foot)", id::FSR_RIGHT),
         s => JointId::ALL.get(s).map_or_else(
             || format!("device slot {s}"),
             |j| format!("servo {} (ID {})", j.urdf_name(), j.dynamixel_id()),
         ),
     }
-}
-
-fn slot_of_id(device: u8) -> Option<usize> {
-    match device {
-        id::CM730 => Some(CM730_SLOT),
-        id::FSR_LEFT => Some(FSR_LEFT_SLOT),
-        id::FSR_RIGHT => Some(FSR_RIGHT_SLOT),
-        d => JointId::from_dynamixel_id(d).map(JointId::index),
-    }
-}
-
-fn is_leg(joint: JointId) -> bool {
-    Side::BOTH.iter().any(|&s| JointId::leg(s).contains(&joint))
 }
 
 fn ms(v: f64) -> Duration {
@@ -390,7 +371,7 @@ impl<P: BusPort> Robot<P> {
         let missing = |legs: bool| -> Vec<String> {
             JointId::ALL
                 .into_iter()
-                .filter(|&j| !present[j] && is_leg(j) == legs)
+                .filter(|&j| !present[j] && j.is_leg() == legs)
                 .map(|j| format!("{} (ID {})", j.urdf_name(), j.dynamixel_id()))
                 .collect()
         };
@@ -441,7 +422,7 @@ impl<P: BusPort> Robot<P> {
             next_tick: None,
             health_next: 0,
             recheck: None,
-            health: [Health::default(); SLOTS],
+            health: [Health::default(); slot::COUNT],
             stats: BusStats::default(),
             notices,
             info_last: [None; 3],
@@ -495,7 +476,7 @@ impl<P: BusPort> Robot<P> {
         let commands = Joints::from_fn(|j| {
             self.present[j].then(|| ServoCommand {
                 goal_ticks: self.goals[j],
-                p_gain: if is_leg(j) {
+                p_gain: if j.is_leg() {
                     self.config.leg_p_gain
                 } else {
                     self.config.arm_p_gain
@@ -585,20 +566,20 @@ impl<P: BusPort> Robot<P> {
     /// Uses an answer: `Ok(())` if its data was usable.
     fn accept(&mut self, slot: usize, status: &StatusPacket) -> Result<(), ReplyFault> {
         let usable = match slot {
-            CM730_SLOT => Cm730Block::from_bytes(&status.params)
+            slot::CM730 => Cm730Block::from_bytes(&status.params)
                 .map(|b| {
                     self.frame.gyro = b.gyro;
                     self.frame.accel = b.accel;
                     if !b.dxl_power {
                         self.stop(
-                            CM730_SLOT,
+                            slot::CM730,
                             "robot: the CM-730 reports the Dynamixel power off".into(),
                         );
                     }
                 })
                 .is_ok(),
-            FSR_LEFT_SLOT | FSR_RIGHT_SLOT => {
-                let side = if slot == FSR_LEFT_SLOT {
+            slot::FSR_LEFT | slot::FSR_RIGHT => {
+                let side = if slot == slot::FSR_LEFT {
                     Side::Left
                 } else {
                     Side::Right
@@ -710,7 +691,7 @@ impl<P: BusPort> Robot<P> {
         self.stats.bytes_read += x.bytes_read as u64;
         self.stats.stray_bytes += x.stray_bytes as u64;
         for (item, reply) in items.iter().zip(x.replies) {
-            let Some(slot) = slot_of_id(item.id) else {
+            let Some(slot) = slot::of_id(item.id) else {
                 continue;
             };
             let mut result = reply.and_then(|s| self.accept(slot, &s));

@@ -391,8 +391,7 @@ impl Simulator {
     }
 
     fn servo_of(&self, id: JointId) -> ServoParams {
-        let leg = Side::BOTH.iter().any(|&s| JointId::leg(s).contains(&id));
-        if leg {
+        if id.is_leg() {
             self.params.legs
         } else {
             self.params.upper_body

@@ -31,6 +31,53 @@ pub mod id {
     }
 }
 
+/// One index per device on the bus, for per-device state on both sides of it (the host's health
+/// counters, the emulator's devices): the servos first (joint index, ID − 1), then the left and
+/// right FSR boards, then the CM-730.
+pub mod slot {
+    use crate::Side;
+    use crate::model::JointId;
+
+    pub const FSR_LEFT: usize = 20;
+    pub const FSR_RIGHT: usize = 21;
+    pub const CM730: usize = 22;
+    /// Number of slots.
+    pub const COUNT: usize = 23;
+
+    /// The slot of Dynamixel ID `device`, if it is one of the robot's.
+    #[must_use]
+    pub fn of_id(device: u8) -> Option<usize> {
+        match device {
+            super::id::CM730 => Some(CM730),
+            super::id::FSR_LEFT => Some(FSR_LEFT),
+            super::id::FSR_RIGHT => Some(FSR_RIGHT),
+            d => JointId::from_dynamixel_id(d).map(JointId::index),
+        }
+    }
+
+    /// The Dynamixel ID of `slot` (`slot < COUNT`).
+    #[must_use]
+    pub fn id(slot: usize) -> u8 {
+        match slot {
+            CM730 => super::id::CM730,
+            FSR_LEFT => super::id::FSR_LEFT,
+            FSR_RIGHT => super::id::FSR_RIGHT,
+            s => JointId::ALL
+                .get(s)
+                .map_or(super::id::BROADCAST, |j| j.dynamixel_id()),
+        }
+    }
+
+    /// The slot of the FSR board under `side`'s foot.
+    #[must_use]
+    pub fn fsr(side: Side) -> usize {
+        match side {
+            Side::Left => FSR_LEFT,
+            Side::Right => FSR_RIGHT,
+        }
+    }
+}
+
 /// CM-730 control table (darwin-op.md §2.6).
 pub mod cm730 {
     /// Model number of the CM-730.

@@ -119,6 +119,12 @@ impl JointId {
         Self::ALL.into_iter().find(|j| j.urdf_name() == name)
     }
 
+    /// Whether this is a leg joint (hip, knee or ankle).
+    #[must_use]
+    pub fn is_leg(self) -> bool {
+        Side::BOTH.iter().any(|&s| JointId::leg(s).contains(&self))
+    }
+
     /// The six joints of one leg in chain order: hip yaw, hip roll, hip pitch, knee, ankle pitch,
     /// ankle roll.
     #[must_use]

@@ -41,7 +41,7 @@ use self::device::Device;
 use self::rng::XorShift64;
 use super::decoder::DecodeError;
 use super::protocol::{BROADCAST_ID, ErrorBits, Frame, Instruction, StatusPacket};
-use super::table::{Cm730Block, FsrBlock, cm730, fsr, id, mx28};
+use super::table::{Cm730Block, FsrBlock, cm730, fsr, mx28, slot};
 use crate::Side;
 use crate::model::{JointId, Joints};
 use crate::sensors::SensorFrame;
@@ -125,33 +125,10 @@ pub struct ServoState {
     pub moving_speed: u16,
 }
 
-/// Slots in [`Emulator::devices`]: servos first (ID − 1), then the FSR boards, then the CM-730.
-const FSR_LEFT_SLOT: usize = 20;
-const FSR_RIGHT_SLOT: usize = 21;
-const CM730_SLOT: usize = 22;
-const SLOTS: usize = 23;
-
-fn slot_of(id: u8) -> Option<usize> {
-    match id {
-        id::CM730 => Some(CM730_SLOT),
-        id::FSR_LEFT => Some(FSR_LEFT_SLOT),
-        id::FSR_RIGHT => Some(FSR_RIGHT_SLOT),
-        _ => JointId::from_dynamixel_id(id).map(JointId::index),
-    }
-}
-
-fn fsr_slot(side: Side) -> usize {
-    match side {
-        Side::Left => FSR_LEFT_SLOT,
-        Side::Right => FSR_RIGHT_SLOT,
-    }
-}
-
 /// The emulated bus (module doc).
 #[derive(Debug, Clone)]
 pub struct Emulator {
     devices: Vec<Device>,
-    ids: [u8; SLOTS],
     options: EmulatorOptions,
     rng: XorShift64,
     time_s: f64,
@@ -165,28 +142,19 @@ impl Emulator {
     /// upright, no FSR load, every servo at 2048 ticks, time 0.
     #[must_use]
     pub fn new(options: EmulatorOptions) -> Emulator {
-        let mut ids = [0u8; SLOTS];
-        for j in JointId::ALL {
-            ids[j.index()] = j.dynamixel_id();
-        }
-        ids[FSR_LEFT_SLOT] = id::FSR_LEFT;
-        ids[FSR_RIGHT_SLOT] = id::FSR_RIGHT;
-        ids[CM730_SLOT] = id::CM730;
-        let devices = ids
-            .iter()
-            .enumerate()
-            .map(|(slot, &id)| {
-                let model = match slot {
-                    CM730_SLOT => Model::Cm730,
-                    FSR_LEFT_SLOT | FSR_RIGHT_SLOT => Model::Fsr,
+        // Devices in slot order (`table::slot`).
+        let devices = (0..slot::COUNT)
+            .map(|s| {
+                let model = match s {
+                    slot::CM730 => Model::Cm730,
+                    slot::FSR_LEFT | slot::FSR_RIGHT => Model::Fsr,
                     _ => Model::Mx28,
                 };
-                Device::new(model, id)
+                Device::new(model, slot::id(s))
             })
             .collect();
         let mut e = Emulator {
             devices,
-            ids,
             rng: XorShift64::new(options.seed),
             options,
             time_s: 0.0,
@@ -376,7 +344,7 @@ impl Emulator {
     /// The control table of device `id`, if it is on the bus.
     #[must_use]
     pub fn table(&self, id: u8) -> Option<&[u8]> {
-        slot_of(id).map(|s| self.devices[s].memory())
+        slot::of_id(id).map(|s| self.devices[s].memory())
     }
 
     /// Sets every servo's present position, ticks (clamped to 4095).
@@ -390,20 +358,20 @@ impl Emulator {
     /// rear-inner, rear-outer]`, mN; FSR_X / FSR_Y follow ([`FsrBlock::from_foot`]).
     pub fn set_fsr(&mut self, side: Side, foot: [u16; 4]) {
         let block = FsrBlock::from_foot(side, foot);
-        self.devices[fsr_slot(side)].set_bytes(fsr::BULK_ADDRESS, &block.to_bytes());
+        self.devices[slot::fsr(side)].set_bytes(fsr::BULK_ADDRESS, &block.to_bytes());
     }
 
     /// Sets the CM-730's gyro and accelerometer `[x, y, z]`, 10-bit counts (clamped to 1023).
     pub fn set_imu(&mut self, gyro: [u16; 3], accel: [u16; 3]) {
         let clamp = |c: [u16; 3]| c.map(|v| v.min(1023));
         for (address, value) in Cm730Block::imu_registers(clamp(gyro), clamp(accel)) {
-            self.devices[CM730_SLOT].set_u16(address, value);
+            self.devices[slot::CM730].set_u16(address, value);
         }
     }
 
     /// Sets the CM-730's button bits (bit 0 MODE, bit 1 START).
     pub fn set_buttons(&mut self, buttons: u8) {
-        self.devices[CM730_SLOT].set_u8(cm730::BUTTON, buttons);
+        self.devices[slot::CM730].set_u8(cm730::BUTTON, buttons);
     }
 
     /// Sets every sensor from a frame: present positions, both FSR boards, the IMU.
@@ -419,14 +387,14 @@ impl Emulator {
     /// a driver uses).
     #[must_use]
     pub fn sensors(&self) -> SensorFrame {
-        let cm = &self.devices[CM730_SLOT];
+        let cm = &self.devices[slot::CM730];
         let block = Cm730Block::from_bytes(
             cm.read(cm730::BULK_ADDRESS, cm730::BULK_LENGTH)
                 .unwrap_or(&[]),
         )
         .ok();
         let fsr = Side::BOTH.map(|side| {
-            self.devices[fsr_slot(side)]
+            self.devices[slot::fsr(side)]
                 .read(fsr::BULK_ADDRESS, fsr::BULK_LENGTH)
                 .ok()
                 .and_then(|b| FsrBlock::from_bytes(b).ok())
@@ -442,13 +410,13 @@ impl Emulator {
 
     /// The slot of `id` if it is one device (not broadcast) that answers now.
     fn target(&self, id: u8) -> Option<usize> {
-        slot_of(id).filter(|&s| self.answers(s))
+        slot::of_id(id).filter(|&s| self.answers(s))
     }
 
     fn answers(&self, slot: usize) -> bool {
         !self.unplugged
-            && !self.options.faults.is_dead(self.ids[slot], self.time_s)
-            && (slot == CM730_SLOT || self.powered)
+            && !self.options.faults.is_dead(slot::id(slot), self.time_s)
+            && (slot == slot::CM730 || self.powered)
     }
 
     /// WRITE-like instructions: to one device (answered at status return level 2) or to all
@@ -460,7 +428,7 @@ impl Emulator {
         mut apply: impl FnMut(&mut Device) -> Result<(), ErrorBits>,
     ) {
         if id == BROADCAST_ID {
-            for slot in 0..SLOTS {
+            for slot in 0..slot::COUNT {
                 if self.answers(slot) {
                     // Broadcast: nobody answers, errors included.
                     let _ = apply(&mut self.devices[slot]);
@@ -505,7 +473,7 @@ impl Emulator {
 
     /// A status packet from `slot`, with its fault error bits, through the random faults.
     fn status(&mut self, slot: usize, error: ErrorBits, params: Vec<u8>) -> Option<Reply> {
-        let id = self.ids[slot];
+        let id = slot::id(slot);
         let packet = StatusPacket {
             id,
             error: error | self.options.faults.error_bits(id, self.time_s),
@@ -536,9 +504,9 @@ impl Emulator {
     /// an error bit in SHUTDOWN, and the instant-goal model.
     fn refresh(&mut self) {
         self.unplugged = self.options.faults.is_unplugged(self.time_s);
-        let power = self.devices[CM730_SLOT].u8_at(cm730::DXL_POWER) != 0;
+        let power = self.devices[slot::CM730].u8_at(cm730::DXL_POWER) != 0;
         if power && !self.powered {
-            for slot in 0..CM730_SLOT {
+            for slot in 0..slot::CM730 {
                 let d = &mut self.devices[slot];
                 d.power_cycle();
                 if d.model() == Model::Mx28 {
