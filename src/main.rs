@@ -439,13 +439,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
                 })
             }
         },
-        run: capwalk::app::run::RunOptions {
-            stabilizer: setup.stabilizer,
-            reference: setup.reference,
-            sim,
-            save: save.clone(),
-            use_truth: args.use_truth,
-        },
+        use_truth: args.use_truth,
         setup,
         sinks,
         paced: !args.fast,

@@ -17,7 +17,7 @@ use std::sync::atomic::AtomicBool;
 use capwalk::app::backends::{BackendChoice, RobotPort};
 use capwalk::app::emulate::{EmulateOptions, start};
 use capwalk::app::live::{LiveOptions, run_live};
-use capwalk::app::run::{RunError, RunOptions};
+use capwalk::app::run::RunError;
 use capwalk::app::session::{End, Session};
 use capwalk::backend::robot::{Robot, RobotError, open_port};
 use capwalk::backend::{Backend, BackendError, Severity};
@@ -61,14 +61,22 @@ fn temp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
-fn run_options(save: Option<PathBuf>) -> RunOptions {
-    let c = config();
-    RunOptions {
-        stabilizer: capwalk::controller::Stabilizer::Cp,
-        reference: c.gait.reference,
-        sim: capwalk::backend::sim::SimParams::default(),
-        save,
+/// A lockstep run of `s` through the emulator `emu`, recorded to `rrd`, for at most `max_s`.
+fn robot_options(emu: &EmulatorThread, s: &Scenario, rrd: &Path, max_s: f64) -> LiveOptions {
+    LiveOptions {
+        backend: BackendChoice::Robot(RobotPort {
+            path: emu.path().unwrap().to_owned(),
+            pace: false,
+        }),
         use_truth: false,
+        setup: setup(s),
+        sinks: capwalk::viz::Sinks {
+            save: Some(rrd.to_owned()),
+            ..Default::default()
+        },
+        paced: false,
+        max_duration_s: Some(max_s),
+        status: false,
     }
 }
 
@@ -152,7 +160,7 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
     let mut session = Session::new(
         &config,
         &setup(&s),
-        &run_options(Some(rrd.clone())),
+        false,
         Box::new(robot),
         recorder,
         "robot-walk",
@@ -321,21 +329,7 @@ fn faulty_run(name: &str, faults: &str, max_s: f64) -> Faulty {
     let emu = emulator(faults, true);
     let s = scenario();
     let rrd = temp(&format!("{name}.rrd"));
-    let options = LiveOptions {
-        backend: BackendChoice::Robot(RobotPort {
-            path: emu.path().unwrap().to_owned(),
-            pace: false,
-        }),
-        run: run_options(Some(rrd.clone())),
-        setup: setup(&s),
-        sinks: capwalk::viz::Sinks {
-            save: Some(rrd.clone()),
-            ..Default::default()
-        },
-        paced: false,
-        max_duration_s: Some(max_s),
-        status: false,
-    };
+    let options = robot_options(&emu, &s, &rrd, max_s);
     let mut input = ScriptInput::new(s);
     let never = AtomicBool::new(false);
     let result = run_live(&config(), &options, name, &mut input, &never);
@@ -518,7 +512,7 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
     let mut session = Session::new(
         &config,
         &setup(&s),
-        &run_options(None),
+        false,
         Box::new(robot),
         Recorder::disabled(),
         "robot-hold",
@@ -580,21 +574,7 @@ fn quitting_on_the_robot_finishes_the_step_and_stands_first() {
     let emu = emulator("", true);
     let s = scenario();
     let rrd = temp("quit.rrd");
-    let options = LiveOptions {
-        backend: BackendChoice::Robot(RobotPort {
-            path: emu.path().unwrap().to_owned(),
-            pace: false,
-        }),
-        run: run_options(Some(rrd.clone())),
-        setup: setup(&s),
-        sinks: capwalk::viz::Sinks {
-            save: Some(rrd.clone()),
-            ..Default::default()
-        },
-        paced: false,
-        max_duration_s: Some(20.0),
-        status: false,
-    };
+    let options = robot_options(&emu, &s, &rrd, 20.0);
     // 3.5 s in: walking, 8 cm steps.
     let mut input = QuitAfter {
         script: ScriptInput::new(s),

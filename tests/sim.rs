@@ -629,13 +629,7 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     let mut input = capwalk::input::keyboard::KeyboardInput::new(keys, &config);
     let options = capwalk::app::live::LiveOptions {
         backend: capwalk::app::backends::BackendChoice::Sim(SimParams::default()),
-        run: capwalk::app::run::RunOptions {
-            stabilizer: capwalk::controller::Stabilizer::Cp,
-            reference: config.gait.reference,
-            sim: SimParams::default(),
-            save: Some(rrd.clone()),
-            use_truth: false,
-        },
+        use_truth: false,
         setup: capwalk::controller::Setup::from_config(&config),
         sinks: capwalk::viz::Sinks {
             save: Some(rrd.clone()),

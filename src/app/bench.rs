@@ -212,13 +212,6 @@ pub struct LiveBench {
 pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
     let scenario = paper_1()?;
     let path = std::env::temp_dir().join(format!("capwalk-live-bench-{}.rrd", std::process::id()));
-    let run = super::run::RunOptions {
-        stabilizer: crate::controller::Stabilizer::Cp,
-        reference: config.gait.reference,
-        sim: crate::backend::sim::SimParams::default(),
-        save: Some(path.clone()),
-        use_truth: false,
-    };
     let options = super::live::LiveOptions {
         backend: super::backends::BackendChoice::Sim(crate::backend::sim::SimParams::default()),
         setup: Setup {
@@ -230,7 +223,7 @@ pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
             save: Some(path.clone()),
             ..crate::viz::Sinks::default()
         },
-        run,
+        use_truth: false,
         paced: true,
         max_duration_s: Some(scenario.max_duration),
         status: false,

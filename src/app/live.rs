@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::run::{RunError, RunOptions, RunSummary};
+use super::run::{RunError, RunSummary};
 use super::session::{End, Session};
 use crate::config::Config;
 use crate::controller::{Setup, TickOutput};
@@ -24,7 +24,8 @@ use crate::walking::events::{Outcome, WalkEvent};
 pub struct LiveOptions {
     /// The robot.
     pub backend: super::backends::BackendChoice,
-    pub run: RunOptions,
+    /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
+    pub use_truth: bool,
     pub setup: Setup,
     /// Where the recording goes.
     pub sinks: Sinks,
@@ -160,7 +161,7 @@ pub fn run_live(
     let mut session = Session::new(
         config,
         &options.setup,
-        &options.run,
+        options.use_truth,
         backend,
         recorder,
         name,

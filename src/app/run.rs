@@ -109,7 +109,7 @@ pub fn run_sim(
 ) -> Result<RunSummary, RunError> {
     let live = super::live::LiveOptions {
         backend: super::backends::BackendChoice::Sim(options.sim),
-        run: options.clone(),
+        use_truth: options.use_truth,
         setup: Setup {
             first_swing: scenario.first_swing,
             region: scenario.region,

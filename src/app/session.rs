@@ -6,9 +6,7 @@
 
 use nalgebra::Vector2;
 
-use super::run::{
-    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, RunError, RunOptions, RunSummary,
-};
+use super::run::{FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, RunError, RunSummary};
 use crate::Side;
 use crate::backend::{Backend, GroundTruth, Severity};
 use crate::config::Config;
@@ -83,7 +81,7 @@ impl Session {
     pub fn new(
         config: &Config,
         setup: &Setup,
-        options: &RunOptions,
+        use_truth: bool,
         mut backend: Box<dyn Backend>,
         recorder: Recorder,
         name: &str,
@@ -110,7 +108,7 @@ impl Session {
             recorder,
             poses: model.link_poses(),
             model,
-            use_truth: options.use_truth,
+            use_truth,
             stats: Stats::default(),
             landings: Vec::new(),
             pending: Vec::new(),
