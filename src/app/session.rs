@@ -283,11 +283,16 @@ impl Session {
         };
         // Statistics of the tick (what `inspect` recomputes from the recording).
         let stats = &mut self.stats;
-        // As the recording logs it: changes after the first tick.
+        // Changes after the first tick (the recording's event log has each of them).
         let first = stats.first_t.is_none();
         stats.first_t.get_or_insert(out.t_s);
         stats.last_t = out.t_s;
-        if !first && command_change(&before, &out.desired).is_some() {
+        let change = if first {
+            None
+        } else {
+            command_change(&before, &out.desired)
+        };
+        if change.is_some() {
             stats.command_changes += 1;
         }
         for e in out.events.iter() {
@@ -370,6 +375,7 @@ impl Session {
             true_com: truth_after.map(|t| t.com),
             loop_period_s,
             bus: self.backend.bus_stats(),
+            command_change: change.as_deref(),
         });
         let out_t = out.t_s;
         let done = input.observe(self.controller.output());

@@ -97,6 +97,8 @@ pub struct Frame<'a> {
     pub links: Option<&'a [Isometry3<f64>]>,
     /// Simulator only: the true COM, world, m.
     pub true_com: Option<[f64; 3]>,
+    /// How the desired command changed this tick ([`command_change`]), if it did.
+    pub command_change: Option<&'a str>,
     /// Live runs: the period of the real-time loop that ended this tick, s.
     pub loop_period_s: Option<f64>,
     /// Real robot: the bus's counts after this tick.
@@ -194,7 +196,6 @@ struct Shown {
     target: Option<Option<Pose2>>,
     curve: Option<([f64; 2], [f64; 2])>,
     footprints: [Vec<Pose2>; 2],
-    desired: Option<Command>,
     /// MWPG P, Q, T, Tsw, λ; the command; the phase.
     mwpg: [Stepped; 5],
     command: [Stepped; 10],
@@ -883,13 +884,10 @@ impl Recorder {
             )
             .map_err(log_err)?;
         }
-        if let Some(before) = shown.desired
-            && let Some(change) = command_change(&before, &out.desired)
-        {
+        if let Some(change) = frame.command_change {
             rec.log(paths::EVENTS, &TextLog::new(format!("command: {change}")))
                 .map_err(log_err)?;
         }
-        shown.desired = Some(out.desired);
         for e in out.events.iter() {
             let level = if e.is_warning() {
                 rerun::TextLogLevel::WARN
