@@ -159,8 +159,8 @@ struct Ids {
     links: Vec<ColumnId>,
 }
 
-/// A scalar logged when it changes: the old value again just before the new one, so the plot
-/// shows a step where it changed (and no ramp between two changes).
+/// A scalar logged when it changes (its series is drawn `StepAfter`: a staircase, never a ramp
+/// between two changes), and once more at the end so that the line reaches it.
 #[derive(Debug, Clone, Copy, Default)]
 struct Stepped {
     last: Option<(f64, i64, f64)>,
@@ -168,19 +168,13 @@ struct Stepped {
 
 impl Stepped {
     fn update(&mut self, c: &mut Columns, id: ColumnId, t: f64, tick: i64, v: f64) {
-        match self.last {
-            Some((_, _, old)) if (old - v).abs() <= 1e-12 => {}
-            Some((t_prev, tick_prev, old)) => {
-                c.scalar(id, t_prev, tick_prev, old);
-                c.scalar(id, t, tick, v);
-            }
-            None => c.scalar(id, t, tick, v),
+        if self.last.is_none_or(|(_, _, old)| (old - v).abs() > 1e-12) {
+            c.scalar(id, t, tick, v);
         }
-        // Remember where the value stands now, for the step at the next change.
         self.last = Some((t, tick, v));
     }
 
-    /// The value at its last time (so the line reaches the end of the recording).
+    /// The value at its last time.
     fn close(&mut self, c: &mut Columns, id: ColumnId) {
         if let Some((t, tick, v)) = self.last.take() {
             c.scalar(id, t, tick, v);
@@ -298,6 +292,35 @@ fn outline(foot: &Pose2, sole: &SoleFootprint) -> [[f64; 2]; 5] {
         [sole.x_min, sole.y_min],
     ];
     c.map(|p| foot.transform_point(p))
+}
+
+/// Lines on the ground, logged on `world` (in the 3D scene, at height `z` above the floor so that
+/// they are not hidden in it) and on `top_path` (the top view). `style`: colour, radius (m), z (m).
+fn log_outlines(
+    rec: &RecordingStream,
+    world: &str,
+    top_path: &str,
+    strips: &[Vec<[f64; 2]>],
+    (color, radius, z): (Color, f32, f64),
+) -> Result<(), VizError> {
+    rec.log(
+        world,
+        &LineStrips3D::new(strips.iter().map(|s| strip3(s, z)))
+            .with_colors([color])
+            .with_radii([radius]),
+    )
+    .map_err(log_err)?;
+    rec.log(
+        top_path,
+        &LineStrips2D::new(
+            strips
+                .iter()
+                .map(|s| s.iter().map(|p| top(*p)).collect::<Vec<_>>()),
+        )
+        .with_colors([color])
+        .with_radii([radius]),
+    )
+    .map_err(log_err)
 }
 
 fn strip3(points: &[[f64; 2]], z: f64) -> Vec<[f32; 3]> {
@@ -802,87 +825,54 @@ impl Recorder {
         let support = (out.contacts, out.footholds);
         if shown.support != Some(support) {
             shown.support = Some(support);
-            let strips: Vec<[[f64; 2]; 5]> = Side::BOTH
+            let strips: Vec<Vec<[f64; 2]>> = Side::BOTH
                 .into_iter()
                 .filter(|s| out.contacts[s.index()])
-                .map(|s| foot_strip(s, &out.footholds[s.index()]))
+                .map(|s| foot_strip(s, &out.footholds[s.index()]).to_vec())
                 .collect();
-            let color = Color::from_rgb(255, 255, 255);
-            rec.log(
+            let style = (Color::from_rgb(255, 255, 255), 0.0015, 0.002);
+            log_outlines(
+                rec,
                 paths::FOOTPRINTS_SUPPORT,
-                &LineStrips3D::new(strips.iter().map(|s| strip3(s, 0.002)))
-                    .with_colors([color])
-                    .with_radii([0.0015]),
-            )
-            .map_err(log_err)?;
-            rec.log(
                 paths::TOP_SUPPORT,
-                &LineStrips2D::new(strips.iter().map(|s| s.map(top).to_vec()))
-                    .with_colors([color])
-                    .with_radii([0.0015]),
-            )
-            .map_err(log_err)?;
+                &strips,
+                style,
+            )?;
         }
         if shown.target != Some(out.swing_target) {
             shown.target = Some(out.swing_target);
-            let strips: Vec<[[f64; 2]; 5]> = match (out.swing, out.swing_target) {
-                (Some(side), Some(pose)) => vec![foot_strip(side, &pose)],
+            let strips: Vec<Vec<[f64; 2]>> = match (out.swing, out.swing_target) {
+                (Some(side), Some(pose)) => vec![foot_strip(side, &pose).to_vec()],
                 _ => Vec::new(),
             };
-            let color = Color::from_rgb(255, 200, 0);
-            rec.log(
+            let style = (Color::from_rgb(255, 200, 0), 0.0015, 0.002);
+            log_outlines(
+                rec,
                 paths::FOOTPRINTS_TARGET,
-                &LineStrips3D::new(strips.iter().map(|s| strip3(s, 0.002)))
-                    .with_colors([color])
-                    .with_radii([0.0015]),
-            )
-            .map_err(log_err)?;
-            rec.log(
                 paths::TOP_TARGET,
-                &LineStrips2D::new(strips.iter().map(|s| s.map(top).to_vec()))
-                    .with_colors([color])
-                    .with_radii([0.0015]),
-            )
-            .map_err(log_err)?;
+                &strips,
+                style,
+            )?;
         }
         if shown.region != Some(out.region) {
             shown.region = Some(out.region);
-            let ring = closed(&out.region);
-            let color = Color::from_rgb(170, 60, 220);
-            rec.log(
-                paths::ZMP_REGION,
-                &LineStrips3D::new([strip3(&ring, 0.003)])
-                    .with_colors([color])
-                    .with_radii([0.001]),
-            )
-            .map_err(log_err)?;
-            rec.log(
-                paths::TOP_REGION,
-                &LineStrips2D::new([ring.map(top)])
-                    .with_colors([color])
-                    .with_radii([0.001]),
-            )
-            .map_err(log_err)?;
+            let ring = vec![closed(&out.region).to_vec()];
+            let style = (Color::from_rgb(170, 60, 220), 0.001, 0.003);
+            log_outlines(rec, paths::ZMP_REGION, paths::TOP_REGION, &ring, style)?;
         }
         let curve = &out.reference_curve;
         let ends = (curve[0], curve[curve.len() - 1]);
         if shown.curve != Some(ends) {
             shown.curve = Some(ends);
-            let color = Color::from_rgb(30, 190, 60);
-            rec.log(
-                paths::CP_REFERENCE_CURVE,
-                &LineStrips3D::new([strip3(curve, 0.004)])
-                    .with_colors([color])
-                    .with_radii([0.001]),
-            )
-            .map_err(log_err)?;
-            rec.log(
+            let style = (Color::from_rgb(30, 190, 60), 0.001, 0.004);
+            let path3 = paths::CP_REFERENCE_CURVE;
+            log_outlines(
+                rec,
+                path3,
                 paths::TOP_REFERENCE_CURVE,
-                &LineStrips2D::new([curve.map(top)])
-                    .with_colors([color])
-                    .with_radii([0.001]),
-            )
-            .map_err(log_err)?;
+                &[curve.to_vec()],
+                style,
+            )?;
         }
         if let Some(change) = frame.command_change {
             rec.log(paths::EVENTS, &TextLog::new(format!("command: {change}")))
