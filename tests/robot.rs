@@ -90,56 +90,29 @@ fn setup(s: &Scenario) -> Setup {
 
 /// The `events` of a recording, text only.
 fn events(path: &Path) -> Vec<String> {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    use capwalk::viz::readback;
     let mut out = Vec::new();
-    for msg in DecoderApp::decode_lazy(file) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
-            continue;
-        };
-        if !store.is_recording() {
-            continue;
+    readback::for_each_chunk(path, |chunk| {
+        if readback::entity(chunk) == "events" {
+            out.extend(readback::text_rows(chunk).into_iter().map(|(_, t)| t));
         }
-        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
-        if chunk.is_static() || chunk.entity_path().to_string().trim_start_matches('/') != "events"
-        {
-            continue;
-        }
-        let id = rerun::TextLog::descriptor_text().component;
-        for v in chunk.iter_slices::<String>(id) {
-            out.extend(v.iter().map(ToString::to_string));
-        }
-    }
+    })
+    .unwrap();
     out
 }
 
 /// The timelines and entity paths with data in a recording.
 fn timelines_and_paths(path: &Path) -> (BTreeSet<String>, BTreeSet<String>) {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    use capwalk::viz::readback;
     let (mut timelines, mut paths) = (BTreeSet::new(), BTreeSet::new());
-    for msg in DecoderApp::decode_lazy(file) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
-            continue;
-        };
-        if !store.is_recording() {
-            continue;
-        }
-        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
+    readback::for_each_chunk(path, |chunk| {
         if chunk.is_static() {
-            continue;
+            return;
         }
-        paths.insert(
-            chunk
-                .entity_path()
-                .to_string()
-                .trim_start_matches('/')
-                .to_owned(),
-        );
+        paths.insert(readback::entity(chunk));
         timelines.extend(chunk.timelines().keys().map(ToString::to_string));
-    }
+    })
+    .unwrap();
     (timelines, paths)
 }
 

@@ -349,49 +349,29 @@ struct ReadBack {
 }
 
 fn read_back(path: &std::path::Path) -> ReadBack {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
-    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    use capwalk::viz::readback;
     let mut r = ReadBack {
         timed: Default::default(),
         series: Default::default(),
         events: Vec::new(),
     };
-    let timeline = rerun::TimelineName::from("sim_time");
-    for msg in DecoderApp::decode_lazy(file) {
-        let LogMsg::ArrowMsg(store, arrow) = msg.unwrap() else {
-            continue;
-        };
-        if !store.is_recording() {
-            continue;
+    fn secs<T>(rows: Vec<(i64, T)>) -> impl Iterator<Item = (f64, T)> {
+        rows.into_iter().map(|(t, v)| (t as f64 * 1e-9, v))
+    }
+    readback::for_each_chunk(path, |chunk| {
+        if readback::sim_times_ns(chunk).is_empty() {
+            return;
         }
-        let chunk = Chunk::from_arrow_msg(&arrow).unwrap();
-        let path = chunk
-            .entity_path()
-            .to_string()
-            .trim_start_matches('/')
-            .to_owned();
-        let times: Vec<f64> = chunk
-            .iter_indices(&timeline)
-            .map(|(t, _)| t.as_i64() as f64 * 1e-9)
-            .collect();
-        if chunk.is_static() || times.is_empty() {
-            continue;
-        }
+        let path = readback::entity(chunk);
         r.timed.insert(path.clone());
         if path.starts_with("plots/") {
-            let id = rerun::Scalars::descriptor_scalars().component;
-            let s = r.series.entry(path).or_default();
-            for (t, v) in times.iter().zip(chunk.iter_slices::<f64>(id)) {
-                s.push((*t, v[0]));
-            }
+            let rows = secs(readback::scalar_rows(chunk));
+            r.series.entry(path).or_default().extend(rows);
         } else if path == "events" {
-            let id = rerun::TextLog::descriptor_text().component;
-            for (t, v) in times.iter().zip(chunk.iter_slices::<String>(id)) {
-                r.events.push((*t, v[0].to_string()));
-            }
+            r.events.extend(secs(readback::text_rows(chunk)));
         }
-    }
+    })
+    .unwrap();
     for s in r.series.values_mut() {
         s.sort_by(|a, b| a.0.total_cmp(&b.0));
     }

@@ -17,18 +17,14 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::viz::paths;
+use crate::viz::readback::{self, ReadError};
 use crate::walking::polygon::ConvexPolygon;
 
 /// Why a recording cannot be inspected.
 #[derive(Debug, thiserror::Error)]
 pub enum InspectError {
-    #[error("{path}: cannot open: {source}")]
-    Open {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a readable Rerun recording: {message}")]
-    Unreadable { path: String, message: String },
+    #[error(transparent)]
+    Read(#[from] ReadError),
     #[error("{path}: no capwalk data in it (no `plots/cp/error`)")]
     Empty { path: String },
 }
@@ -86,28 +82,18 @@ const SCALARS: [&str; 4] = [
 ];
 
 fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
-    let path = chunk.entity_path().to_string();
-    let path = path.trim_start_matches('/');
-    let timeline = rerun::TimelineName::from("sim_time");
-    let times: Vec<i64> = chunk
-        .iter_indices(&timeline)
-        .map(|(t, _)| t.as_i64())
-        .collect();
-    if chunk.is_static() || times.is_empty() {
-        return;
-    }
+    let path = readback::entity(chunk);
+    let path = path.as_str();
     if SCALARS.contains(&path) {
-        let id = rerun::Scalars::descriptor_scalars().component;
-        let series = into.scalars.entry(path.to_owned()).or_default();
-        for (t, v) in times.iter().zip(chunk.iter_slices::<f64>(id)) {
-            if let Some(x) = v.first() {
-                series.push((*t, *x));
-            }
-        }
+        let rows = readback::scalar_rows(chunk);
+        into.scalars
+            .entry(path.to_owned())
+            .or_default()
+            .extend(rows);
     } else if path == paths::ZMP_REGION {
         let id = rerun::LineStrips3D::descriptor_strips().component;
-        for (t, strips) in times
-            .iter()
+        for (t, strips) in readback::sim_times_ns(chunk)
+            .into_iter()
             .zip(chunk.iter_component::<rerun::components::LineStrip3D>(id))
         {
             if let Some(strip) = strips.first() {
@@ -116,16 +102,11 @@ fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
                     .iter()
                     .map(|p| [f64::from(p.x()), f64::from(p.y())])
                     .collect();
-                into.regions.push((*t, pts));
+                into.regions.push((t, pts));
             }
         }
     } else if path == paths::EVENTS {
-        let id = rerun::TextLog::descriptor_text().component;
-        for (t, text) in times.iter().zip(chunk.iter_slices::<String>(id)) {
-            for s in text {
-                into.events.push((*t, s.to_string()));
-            }
-        }
+        into.events.extend(readback::text_rows(chunk));
     }
 }
 
@@ -137,45 +118,17 @@ fn latest_at<T>(rows: &[(i64, T)], t: i64) -> Option<&T> {
 
 /// Reads and summarises a recording.
 pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
-    use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::{Chunk, LogMsg};
     let name = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|source| InspectError::Open {
-        path: name.clone(),
-        source,
-    })?;
     let mut collected = Collected::default();
-    let mut warnings = Vec::new();
-    let mut messages = 0usize;
-    let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
-    for msg in decoder.by_ref() {
-        match msg {
-            Ok(LogMsg::ArrowMsg(store, arrow)) if store.is_recording() => {
-                match Chunk::from_arrow_msg(&arrow) {
-                    Ok(chunk) => collect_chunk(&chunk, &mut collected),
-                    Err(e) => warnings.push(format!("a damaged chunk was skipped: {e}")),
-                }
-                messages += 1;
-            }
-            Ok(_) => messages += 1,
-            Err(e) if messages == 0 => {
-                return Err(InspectError::Unreadable {
-                    path: name,
-                    message: e.to_string(),
-                });
-            }
-            Err(e) => {
-                warnings.push(format!(
-                    "the file is damaged or cut short after {messages} messages ({e}); this is \
-                     what was readable"
-                ));
-                break;
-            }
-        }
-    }
+    let status = readback::for_each_chunk(path, |chunk| collect_chunk(chunk, &mut collected))?;
+    let mut warnings: Vec<String> = status
+        .problems
+        .iter()
+        .map(|p| format!("{p}; this is what was readable"))
+        .collect();
     // A recording that was closed has a footer; one cut short (a killed writer, a copy that
     // stopped) has not, and may have lost its last moments.
-    if warnings.is_empty() && !decoder.rrd_manifests().is_ok_and(|m| !m.is_empty()) {
+    if warnings.is_empty() && !status.closed {
         warnings.push(
             "the recording has no footer: it was not closed (cut short, or its writer was \
              killed), so its end may be missing; this is what was readable"

@@ -16,6 +16,7 @@
 pub mod blueprint;
 pub mod columns;
 pub mod paths;
+pub mod readback;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
