@@ -21,22 +21,26 @@ pub struct Stats {
     pub samples: usize,
 }
 
+/// The `q` quantile (0..=1) of sorted samples, nearest rank; `None` when there are none. Every
+/// figure `capwalk bench` and the run summaries report (p50, p99, max) is this.
+#[must_use]
+pub fn quantile<T: Copy>(sorted: &[T], q: f64) -> Option<T> {
+    let last = sorted.len().checked_sub(1)?;
+    sorted
+        .get((last as f64 * q.clamp(0.0, 1.0)).round() as usize)
+        .copied()
+}
+
 impl Stats {
     /// Summarises `ns` (sorted in place).
     #[must_use]
     pub fn of(ns: &mut [u64]) -> Stats {
         ns.sort_unstable();
-        let at = |q: f64| {
-            if ns.is_empty() {
-                0
-            } else {
-                ns[((ns.len() - 1) as f64 * q).round() as usize]
-            }
-        };
+        let at = |q: f64| quantile(ns, q).unwrap_or(0);
         Stats {
             median: at(0.5),
             p99: at(0.99),
-            max: ns.last().copied().unwrap_or(0),
+            max: at(1.0),
             samples: ns.len(),
         }
     }

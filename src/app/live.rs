@@ -57,7 +57,7 @@ impl LoopStats {
         }
         let mut v = periods_s.to_vec();
         v.sort_by(f64::total_cmp);
-        let at = |q: f64| 1e6 * v[((v.len() - 1) as f64 * q).round() as usize];
+        let at = |q: f64| 1e6 * super::bench::quantile(&v, q).unwrap_or(0.0);
         Self {
             p50: at(0.5),
             p99: at(0.99),
@@ -274,22 +274,13 @@ pub fn run_live(
             }
         }
         if let Some(s) = &mut status {
-            let bus = session.bus_stats().map(|b| {
-                format!(
-                    "bus {:.1} ms, {} timeouts, {} checksum, {} error bits, {} lost",
-                    1e-3 * b.tick_us,
-                    b.timeouts,
-                    b.checksum_errors,
-                    b.error_reports,
-                    b.lost
-                )
-            });
+            let bus = session.bus_stats();
             s.show(
                 session.output(),
                 session.estopped(),
                 &periods,
                 dt,
-                bus.as_deref(),
+                bus,
                 session.last_notice(),
             );
         }
@@ -341,7 +332,7 @@ impl StatusLine {
         estopped: bool,
         periods: &[f64],
         dt: f64,
-        bus: Option<&str>,
+        bus: Option<crate::backend::robot::BusStats>,
         backend_notice: Option<&str>,
     ) {
         for e in out.events.iter() {
@@ -374,7 +365,16 @@ impl StatusLine {
         } else {
             format!("{} step {}", out.phase.name(), out.step)
         };
-        let bus = bus.map_or(String::new(), |b| format!("{b} | "));
+        let bus = bus.map_or(String::new(), |b| {
+            format!(
+                "bus {:.1} ms, {} timeouts, {} checksum, {} error bits, {} lost | ",
+                1e-3 * b.tick_us,
+                b.timeouts,
+                b.checksum_errors,
+                b.error_reports,
+                b.lost
+            )
+        });
         let notice = backend_notice.or(self.notice.as_deref());
         let line = format!(
             "{state} | F {:+.1} cm  S {:.1}/{:.1} cm  θ {:+.0}°  T {:.2} s | {} | loop max {:.1} ms \

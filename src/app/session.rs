@@ -476,7 +476,7 @@ impl LoggingStats {
         }
         let mut v: Vec<u32> = ns.to_vec();
         v.sort_unstable();
-        let at = |q: f64| f64::from(v[((v.len() - 1) as f64 * q).round() as usize]) / 1e3;
+        let at = |q: f64| f64::from(super::bench::quantile(&v, q).unwrap_or(0)) / 1e3;
         Self {
             mean: v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64 / 1e3,
             p50: at(0.5),
