@@ -25,14 +25,20 @@ impl ScriptedRun {
         }
     }
 
-    /// The request for the next tick, given the last output.
-    pub fn request(&mut self, scenario: &Scenario, last: &TickOutput) -> WalkRequest {
-        let progress = Progress {
+    /// Where the walk stands for the script's triggers, given the last output.
+    #[must_use]
+    pub fn progress(&self, last: &TickOutput) -> Progress {
+        Progress {
             t_s: last.t_s,
             landed: self.landed,
             single_support: (last.phase == PhaseKind::SingleSupport)
                 .then_some((last.step, last.phase_elapsed_s)),
-        };
+        }
+    }
+
+    /// The request for the next tick, given the last output.
+    pub fn request(&mut self, scenario: &Scenario, last: &TickOutput) -> WalkRequest {
+        let progress = self.progress(last);
         let command = self.player.command_at(scenario, &progress);
         WalkRequest {
             walk: !ScriptPlayer::wants_stop(scenario, &progress),

@@ -4,8 +4,7 @@
 use super::{Action, Input, Intent, PollContext};
 use crate::app::script::ScriptedRun;
 use crate::controller::TickOutput;
-use crate::scenario::{Progress, Scenario, ScriptPlayer};
-use crate::walking::walker::PhaseKind;
+use crate::scenario::{Scenario, ScriptPlayer};
 
 /// Plays a scenario: its commands at their triggers, its pushes, its stop.
 #[derive(Debug, Clone)]
@@ -13,7 +12,6 @@ pub struct ScriptInput {
     scenario: Scenario,
     run: ScriptedRun,
     pushes: ScriptPlayer,
-    landed: u32,
 }
 
 impl ScriptInput {
@@ -24,7 +22,6 @@ impl ScriptInput {
             run: ScriptedRun::new(&scenario),
             pushes: ScriptPlayer::new(&scenario),
             scenario,
-            landed: 0,
         }
     }
 
@@ -41,14 +38,8 @@ impl Input for ScriptInput {
     }
 
     fn poll(&mut self, ctx: &PollContext<'_>) -> Intent {
-        let last = ctx.last;
-        let progress = Progress {
-            t_s: last.t_s,
-            landed: self.landed,
-            single_support: (last.phase == PhaseKind::SingleSupport)
-                .then_some((last.step, last.phase_elapsed_s)),
-        };
-        let mut intent = Intent::request(self.run.request(&self.scenario, last));
+        let progress = self.run.progress(ctx.last);
+        let mut intent = Intent::request(self.run.request(&self.scenario, ctx.last));
         if let Some(impulse) = self.pushes.pushes_at(&self.scenario, &progress) {
             intent.actions.push(Action::Push(impulse));
         }
@@ -56,11 +47,6 @@ impl Input for ScriptInput {
     }
 
     fn observe(&mut self, out: &TickOutput) -> bool {
-        self.landed += out
-            .events
-            .iter()
-            .filter(|e| matches!(e, crate::walking::events::WalkEvent::Landing { .. }))
-            .count() as u32;
         self.run.observe(out)
     }
 
