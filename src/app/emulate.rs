@@ -57,12 +57,6 @@ impl SimPlant {
             sim: Simulator::new(&model, params, control_dt)?,
         })
     }
-
-    /// The simulator (tests: ground truth).
-    #[must_use]
-    pub fn simulator(&self) -> &Simulator {
-        &self.sim
-    }
 }
 
 impl Plant for SimPlant {
@@ -175,11 +169,7 @@ pub fn roundtrip_bench(config: &Config, ticks: usize) -> Result<RoundTrip, Round
     // The host has closed its end: the thread ends by itself.
     drop(thread);
     us.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        us.get(((us.len().saturating_sub(1)) as f64 * q).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
+    let at = |q: f64| super::bench::quantile(&us, q).unwrap_or(0.0);
     Ok(RoundTrip {
         median_us: at(0.5),
         p99_us: at(0.99),

@@ -385,13 +385,9 @@ impl<P: BusPort> Robot<P> {
         for side in Side::BOTH {
             let board = id::fsr(side);
             if ask(&mut host, &Instruction::Ping { id: board }, 0)?.is_err() {
-                let foot = match side {
-                    Side::Left => "left",
-                    Side::Right => "right",
-                };
                 return Err(RobotError::MissingFsr {
                     port: name,
-                    board: format!("{board} ({foot} foot)"),
+                    board: format!("{board} ({} foot)", side.name()),
                 });
             }
         }
@@ -454,13 +450,6 @@ impl<P: BusPort> Robot<P> {
     pub fn goals(&self) -> Joints<u16> {
         self.goals
     }
-
-    /// Whether the servos have torque (until [`Backend::torque_off`]).
-    #[must_use]
-    pub fn torque_on(&self) -> bool {
-        self.torque_on
-    }
-
     /// A SYNC_WRITE of `data` at `address` to every present servo.
     fn register_write(&self, address: u8, data: &[u8]) -> Result<Instruction, EncodeError> {
         let length = u8::try_from(data.len()).unwrap_or(u8::MAX);
@@ -579,11 +568,7 @@ impl<P: BusPort> Robot<P> {
                 })
                 .is_ok(),
             slot::FSR_LEFT | slot::FSR_RIGHT => {
-                let side = if slot == slot::FSR_LEFT {
-                    Side::Left
-                } else {
-                    Side::Right
-                };
+                let side = slot::side(slot).unwrap_or(Side::Left);
                 FsrBlock::from_bytes(&status.params)
                     .map(|b| self.frame.fsr[side.index()] = b.to_foot(side))
                     .is_ok()
@@ -604,11 +589,7 @@ impl<P: BusPort> Robot<P> {
         self.stats.error_reports += 1;
         h.troubled += 1;
         let count = h.troubled;
-        let threshold = if slot < JointId::COUNT {
-            self.config.servo_fault_reads
-        } else {
-            self.config.board_fault_ticks
-        };
+        let (threshold, _) = self.fault_threshold(slot);
         if count >= threshold {
             self.stop(
                 slot,
@@ -623,10 +604,19 @@ impl<P: BusPort> Robot<P> {
                 text: format!("robot: {} reports {trouble}", slot_name(slot)),
             });
         }
-        if slot < JointId::COUNT {
-            self.recheck = JointId::ALL.get(slot).copied();
-        }
+        // A servo in trouble is read again next tick (boards are read every tick anyway).
+        self.recheck = slot::joint(slot);
         Ok(())
+    }
+
+    /// How many faults in a row stop walking for `slot`, and what they count: servos are read
+    /// one a tick (reads), the boards every tick (ticks).
+    fn fault_threshold(&self, slot: usize) -> (u32, &'static str) {
+        if slot::joint(slot).is_some() {
+            (self.config.servo_fault_reads, "reads")
+        } else {
+            (self.config.board_fault_ticks, "ticks")
+        }
     }
 
     /// A device whose answer is still missing after the retries.
@@ -634,11 +624,7 @@ impl<P: BusPort> Robot<P> {
         self.stats.lost += 1;
         self.health[slot].misses += 1;
         let count = self.health[slot].misses;
-        let (threshold, unit) = if slot < JointId::COUNT {
-            (self.config.servo_fault_reads, "reads")
-        } else {
-            (self.config.board_fault_ticks, "ticks")
-        };
+        let (threshold, unit) = self.fault_threshold(slot);
         if count >= threshold {
             self.stop(
                 slot,
@@ -658,9 +644,8 @@ impl<P: BusPort> Robot<P> {
                 ),
             );
         }
-        if slot < JointId::COUNT {
-            self.recheck = JointId::ALL.get(slot).copied();
-        }
+        // A servo in trouble is read again next tick (boards are read every tick anyway).
+        self.recheck = slot::joint(slot);
     }
 
     /// One tick on the bus: the goals (if torque is on), the sensors, retries (module doc).

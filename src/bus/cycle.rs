@@ -136,8 +136,9 @@ pub fn cycle_budget(
     }
 }
 
-/// The budget of the DARwIn-OP cycle: the 20-servo SYNC_WRITE and the 3-device BULK_READ, return
-/// delay 0 as the DARwIn-OP sets it (§2.6, §2.8). For `capwalk bench`'s `bus_us_per_tick`.
+/// The budget of the ROBOTIS framework's cycle: the 20-servo SYNC_WRITE and the 3-device
+/// BULK_READ, return delay 0 as the DARwIn-OP sets it (§2.6, §2.8). Our robot's cycle also reads
+/// one servo a tick ([`robot_cycle_budget`], what `capwalk bench` reports as `bus_us_per_tick`).
 #[must_use]
 pub fn darwin_cycle_budget() -> BusBudget {
     let all = uniform_goal_sync_write(ServoCommand {

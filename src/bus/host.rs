@@ -178,13 +178,6 @@ impl<P: BusPort> Host<P> {
     pub fn port_name(&self) -> &str {
         &self.name
     }
-
-    /// The margin beyond the wire time.
-    #[must_use]
-    pub fn margin(&self) -> Duration {
-        self.margin
-    }
-
     /// The port (tests, and closing it).
     pub fn into_port(self) -> P {
         self.port

@@ -301,13 +301,6 @@ impl SyncWrite {
     pub fn address(&self) -> u8 {
         self.address
     }
-
-    /// Bytes written to each device.
-    #[must_use]
-    pub fn length(&self) -> u8 {
-        self.length
-    }
-
     /// `(id, data)` of every device, in packet order.
     pub fn entries(&self) -> impl Iterator<Item = (u8, &[u8])> {
         self.data

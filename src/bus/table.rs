@@ -62,9 +62,23 @@ pub mod slot {
             CM730 => super::id::CM730,
             FSR_LEFT => super::id::FSR_LEFT,
             FSR_RIGHT => super::id::FSR_RIGHT,
-            s => JointId::ALL
-                .get(s)
-                .map_or(super::id::BROADCAST, |j| j.dynamixel_id()),
+            s => joint(s).map_or(super::id::BROADCAST, JointId::dynamixel_id),
+        }
+    }
+
+    /// The joint whose servo `slot` is (`None` for the boards).
+    #[must_use]
+    pub fn joint(slot: usize) -> Option<JointId> {
+        JointId::ALL.get(slot).copied()
+    }
+
+    /// The foot whose FSR board `slot` is (`None` for the others).
+    #[must_use]
+    pub fn side(slot: usize) -> Option<Side> {
+        match slot {
+            FSR_LEFT => Some(Side::Left),
+            FSR_RIGHT => Some(Side::Right),
+            _ => None,
         }
     }
 

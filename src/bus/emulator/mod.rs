@@ -33,8 +33,7 @@ mod tests;
 pub use device::Model;
 pub use faults::{DeadFault, ErrorFault, FaultSpecError, Faults};
 pub use pty::{
-    EmulatorThread, NamedPty, Plant, ServeEnd, ServeError, ServeOptions, open_named_pty, serve,
-    serve_with,
+    EmulatorThread, NamedPty, Plant, ServeEnd, ServeError, ServeOptions, open_named_pty, serve_with,
 };
 
 use self::device::Device;
@@ -301,13 +300,6 @@ impl Emulator {
     pub fn sync_writes_received(&self) -> u64 {
         self.stats.sync_writes
     }
-
-    /// The faults in force.
-    #[must_use]
-    pub fn faults(&self) -> &Faults {
-        &self.options.faults
-    }
-
     /// Replaces the faults (times stay on the emulator's clock).
     pub fn set_faults(&mut self, faults: Faults) {
         self.options.faults = faults;
@@ -340,13 +332,6 @@ impl Emulator {
     pub fn present_ticks(&self) -> Joints<u16> {
         Joints::from_fn(|j| self.servo(j).present_ticks)
     }
-
-    /// The control table of device `id`, if it is on the bus.
-    #[must_use]
-    pub fn table(&self, id: u8) -> Option<&[u8]> {
-        slot::of_id(id).map(|s| self.devices[s].memory())
-    }
-
     /// Sets every servo's present position, ticks (clamped to 4095).
     pub fn set_present_positions(&mut self, ticks: &Joints<u16>) {
         for (j, &t) in ticks.iter() {

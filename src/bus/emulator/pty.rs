@@ -8,7 +8,7 @@
 //! the device's return delay and its own bytes (and after every earlier request and answer of the
 //! same read). Answers are never early; they can be late by the scheduler's wake-up time.
 //!
-//! When the [`Faults`](super::Faults) pull the cable, [`serve`] returns and the port is dropped:
+//! When the [`Faults`](super::Faults) pull the cable, [`serve_with`] returns and the port is dropped:
 //! the host sees its end hang up, like a USB adapter that was unplugged.
 //!
 //! A [`Plant`] (a simulated robot) may sit behind the emulator, in lockstep with the host: the
@@ -52,7 +52,7 @@ pub trait Plant: Send {
 const READ_CHUNK: usize = 512;
 const _: () = assert!(READ_CHUNK <= CAPACITY - MAX_PACKET_BYTES);
 
-/// How [`serve`] runs.
+/// How [`serve_with`] runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ServeOptions {
     /// Wire time of one byte (10 µs at 1 Mbps; zero turns the timing model off).
@@ -71,7 +71,7 @@ impl Default for ServeOptions {
     }
 }
 
-/// Why [`serve`] returned.
+/// Why [`serve_with`] returned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ServeEnd {
     /// The stop flag was set.
@@ -107,20 +107,6 @@ fn is_idle(e: &io::Error) -> bool {
     )
 }
 
-/// Answers requests read from `port` until `stop` is set, the cable is pulled or the other end
-/// closes (module doc for the timing). `port` is dropped on return.
-///
-/// # Errors
-/// The port failed otherwise.
-pub fn serve(
-    port: TTYPort,
-    emulator: &Mutex<Emulator>,
-    stop: &AtomicBool,
-    options: &ServeOptions,
-) -> Result<ServeEnd, ServeError> {
-    serve_with(port, emulator, None, stop, options)
-}
-
 /// One control period of the plant with the emulator's goals; the sensors at its end.
 fn step_plant(
     plant: &mut dyn Plant,
@@ -130,7 +116,9 @@ fn step_plant(
     plant.step(&goals).map_err(ServeError::Plant)
 }
 
-/// [`serve`] with a [`Plant`] behind the emulator (module doc).
+/// Answers requests read from `port` until `stop` is set, the cable is pulled or the other end
+/// closes, with `plant` (if any) behind the emulator; module doc for the timing. `port` is dropped
+/// on return.
 ///
 /// # Errors
 /// The port failed, or the plant could not go on.
@@ -296,19 +284,6 @@ impl EmulatorThread {
         options: ServeOptions,
     ) -> io::Result<EmulatorThread> {
         Self::start(port, emulator, None, options, None, None)
-    }
-
-    /// [`EmulatorThread::spawn`] with a [`Plant`] behind the emulator.
-    ///
-    /// # Errors
-    /// The thread could not be started.
-    pub fn spawn_with_plant(
-        port: TTYPort,
-        emulator: Emulator,
-        plant: Box<dyn Plant>,
-        options: ServeOptions,
-    ) -> io::Result<EmulatorThread> {
-        Self::start(port, emulator, Some(plant), options, None, None)
     }
 
     /// Serves `emulator` on a named pty, with `plant` behind it if given; the host side stays
