@@ -41,6 +41,26 @@ pub struct Notice {
     pub text: String,
 }
 
+/// How every backend gets from power-on to its start posture: the joint targets go from `from`
+/// to `to` on a cosine ramp over `ramp_s`, then hold `to` for `hold_s`, one `step` per control
+/// period `dt_s`.
+pub fn ramp<E>(
+    from: &Joints<f64>,
+    to: &Joints<f64>,
+    (ramp_s, hold_s, dt_s): (f64, f64, f64),
+    mut step: impl FnMut(&Joints<f64>) -> Result<(), E>,
+) -> Result<(), E> {
+    let ticks = (ramp_s / dt_s).ceil().max(1.0) as usize;
+    for k in 1..=ticks {
+        let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ticks as f64).cos();
+        step(&Joints::from_fn(|j| from[j] + s * (to[j] - from[j])))?;
+    }
+    for _ in 0..(hold_s / dt_s).round() as usize {
+        step(to)?;
+    }
+    Ok(())
+}
+
 /// A robot, simulated or real, driven one control period at a time.
 pub trait Backend {
     /// Brings the robot from wherever it is to `start` (servo convention, rad), slowly, and lets

@@ -756,17 +756,8 @@ impl<P: BusPort> Robot<P> {
 impl<P: BusPort> Backend for Robot<P> {
     fn prepare(&mut self, start: &Joints<f64>) -> Result<(), BackendError> {
         let from = self.goals.map(ticks_to_angle);
-        let ticks = (self.config.ramp_s / self.dt_s).ceil().max(1.0) as usize;
-        for k in 1..=ticks {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ticks as f64).cos();
-            let q = Joints::from_fn(|j| from[j] + s * (start[j] - from[j]));
-            self.step(&q)?;
-        }
-        let hold = (self.config.settle_s / self.dt_s).round() as usize;
-        for _ in 0..hold {
-            self.step(start)?;
-        }
-        Ok(())
+        let timing = (self.config.ramp_s, self.config.settle_s, self.dt_s);
+        crate::backend::ramp(&from, start, timing, |q| self.step(q))
     }
 
     fn step(&mut self, targets: &Joints<f64>) -> Result<(), BackendError> {

@@ -439,16 +439,8 @@ impl Simulator {
         hold_s: f64,
     ) -> Result<(), SimError> {
         let start = self.goals;
-        let ticks = (duration_s / self.period_s).ceil().max(1.0) as usize;
-        for k in 1..=ticks {
-            let s = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / ticks as f64).cos();
-            let q = Joints::from_fn(|id| start[id] + s * (targets[id] - start[id]));
-            self.step_period(&q)?;
-        }
-        for _ in 0..(hold_s / self.period_s).round() as usize {
-            self.step_period(targets)?;
-        }
-        Ok(())
+        let timing = (duration_s, hold_s, self.period_s);
+        super::ramp(&start, targets, timing, |q| self.step_period(q))
     }
 
     /// One control period of physics with these joint targets.
