@@ -271,8 +271,9 @@ pub struct Robot<P: BusPort = Box<dyn SerialPort>> {
     limits: Joints<(f64, f64)>,
     /// Servos that answered at connect (the others are left out of every packet).
     present: Joints<bool>,
-    /// The goals last sent, ticks (the encoder estimate).
-    goals: Joints<u16>,
+    /// The sensors of the last tick. Its `encoders` are the goals last sent, ticks: the robot
+    /// does not read present positions each tick (module doc), so they are the encoder estimate,
+    /// and the goals of the next SYNC_WRITE.
     frame: SensorFrame,
     torque_on: bool,
     next_tick: Option<Instant>,
@@ -409,7 +410,6 @@ impl<P: BusPort> Robot<P> {
             pace,
             limits: Joints::from_fn(|j| model.joint_limits(j)),
             present,
-            goals,
             frame: SensorFrame {
                 encoders: goals,
                 ..SensorFrame::default()
@@ -448,7 +448,7 @@ impl<P: BusPort> Robot<P> {
     /// The goals last sent, ticks.
     #[must_use]
     pub fn goals(&self) -> Joints<u16> {
-        self.goals
+        self.frame.encoders
     }
     /// A SYNC_WRITE of `data` at `address` to every present servo.
     fn register_write(&self, address: u8, data: &[u8]) -> Result<Instruction, EncodeError> {
@@ -464,7 +464,7 @@ impl<P: BusPort> Robot<P> {
     fn cycle_write(&self) -> Instruction {
         let commands = Joints::from_fn(|j| {
             self.present[j].then(|| ServoCommand {
-                goal_ticks: self.goals[j],
+                goal_ticks: self.frame.encoders[j],
                 p_gain: if j.is_leg() {
                     self.config.leg_p_gain
                 } else {
@@ -747,15 +747,14 @@ impl<P: BusPort> Robot<P> {
                 continue;
             }
             let (lower, upper) = self.limits[j];
-            self.goals[j] = angle_to_ticks(targets[j].clamp(lower, upper));
+            self.frame.encoders[j] = angle_to_ticks(targets[j].clamp(lower, upper));
         }
-        self.frame.encoders = self.goals;
     }
 }
 
 impl<P: BusPort> Backend for Robot<P> {
     fn prepare(&mut self, start: &Joints<f64>) -> Result<(), BackendError> {
-        let from = self.goals.map(ticks_to_angle);
+        let from = self.frame.encoders.map(ticks_to_angle);
         let timing = (self.config.ramp_s, self.config.settle_s, self.dt_s);
         crate::backend::ramp(&from, start, timing, |q| self.step(q))
     }
