@@ -132,7 +132,6 @@ pub struct Emulator {
     rng: XorShift64,
     time_s: f64,
     powered: bool,
-    unplugged: bool,
     stats: EmulatorStats,
 }
 
@@ -158,7 +157,6 @@ impl Emulator {
             options,
             time_s: 0.0,
             powered: false,
-            unplugged: false,
             stats: EmulatorStats::default(),
         };
         e.refresh();
@@ -167,7 +165,7 @@ impl Emulator {
 
     /// Answers one instruction (module doc for the semantics). Nothing once unplugged.
     pub fn handle(&mut self, instruction: &Instruction) -> Vec<Reply> {
-        if self.unplugged {
+        if self.is_unplugged() {
             return Vec::new();
         }
         self.stats.instructions += 1;
@@ -246,7 +244,7 @@ impl Emulator {
         match error {
             DecodeError::Checksum { id, .. } => self.error_reply(*id, ErrorBits::CHECKSUM),
             DecodeError::Length { .. } => {
-                if !self.unplugged {
+                if !self.is_unplugged() {
                     self.stats.bad_packets += 1;
                 }
                 Vec::new()
@@ -280,7 +278,7 @@ impl Emulator {
     /// The cable has been pulled ([`Faults::unplug_at_s`]): nothing answers any more.
     #[must_use]
     pub fn is_unplugged(&self) -> bool {
-        self.unplugged
+        self.options.faults.is_unplugged(self.time_s)
     }
 
     /// The CM-730 powers the Dynamixel ports.
@@ -399,7 +397,7 @@ impl Emulator {
     }
 
     fn answers(&self, slot: usize) -> bool {
-        !self.unplugged
+        !self.is_unplugged()
             && !self.options.faults.is_dead(slot::id(slot), self.time_s)
             && (slot == slot::CM730 || self.powered)
     }
@@ -444,7 +442,7 @@ impl Emulator {
 
     /// The answer to a packet that was not understood.
     fn error_reply(&mut self, id: u8, error: ErrorBits) -> Vec<Reply> {
-        if self.unplugged {
+        if self.is_unplugged() {
             return Vec::new();
         }
         self.stats.bad_packets += 1;
@@ -484,11 +482,10 @@ impl Emulator {
         })
     }
 
-    /// Applies the state that follows from the clock, the faults and the registers: unplug,
-    /// Dynamixel power (booting the servos and FSR boards when it comes on), servo shutdown on
+    /// Applies the state that follows from the clock, the faults and the registers: Dynamixel
+    /// power (booting the servos and FSR boards when it comes on), servo shutdown on
     /// an error bit in SHUTDOWN, and the instant-goal model.
     fn refresh(&mut self) {
-        self.unplugged = self.options.faults.is_unplugged(self.time_s);
         let power = self.devices[slot::CM730].u8_at(cm730::DXL_POWER) != 0;
         if power && !self.powered {
             for slot in 0..slot::CM730 {
