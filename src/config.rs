@@ -80,6 +80,8 @@ pub struct GaitConfig {
     pub stop_duration: f64,
     /// Swing foot height at mid-swing, m.
     pub lift_height: f64,
+    /// Downward speed of the swing foot at landing, m/s (src/walking/swing.rs).
+    pub landing_speed: f64,
     /// `"paper"` or `"exact"` reference CP (SPEC §3.8).
     pub reference: ReferenceMode,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
@@ -118,6 +120,8 @@ pub struct Config {
     pub gait: GaitConfig,
     /// ZMP controller (SPEC §3.9).
     pub zmp_control: ZmpControlGains,
+    /// Foot CoP control by ankle damping (an extension of SPEC §3.9).
+    pub ankle_damping: crate::walking::ankle_damping::AnkleDampingGains,
     pub limits: CommandLimits,
     /// What a person may drive and how fast it changes (gamepad, keyboard).
     pub teleop: crate::input::TeleopConfig,
@@ -219,6 +223,10 @@ impl Config {
         if self.gait.lift_height > 0.1 {
             return Err(("gait.lift_height", "must be at most 0.1 m".into()));
         }
+        non_negative("gait.landing_speed", self.gait.landing_speed)?;
+        if self.gait.landing_speed > 1.0 {
+            return Err(("gait.landing_speed", "must be at most 1 m/s".into()));
+        }
         positive("zmp_control.leak_time_s", self.zmp_control.leak_time_s)?;
         non_negative("zmp_control.kf_per_kg", self.zmp_control.kf_per_kg)?;
         non_negative("zmp_control.bound_m", self.zmp_control.bound_m)?;
@@ -230,6 +238,15 @@ impl Config {
                 "must be between control.dt and 1 s".into(),
             ));
         }
+        let a = &self.ankle_damping;
+        non_negative("ankle_damping.damping_nms_per_rad", a.damping_nms_per_rad)?;
+        positive("ankle_damping.leak_time_s", a.leak_time_s)?;
+        positive("ankle_damping.return_time_s", a.return_time_s)?;
+        non_negative("ankle_damping.bound_rad", a.bound_rad)?;
+        if a.bound_rad > 0.3 {
+            return Err(("ankle_damping.bound_rad", "must be at most 0.3 rad".into()));
+        }
+        non_negative("ankle_damping.margin_m", a.margin_m)?;
         let l = &self.limits;
         non_negative("limits.max_forward", l.max_forward)?;
         positive("limits.min_side", l.min_side)?;

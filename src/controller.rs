@@ -17,6 +17,7 @@ use crate::Side;
 use crate::config::Config;
 use crate::model::leg_ik::Reach;
 use crate::model::{BodyTarget, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver};
+use crate::walking::ankle_damping::{AnkleDamping, CopTracking, SoleTilt};
 use crate::walking::command::Command;
 use crate::walking::cp_control::{Correction, ZmpController, desired_zmp, target_ahead};
 use crate::walking::events::{Events, Outcome, WalkEvent};
@@ -26,6 +27,7 @@ use crate::walking::lipm::Lipm;
 use crate::walking::manipulation::ZmpPlan;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::reference_cp::ReferenceMode;
+use crate::walking::swing::SwingShape;
 use crate::walking::walker::{Nominal, PhaseKind, Walker, WalkerParams};
 
 /// Samples of the reference-CP curve over the current phase in each output.
@@ -97,6 +99,16 @@ pub struct Measurement {
     pub cp: [f64; 2],
     /// Measured ZMP p_c (`None` when no foot is loaded).
     pub zmp: Option<[f64; 2]>,
+    /// Centre of pressure and load of each foot `[left, right]` (`None`: not measured, or the
+    /// foot is unloaded); the ankle damping control uses the support foot's.
+    pub feet: [Option<FootPressure>; 2],
+}
+
+/// Centre of pressure of one foot, world frame, m, and the load on it, N.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootPressure {
+    pub cop: [f64; 2],
+    pub load_n: f64,
 }
 
 /// Everything one tick decided, for backends, viewers and tests. World frame, SI.
@@ -141,6 +153,8 @@ pub struct TickOutput {
     /// The measured ZMP this tick used, m.
     pub zmp_measured: Option<[f64; 2]>,
     pub correction: Correction,
+    /// Tilt of each commanded sole `[left, right]` by the ankle damping control, rad.
+    pub sole_tilt: [SoleTilt; 2],
     /// Target COM (nominal + correction, at Zc), m.
     pub target_com: [f64; 3],
     /// Allowable ZMP region of the support foot (the frame foot in double support), world.
@@ -162,6 +176,9 @@ pub struct TickOutput {
 pub struct Controller {
     walker: Walker,
     zmp_control: ZmpController,
+    ankle: AnkleDamping,
+    /// The rectangle of each foot's FSRs `[x_min, x_max, y_min, y_max]`, foot frame, m.
+    fsr_rect: [[f64; 4]; 2],
     body: WholeBodySolver,
     upper_body: UpperBody,
     lipm: Lipm,
@@ -192,6 +209,18 @@ impl Controller {
     ) -> Result<Self, ControllerError> {
         let sole = Side::BOTH.map(|s| sole_rect(&model, s));
         let sole_left = sole[0].ok_or(ControllerError::NoSole(Side::Left))?;
+        let mut fsr_rect = [[0.0; 4]; 2];
+        for side in Side::BOTH {
+            let p =
+                crate::sensors::fsr_positions(&model, side).ok_or(ControllerError::NoSole(side))?;
+            let (xs, ys) = (p.map(|c| c[0]), p.map(|c| c[1]));
+            fsr_rect[side.index()] = [
+                xs.into_iter().fold(f64::INFINITY, f64::min),
+                xs.into_iter().fold(f64::NEG_INFINITY, f64::max),
+                ys.into_iter().fold(f64::INFINITY, f64::min),
+                ys.into_iter().fold(f64::NEG_INFINITY, f64::max),
+            ];
+        }
         let mass = model.total_mass();
         let mut body = WholeBodySolver::new(model);
         let upper_body = UpperBody::walk_ready();
@@ -226,13 +255,18 @@ impl Controller {
             first_swing: setup.first_swing,
             reference: setup.reference,
             sole: sole_left,
-            lift_height_m: config.gait.lift_height,
+            swing: SwingShape {
+                lift_m: config.gait.lift_height,
+                landing_speed_mps: config.gait.landing_speed,
+            },
         };
         let walker = Walker::new(params, config.initial_command());
         let torso_guess = posture.solution.world_from_torso.translation.vector;
         let mut controller = Self {
             walker,
             zmp_control: ZmpController::new(config.zmp_control, mass, derived),
+            ankle: AnkleDamping::new(config.ankle_damping),
+            fsr_rect,
             body,
             upper_body,
             lipm,
@@ -292,6 +326,7 @@ impl Controller {
         Measurement {
             cp: n.cp,
             zmp: Some(n.zmp),
+            feet: [None; 2],
         }
     }
 
@@ -317,6 +352,7 @@ impl Controller {
             substitute = Measurement {
                 cp: self.walker.nominal().cp,
                 zmp: None,
+                feet: [None; 2],
             };
             &substitute
         };
@@ -357,6 +393,29 @@ impl Controller {
                 .map_or([0.0; 2], |p| [clipped[0] - p[0], clipped[1] - p[1]]);
             self.zmp_control.update(error, self.dt_s)
         };
+        if standing || self.stabilizer == Stabilizer::None {
+            self.ankle.reset();
+        } else {
+            let single_support = self.walker.phase() == PhaseKind::SingleSupport;
+            let footholds = self.walker.feet();
+            let tracking = Side::BOTH.map(|side| {
+                if !single_support || self.walker.swing() != Some(side.other()) {
+                    return None;
+                }
+                let foot = measurement.feet[side.index()]?;
+                let pose = footholds[side.index()];
+                let desired = self.ankle.clip_desired(
+                    pose.inverse_transform_point(clipped),
+                    self.fsr_rect[side.index()],
+                );
+                Some(CopTracking {
+                    desired,
+                    measured: pose.inverse_transform_point(foot.cop),
+                    load_n: foot.load_n,
+                })
+            });
+            self.ankle.update(tracking, self.dt_s);
+        }
         if correction.bounded && !was_bounded {
             events.push(WalkEvent::CorrectionBounded {
                 t_s: self.walker.time_s(),
@@ -424,6 +483,7 @@ impl Controller {
             zmp_clipped,
             zmp_measured: measurement.and_then(|m| m.zmp),
             correction,
+            sole_tilt: self.ankle.tilt(),
             target_com: [
                 nominal.com[0] + correction.offset[0],
                 nominal.com[1] + correction.offset[1],
@@ -444,9 +504,11 @@ impl Controller {
         let out = &self.output;
         let foot = |s: Side| {
             let (pose, z) = out.feet[s.index()];
-            Isometry3::new(
-                Vector3::new(pose.x, pose.y, z),
-                Vector3::new(0.0, 0.0, pose.yaw),
+            let tilt = out.sole_tilt[s.index()];
+            Isometry3::from_parts(
+                Vector3::new(pose.x, pose.y, z).into(),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, pose.yaw)
+                    * UnitQuaternion::from_euler_angles(tilt.roll, tilt.pitch, 0.0),
             )
         };
         let yaw = mean_angle(out.feet[0].0.yaw, out.feet[1].0.yaw);
@@ -511,6 +573,7 @@ impl TickOutput {
             zmp_clipped: false,
             zmp_measured: None,
             correction: Correction::default(),
+            sole_tilt: [SoleTilt::default(); 2],
             target_com: [0.0; 3],
             region: [[0.0; 2]; 4],
             support_polygon: ConvexPolygon::hull(&[]),

@@ -24,7 +24,7 @@ use capwalk::walking::feasibility::{
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
 use capwalk::walking::reference_cp::ReferenceMode;
-use capwalk::walking::swing::SwingFoot;
+use capwalk::walking::swing::{SwingFoot, SwingShape};
 use capwalk::walking::walker::PhaseKind;
 
 // ---------------------------------------------------------------------------------------------
@@ -514,6 +514,12 @@ fn scenario_2_third_footstep_is_modified_and_the_rest_applied_as_given() {
 // ---------------------------------------------------------------------------------------------
 // Swing foot: no jump when the target or T changes mid-swing.
 
+/// The shipped swing shape (assets/config/default.toml).
+const SHAPE: SwingShape = SwingShape {
+    lift_m: 0.03,
+    landing_speed_mps: 0.5,
+};
+
 #[test]
 fn swing_foot_has_no_jump_when_target_or_time_changes() {
     let dt = 0.005;
@@ -522,12 +528,12 @@ fn swing_foot_has_no_jump_when_target_or_time_changes() {
     let target_b = capwalk::walking::geometry::Pose2::new(0.09, -0.1, 0.2);
     let mut t = 0.0;
     for _ in 0..30 {
-        foot.advance(target_a, t, 0.4 - t, dt, 0.03);
+        foot.advance(target_a, t, 0.4 - t, dt, &SHAPE);
         t += dt;
     }
     let before = foot;
     // New target and a shorter step.
-    foot.advance(target_b, t, 0.3 - t, dt, 0.03);
+    foot.advance(target_b, t, 0.3 - t, dt, &SHAPE);
     let jerk_bound = 5000.0; // m/s³: generous for a 0.15 s re-plan
     for (b, a) in [
         (before.x, foot.x),
@@ -542,7 +548,7 @@ fn swing_foot_has_no_jump_when_target_or_time_changes() {
     // It still lands on the new target at the new time.
     t += dt;
     while t < 0.3 - 1e-9 {
-        foot.advance(target_b, t, 0.3 - t, dt, 0.03);
+        foot.advance(target_b, t, 0.3 - t, dt, &SHAPE);
         t += dt;
     }
     assert!(
@@ -744,6 +750,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     let nan = capwalk::controller::Measurement {
         cp: [f64::NAN, 0.0],
         zmp: Some([0.0, f64::INFINITY]),
+        feet: [None; 2],
     };
     let mut rejected = 0;
     for _ in 0..10 {

@@ -92,6 +92,7 @@ impl IdealLipm {
         Measurement {
             cp: self.cp,
             zmp: Some(self.zmp),
+            feet: [None; 2],
         }
     }
 

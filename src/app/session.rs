@@ -517,5 +517,6 @@ fn true_measurement(truth: &GroundTruth, tc: f64, estimate: &Estimate) -> Measur
     Measurement {
         cp: [truth.com[0] + tc * v[0], truth.com[1] + tc * v[1]],
         zmp: truth.zmp,
+        feet: estimate.measurement().feet,
     }
 }

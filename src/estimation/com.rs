@@ -74,7 +74,29 @@ pub fn ground_pose(world_from_frame: &Isometry3<f64>) -> Pose2 {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VelocityFilter {
     last: Option<Vector3<f64>>,
+    /// The COM seen from each foot at the last update, in that foot's ground frame.
+    last_on_foot: [Option<Vector3<f64>>; 2],
     velocity: Vector3<f64>,
+}
+
+/// The COM seen from one foot, for [`VelocityFilter::update_on_feet`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootView {
+    /// [`com_on_foot`] of the COM anchored on this foot, m.
+    pub com: Vector3<f64>,
+    /// The foot's yaw in the world, rad.
+    pub yaw: f64,
+    /// Its anchor weight (≥ 0).
+    pub weight: f64,
+}
+
+/// The COM seen from a foot: `com` (world) in the ground frame of `foothold` (x along the foot,
+/// z up from the ground), m.
+#[must_use]
+pub fn com_on_foot(com: &Vector3<f64>, foothold: &Pose2) -> Vector3<f64> {
+    let (s, c) = foothold.yaw.sin_cos();
+    let (dx, dy) = (com.x - foothold.x, com.y - foothold.y);
+    Vector3::new(c * dx + s * dy, -s * dx + c * dy, com.z)
 }
 
 impl VelocityFilter {
@@ -105,11 +127,55 @@ impl VelocityFilter {
         self.velocity
     }
 
-    /// Forgets the reference point, keeping the velocity: the next [`VelocityFilter::update`]
-    /// differentiates from there (used when the estimate jumps on purpose: touchdown after
-    /// flight).
+    /// Feeds the COM seen from each foot (`feet[i]`, see [`FootView`]) and returns the filtered
+    /// velocity. Each foot's COM is differenced in that foot's own frame and the world velocities
+    /// are blended by the weights: when the weights shift from one foot to the other and the two
+    /// anchors disagree by a few millimetres (the real feet are not exactly where the plan put
+    /// them), the blended position `com` steps but no velocity appears. The raw velocity is
+    /// bounded like [`VelocityFilter::update`]'s.
+    pub fn update_on_feet(
+        &mut self,
+        com: Vector3<f64>,
+        feet: [FootView; 2],
+        dt_s: f64,
+        time_constant_s: f64,
+        max_speed_mps: f64,
+    ) -> Vector3<f64> {
+        let mut raw = Vector3::zeros();
+        let mut sum = 0.0;
+        if dt_s > 0.0 {
+            for (foot, last) in feet.iter().zip(self.last_on_foot) {
+                if let Some(last) = last
+                    && foot.weight > 0.0
+                {
+                    let d = (foot.com - last) / dt_s;
+                    let (s, c) = foot.yaw.sin_cos();
+                    raw += foot.weight * Vector3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
+                    sum += foot.weight;
+                }
+            }
+        }
+        if sum > 0.0 {
+            let mut raw = raw / sum;
+            let speed = raw.norm();
+            if !speed.is_finite() {
+                raw = self.velocity;
+            } else if speed > max_speed_mps {
+                raw *= max_speed_mps / speed;
+            }
+            let k = dt_s / (time_constant_s + dt_s);
+            self.velocity += k * (raw - self.velocity);
+        }
+        self.last = Some(com);
+        self.last_on_foot = feet.map(|f| Some(f.com));
+        self.velocity
+    }
+
+    /// Forgets the reference point, keeping the velocity: the next update differentiates from
+    /// there (used when the estimate jumps on purpose: touchdown after flight).
     pub fn rebase(&mut self, com: Vector3<f64>) {
         self.last = Some(com);
+        self.last_on_foot = [None; 2];
     }
 
     /// The filtered velocity, m/s.
@@ -155,6 +221,38 @@ mod tests {
         let (pose, yaw) = blend_torso_poses(&tilt, &[a, b], [1.0, 1.0]);
         assert!((pose.translation.x - 0.05).abs() < 1e-12);
         assert!((yaw.abs() - std::f64::consts::PI).abs() < 1e-9);
+    }
+
+    #[test]
+    fn velocity_on_feet_is_the_com_over_the_planted_feet_and_a_change_of_anchor_is_not_one() {
+        let mut f = VelocityFilter::default();
+        let dt = 0.005;
+        // Foot 0 faces +y (yaw 90°), foot 1 faces +x; the COM moves at 0.1 m/s along world x. Seen
+        // from foot 1 it is 4 mm off where foot 0 puts it (the feet are not quite where planned).
+        let yaw = [std::f64::consts::FRAC_PI_2, 0.0];
+        let feet = [
+            Pose2::new(0.0, 0.05, yaw[0]),
+            Pose2::new(0.0, -0.05, yaw[1]),
+        ];
+        let mut peak = 0.0f64;
+        for i in 0..200 {
+            let x = 0.1 * dt * f64::from(i);
+            let com = [Vector3::new(x, 0.0, 0.2), Vector3::new(x + 0.004, 0.0, 0.2)];
+            // The weight moves from foot 0 to foot 1 in 5 periods half-way through.
+            let w1 = (f64::from(i) - 100.0).clamp(0.0, 5.0) / 5.0;
+            let w = [1.0 - w1, w1];
+            let views = [0, 1].map(|k| FootView {
+                com: com_on_foot(&com[k], &feet[k]),
+                yaw: yaw[k],
+                weight: w[k],
+            });
+            let v = f.update_on_feet(com[0], views, dt, 0.02, 2.0);
+            if i >= 100 {
+                peak = peak.max((v - Vector3::new(0.1, 0.0, 0.0)).norm());
+            }
+        }
+        assert!(peak < 1e-9, "velocity off by {peak} m/s");
+        // The blended position steps by the 4 mm: a plain difference of it would see 0.8 m/s.
     }
 
     #[test]

@@ -52,14 +52,16 @@ mod tests;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::controller::Measurement;
+use crate::controller::{FootPressure, Measurement};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::sensors::{SensorFrame, counts_to_accel, counts_to_gyro, fsr_positions, ticks_to_angle};
 use crate::walking::geometry::Pose2;
 use crate::walking::lipm::GRAVITY;
 
 use attitude::AttitudeFilter;
-use com::{VelocityFilter, blend_torso_poses, ground_pose, world_from_torso_on_foot};
+use com::{
+    FootView, VelocityFilter, blend_torso_poses, com_on_foot, ground_pose, world_from_torso_on_foot,
+};
 use zmp::{ContactHysteresis, FootForces};
 
 /// Longest time step an update integrates, s; a longer `dt` (a stalled loop) counts as this.
@@ -204,6 +206,12 @@ impl Estimate {
         Measurement {
             cp: self.cp,
             zmp: self.zmp,
+            feet: [0, 1].map(|i| {
+                self.foot_cop[i].map(|cop| FootPressure {
+                    cop,
+                    load_n: self.foot_load_n[i],
+                })
+            }),
         }
     }
 
@@ -421,8 +429,17 @@ impl Estimator {
                 // jumps on purpose; differentiate from here on.
                 self.velocity.rebase(com.coords);
             } else {
-                self.velocity.update(
+                let views = [0, 1].map(|i| FootView {
+                    com: com_on_foot(
+                        &(per_foot[i].0 * Point3::from(com_in_torso)).coords,
+                        &self.footholds[i],
+                    ),
+                    yaw: self.footholds[i].yaw,
+                    weight: weights[i],
+                });
+                self.velocity.update_on_feet(
                     com.coords,
+                    views,
                     dt,
                     p.velocity_time_constant_s,
                     p.max_com_speed_mps,

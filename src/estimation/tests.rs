@@ -388,11 +388,13 @@ fn support_exchange_does_not_jump() {
     assert!(largest_step < 1e-3, "largest step {largest_step}");
 }
 
-/// The robot translated at constant velocity (the footholds move): the velocity settles on it
-/// and ξ = x + Tc·ẋ; then in the air the COM carries on at that velocity; at touchdown the
-/// anchored estimate comes back without a velocity spike.
+/// The velocity is the COM's relative to the loaded feet, which the estimator takes as planted:
+/// the whole robot carried along with its footholds (feet sliding, or a foothold the plan moves)
+/// is not a velocity, the position follows the footholds and ξ = x + Tc·ẋ. Then in the air the
+/// COM carries on at its last velocity; at touchdown the anchored estimate comes back without a
+/// velocity spike.
 #[test]
-fn cp_of_a_moving_com_and_flight() {
+fn cp_of_a_carried_robot_and_flight() {
     let truth = standing(2.0 * DEG, 3.0 * DEG);
     let v = Vector3::new(0.12, -0.05, 0.0);
     let half = [0.5 * weight(); 2];
@@ -406,15 +408,17 @@ fn cp_of_a_moving_com_and_flight() {
     let e = *est.estimate();
     let moved = truth.shifted(v * t);
     assert!(
-        (Vector3::from(e.com_velocity) - v).norm() < 1e-6,
+        Vector3::from(e.com_velocity).norm() < 1e-9,
         "{:?}",
         e.com_velocity
     );
+    assert!(err3(e.com, moved.com) < 1.5e-3);
     for k in 0..2 {
         assert!((e.cp[k] - (e.com[k] + TC * e.com_velocity[k])).abs() < 1e-12);
-        let true_cp = moved.com[k] + TC * v[k];
-        assert!((e.cp[k] - true_cp).abs() < 1.5e-3);
     }
+    // (A COM moving over planted feet is differentiated by `com::VelocityFilter::update_on_feet`,
+    // tested there.)
+    let v = Vector3::from(e.com_velocity);
 
     // Lift off: nothing loaded.
     let air = frame(&truth, [0.0; 2], [[0.0; 2]; 2]);

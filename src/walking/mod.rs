@@ -11,8 +11,10 @@
 //! | [`walker`] | §3.7 | phases, nominal trajectory, footsteps, start and stop |
 //! | [`reference_cp`] | §3.8 | reference CP |
 //! | [`cp_control`] | §3.9 | CP tracking, ZMP controller |
+//! | [`ankle_damping`] | §3.9 (extension) | foot CoP control by tilting the support sole |
 //! | [`swing`] | §3.10 | re-plannable swing foot |
 
+pub mod ankle_damping;
 pub mod command;
 pub mod cp_control;
 pub mod desired_state;

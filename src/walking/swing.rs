@@ -6,7 +6,17 @@
 //! A quintic is fixed by its six boundary conditions, so re-planning from a point on the previous
 //! quintic towards the same target at the same time reproduces it exactly: nothing changes unless
 //! the target or T does. Height: a quintic up to the lift height at the middle of the swing
-//! (zero vertical velocity and acceleration there), then one down to the ground at landing.
+//! (zero vertical velocity and acceleration there), then one down to the ground at landing,
+//! arriving with a downward speed (config `gait.landing_speed`; 0 is a landing at rest).
+//!
+//! Why not land at rest: a quintic that ends at rest spends its last ~40 ms within 2 mm of the
+//! ground (it approaches as (T − t)³). A real swing leg is a few millimetres off its trajectory
+//! (servo lag and compliance, a torso a few degrees off), so a foot planned to land at rest
+//! touches down 40–75 ms early, on its heel or edge, and for the rest of the single support the
+//! ZMP is shared with it and leaves the support foot's region. Measured in the simulator on
+//! scenario 1: landing at rest, the measured ZMP is in the region in 85 % of single support;
+//! at 0.5 m/s, 95 % (README "Simulator"). The ROBOTIS gait's sine height profile lands at
+//! π·h/T_swing ≈ 0.24 m/s for the same lift.
 
 use super::geometry::Pose2;
 
@@ -59,6 +69,15 @@ impl Quintic {
 /// Shortest remaining time a quintic is planned over, s (avoids dividing by ~0 at landing).
 const MIN_PLAN_TIME_S: f64 = 1e-4;
 
+/// The shape of the swing height: lift at mid-swing and the downward speed at landing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SwingShape {
+    /// Height at mid-swing, m.
+    pub lift_m: f64,
+    /// Downward speed at landing, m/s (≥ 0).
+    pub landing_speed_mps: f64,
+}
+
 /// The swing foot's state in the world frame: x, y, z (m) and yaw (rad), each with its rates.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SwingFoot {
@@ -88,15 +107,15 @@ impl SwingFoot {
     }
 
     /// Advances the foot by `dt_s` towards `target` (world), to land `remaining_s` from now, after
-    /// `elapsed_s` of swing; `lift_m` is the height at mid-swing. If `remaining_s <= dt_s` the foot
-    /// lands on the target exactly.
+    /// `elapsed_s` of swing, with the height `shape`. If `remaining_s <= dt_s` the foot lands on
+    /// the target exactly.
     pub fn advance(
         &mut self,
         target: Pose2,
         elapsed_s: f64,
         remaining_s: f64,
         dt_s: f64,
-        lift_m: f64,
+        shape: &SwingShape,
     ) {
         if remaining_s <= dt_s {
             *self = Self::at_rest(target);
@@ -108,25 +127,30 @@ impl SwingFoot {
         self.y = Quintic::new(self.y, goal(target.y), tr).at(dt_s);
         let yaw_goal = self.yaw.p + super::geometry::wrap_angle(target.yaw - self.yaw.p);
         self.yaw = Quintic::new(self.yaw, goal(yaw_goal), tr).at(dt_s);
-        self.z = height_after(self.z, elapsed_s, remaining_s, dt_s, lift_m);
+        self.z = height_after(self.z, elapsed_s, remaining_s, dt_s, shape);
     }
 }
 
-/// The height `dt_s` later: rise to `lift_m` at mid-swing, then descend to 0 at landing.
+/// The height `dt_s` later: rise to the lift at mid-swing, then descend to 0 at landing, at the
+/// landing speed.
 fn height_after(
     z: Kinematic,
     elapsed_s: f64,
     remaining_s: f64,
     dt_s: f64,
-    lift_m: f64,
+    shape: &SwingShape,
 ) -> Kinematic {
     let to_apex = 0.5 * (elapsed_s + remaining_s) - elapsed_s;
     let apex = Kinematic {
-        p: lift_m,
+        p: shape.lift_m,
         v: 0.0,
         a: 0.0,
     };
-    let ground = Kinematic::default();
+    let ground = Kinematic {
+        p: 0.0,
+        v: -shape.landing_speed_mps,
+        a: 0.0,
+    };
     if to_apex > dt_s {
         Quintic::new(z, apex, to_apex).at(dt_s)
     } else if to_apex > 0.0 {
@@ -140,6 +164,11 @@ fn height_after(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const SHAPE: SwingShape = SwingShape {
+        lift_m: 0.03,
+        landing_speed_mps: 0.5,
+    };
 
     #[test]
     fn quintic_meets_boundary_conditions() {
@@ -170,7 +199,7 @@ mod tests {
         let start = foot;
         let mut t = 0.0;
         for _ in 0..20 {
-            foot.advance(target, t, total - t, dt, 0.03);
+            foot.advance(target, t, total - t, dt, &SHAPE);
             t += dt;
         }
         let direct = Quintic::new(

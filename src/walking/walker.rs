@@ -27,7 +27,7 @@ use super::lipm::{AxisState, Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, solve_step_function};
 use super::polygon::ConvexPolygon;
 use super::reference_cp::{CubicReference, ExponentialReference, ReferenceMode, modifiable_zmp};
-use super::swing::SwingFoot;
+use super::swing::{SwingFoot, SwingShape};
 use crate::Side;
 
 /// Margin inside the feet's hull that the start and stop ZMP must keep, m.
@@ -53,8 +53,8 @@ pub struct WalkerParams {
     pub reference: ReferenceMode,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
-    /// Swing foot height at mid-swing, m.
-    pub lift_height_m: f64,
+    /// Swing foot height at mid-swing and speed at landing.
+    pub swing: SwingShape,
 }
 
 impl WalkerParams {
@@ -569,7 +569,7 @@ impl Walker {
             let target = self.landing_target(swing);
             let (elapsed, remaining) = (self.phase_elapsed_s(), self.phase_remaining_s());
             self.swing_foot
-                .advance(target, elapsed, remaining, h, self.params.lift_height_m);
+                .advance(target, elapsed, remaining, h, &self.params.swing);
         }
         let t = self.phase_elapsed_s() + h;
         self.set_phase_elapsed(t);
