@@ -112,9 +112,19 @@ struct RunArgs {
     /// Multiply every link's mass by this (simulator; robustness studies).
     #[arg(long)]
     mass_scale: Option<f64>,
+    /// Physics of the simulator: `accurate` (1 ms steps, 2 solver iterations, about 3.7× real
+    /// time headless) or `fast` (5 ms, 3 iterations, about 13×, slightly worse tracking).
+    #[arg(long, value_enum, default_value = "accurate")]
+    physics: PhysicsKind,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PhysicsKind {
+    Accurate,
+    Fast,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -249,6 +259,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "bisection_iterations": bench.bisection_iterations,
                     "sim_rtf": sim.sim_rtf,
                     "sim_rtf_recording": sim.sim_rtf_recording,
+                    "sim_rtf_fast": sim.sim_rtf_fast,
                     "physics_dt": sim.physics_dt,
                     "solver_iterations": sim.solver_iterations,
                     "loop_period_us": live.loop_period_us,
@@ -275,11 +286,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 println!(
                     "simulator, scenario 1 headless: {:.1}× real time, {:.1}× while recording \
-                     (physics {} ms, {} solver iterations)",
+                     (physics {} ms, {} solver iterations); {:.1}× with --physics fast",
                     sim.sim_rtf,
                     sim.sim_rtf_recording,
                     sim.physics_dt * 1e3,
-                    sim.solver_iterations
+                    sim.solver_iterations,
+                    sim.sim_rtf_fast
                 );
                 let l = &live.loop_period_us;
                 println!(
@@ -335,7 +347,10 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             args.port
         );
     }
-    let defaults = capwalk::backend::sim::SimParams::default();
+    let defaults = match args.physics {
+        PhysicsKind::Accurate => capwalk::backend::sim::SimParams::default(),
+        PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
+    };
     let sim = capwalk::backend::sim::SimParams {
         friction: args.friction.unwrap_or(defaults.friction),
         mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),

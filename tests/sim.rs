@@ -171,6 +171,33 @@ fn run(
     capwalk::app::run::run_sim(&config, scenario, &options).unwrap()
 }
 
+/// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
+/// with every landing within 1 cm; its tracking is a little worse (README "Simulator").
+#[test]
+fn the_fast_physics_preset_walks_scenario_1() {
+    let config = Config::default_config().unwrap();
+    let options = capwalk::app::run::RunOptions {
+        stabilizer: capwalk::controller::Stabilizer::Cp,
+        reference: config.gait.reference,
+        sim: SimParams::fast(),
+        save: None,
+        use_truth: false,
+    };
+    let s = capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
+    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    assert_landings_within_1_cm(&s);
+    assert!(
+        s.cp_error_rms_m < 0.0125,
+        "CP error RMS {}",
+        s.cp_error_rms_m
+    );
+    assert!(
+        s.zmp_in_region_share > 0.9,
+        "ZMP in region {}",
+        s.zmp_in_region_share
+    );
+}
+
 /// Stepping in place, standing again after `steps`, with one push at `trigger` (TOML lines).
 fn stepping_in_place_with_a_push(
     trigger: &str,
@@ -426,18 +453,32 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
         Some(rrd.clone()),
     );
     assert!(s.recording_error.is_none(), "{:?}", s.recording_error);
-    // Regression bounds, not the targets (README "Simulator"): what the CP controller
-    // reaches today on scenario 1, with margin.
     assert!(s.fall.is_none(), "fell: {:?}", s.fall);
     assert!(s.finished && s.steps >= 14);
-    assert!(s.cp_error_rms_m < 0.03, "CP error RMS {}", s.cp_error_rms_m);
+    // Regression bounds for the targets that are not met yet (README "Simulator": CP RMS
+    // 10.9 mm against < 10; a support-foot FSR at 0 in 9 single-support ticks, all in the first
+    // 10 ms of single support, against none): what the CP controller reaches today, with margin.
     assert!(
-        s.zmp_in_region_share > 0.5,
+        s.cp_error_rms_m < 0.0125,
+        "CP error RMS {}",
+        s.cp_error_rms_m
+    );
+    assert!(
+        s.support_unloaded_ticks <= 20,
+        "support foot FSR at 0 in {} of {} single-support ticks",
+        s.support_unloaded_ticks,
+        s.single_support_ticks
+    );
+    // The targets that hold today: CP error max below 3 cm; the measured ZMP in the
+    // allowable region in at least 95 % of single-support ticks; every foot lands within 1 cm of
+    // where the plan put it (relative to the support foot); the COM estimate within 1 cm RMS of
+    // the truth.
+    assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);
+    assert!(
+        s.zmp_in_region_share >= 0.95,
         "ZMP in region {}",
         s.zmp_in_region_share
     );
-    // The targets that hold today: every foot lands within 1 cm of where the plan put it
-    // (relative to the support foot), and the COM estimate is within 1 cm RMS of the truth.
     assert_eq!(s.landings.len(), 14);
     assert_landings_within_1_cm(&s);
     assert!(

@@ -65,6 +65,8 @@ pub struct SimBench {
     pub sim_rtf: f64,
     /// The same while recording to an `.rrd` file.
     pub sim_rtf_recording: f64,
+    /// Headless with the fast physics preset ([`crate::backend::sim::SimParams::fast`]).
+    pub sim_rtf_fast: f64,
     /// Physics step, s, and solver iterations.
     pub physics_dt: f64,
     pub solver_iterations: usize,
@@ -100,9 +102,15 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
     options.save = Some(path.clone());
     let sim_rtf_recording = rtf(&options);
     let _ = std::fs::remove_file(&path);
+    let sim_rtf_fast = rtf(&super::run::RunOptions {
+        sim: crate::backend::sim::SimParams::fast(),
+        save: None,
+        ..options.clone()
+    })?;
     Ok(SimBench {
         sim_rtf,
         sim_rtf_recording: sim_rtf_recording?,
+        sim_rtf_fast,
         physics_dt: sim.physics_dt,
         solver_iterations: sim.solver_iterations,
     })
