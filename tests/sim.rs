@@ -493,6 +493,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
         .iter()
         .copied()
         .chain(["world/com/true", "events"])
+        .chain(capwalk::viz::paths::SOLE_TILT)
         .chain(links.iter().map(String::as_str))
     {
         assert!(r.timed.contains(p), "{p} has no data on sim_time");

@@ -151,8 +151,8 @@ fn log_links(c: &mut Columns, ids: &[ColumnId], t: f64, tick: i64, links: &[Isom
 struct Ids {
     /// In [`POINT_PATHS`] order (the last one is the true COM).
     points: [ColumnId; 10],
-    /// In [`SCALAR_PATHS`] order (the last one is the phase).
-    scalars: [ColumnId; 17],
+    /// In [`SCALAR_PATHS`] order.
+    scalars: [ColumnId; 21],
     command: [ColumnId; 10],
     loop_period: ColumnId,
     bus: [ColumnId; 7],
@@ -251,7 +251,7 @@ const POINT_PATHS: [&str; 10] = [
 ];
 
 /// The scalars of a tick, in [`Ids::scalars`] order.
-const SCALAR_PATHS: [&str; 17] = [
+const SCALAR_PATHS: [&str; 21] = [
     paths::CP_X_REFERENCE,
     paths::CP_X_MEASURED,
     paths::CP_Y_REFERENCE,
@@ -269,6 +269,10 @@ const SCALAR_PATHS: [&str; 17] = [
     paths::TORSO_HEIGHT,
     paths::TORSO_TILT,
     paths::PHASE,
+    paths::SOLE_TILT[0],
+    paths::SOLE_TILT[1],
+    paths::SOLE_TILT[2],
+    paths::SOLE_TILT[3],
 ];
 
 const TOP_PATHS: [&str; 5] = [
@@ -642,6 +646,10 @@ impl Recorder {
         }
         c.scalar(s[14], t, tick, est.torso_height_m);
         c.scalar(s[15], t, tick, est.torso_tilt_rad);
+        for (i, tilt) in out.sole_tilt.iter().enumerate() {
+            c.scalar(s[17 + 2 * i], t, tick, tilt.roll);
+            c.scalar(s[18 + 2 * i], t, tick, tilt.pitch);
+        }
         let shown = &mut self.shown;
         if let Some(plan) = out.plan {
             let values = [plan.p, plan.q, plan.duration_s, plan.switch_s];

@@ -10,6 +10,8 @@
 //! - [`PHASE`] — the walking phase as a number ([`phase_code`]), so that a recording alone tells
 //!   single support from double support (`inspect` needs it);
 //! - [`LOOP_PERIOD`] — the measured period of the real-time loop, ms (live runs only);
+//! - [`SOLE_TILT`] — the ankle damping's tilt of each commanded sole
+//!   (`plots/ankle/{left,right}/{roll,pitch}`, rad; `src/walking/ankle_damping.rs`);
 //! - [`BUS`] — the real robot's bus, each tick (`run --backend robot` only): `plots/bus/bytes`
 //!   (bytes written and read this tick), `plots/bus/tick_us` (the tick's exchanges, µs), and the
 //!   counts since connect `plots/bus/timeouts`, `…/checksum_errors`, `…/error_reports` (status
@@ -73,6 +75,14 @@ pub const TORSO_HEIGHT: &str = "plots/robot/torso_height";
 pub const TORSO_TILT: &str = "plots/robot/torso_tilt";
 /// Extension: [`phase_code`] of each tick.
 pub const PHASE: &str = "plots/robot/phase";
+/// Extension: the ankle damping's tilt of each commanded sole, rad: left roll, left pitch, right
+/// roll, right pitch.
+pub const SOLE_TILT: [&str; 4] = [
+    "plots/ankle/left/roll",
+    "plots/ankle/left/pitch",
+    "plots/ankle/right/roll",
+    "plots/ankle/right/pitch",
+];
 /// Extension: real-time loop period, ms.
 pub const LOOP_PERIOD: &str = "plots/loop/period_ms";
 pub const EVENTS: &str = "events";
