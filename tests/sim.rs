@@ -172,30 +172,39 @@ fn run(
 }
 
 /// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
-/// with every landing within 1 cm; its tracking is a little worse (README "Simulator").
+/// with every landing within 1 cm; its tracking is a little worse (README "Simulator"). With
+/// `--use-truth` too: the truth is fed in the plan's frame (the robot drifts ~8 cm in the world
+/// over the walk), so the controller tracks as well as on its estimate.
 #[test]
-fn the_fast_physics_preset_walks_scenario_1() {
+fn the_fast_physics_preset_walks_scenario_1_on_the_estimate_and_on_the_truth() {
     let config = Config::default_config().unwrap();
-    let options = capwalk::app::run::RunOptions {
-        stabilizer: capwalk::controller::Stabilizer::Cp,
-        reference: config.gait.reference,
-        sim: SimParams::fast(),
-        save: None,
-        use_truth: false,
-    };
-    let s = capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
-    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
-    assert_landings_within_1_cm(&s);
-    assert!(
-        s.cp_error_rms_m < 0.0125,
-        "CP error RMS {}",
-        s.cp_error_rms_m
-    );
-    assert!(
-        s.zmp_in_region_share > 0.9,
-        "ZMP in region {}",
-        s.zmp_in_region_share
-    );
+    for use_truth in [false, true] {
+        let options = capwalk::app::run::RunOptions {
+            stabilizer: capwalk::controller::Stabilizer::Cp,
+            reference: config.gait.reference,
+            sim: SimParams::fast(),
+            save: None,
+            use_truth,
+        };
+        let s =
+            capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
+        assert!(
+            s.fall.is_none() && s.finished,
+            "{use_truth}: fell: {:?}",
+            s.fall
+        );
+        assert_landings_within_1_cm(&s);
+        assert!(
+            s.cp_error_rms_m < 0.0125,
+            "{use_truth}: CP error RMS {}",
+            s.cp_error_rms_m
+        );
+        assert!(
+            s.zmp_in_region_share > 0.9,
+            "{use_truth}: ZMP in region {}",
+            s.zmp_in_region_share
+        );
+    }
 }
 
 /// Stepping in place, standing again after `steps`, with one push at `trigger` (TOML lines).

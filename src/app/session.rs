@@ -244,7 +244,10 @@ impl Session {
                     .update(&frame, &planned_feet(self.controller.output()), dt);
             let t = t_now + self.held_ticks as f64 * dt;
             let tick = self.controller.output().tick + self.held_ticks;
-            let truth = self.backend.truth();
+            let truth = self
+                .backend
+                .truth()
+                .map(|t| truth_in_plan(&t, &self.estimate));
             robot_poses(
                 &self.model,
                 truth.as_ref(),
@@ -260,10 +263,10 @@ impl Session {
                 bus: self.backend.bus_stats(),
                 loop_period_s,
             });
-            return Ok(self.fallen(t).map(End::Fell));
+            return Ok(self.fallen(t, truth.as_ref()).map(End::Fell));
         }
         let estimate = self.estimate;
-        let truth = self.backend.truth();
+        let truth = self.backend.truth().map(|t| truth_in_plan(&t, &estimate));
         let measurement = match (&truth, self.use_truth) {
             (Some(truth), true) => true_measurement(truth, self.controller.lipm().tc(), &estimate),
             _ => estimate.measurement(),
@@ -274,7 +277,10 @@ impl Session {
         self.backend.step(&out.joints)?;
         let frame = self.backend.sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
-        let truth_after = self.backend.truth();
+        let raw_truth_after = self.backend.truth();
+        let truth_after = raw_truth_after
+            .as_ref()
+            .map(|t| truth_in_plan(t, &self.estimate));
         // What is measured at t + ΔT, the time of this output: what the recording shows and the
         // statistics use (and what the controller's next tick will get).
         let measured = match (&truth_after, self.use_truth) {
@@ -308,18 +314,10 @@ impl Session {
             stats.cp_max = stats.cp_max.max(e.norm());
             stats.cp_n += 1;
             // The estimate is anchored on the planned feet, the truth stands on the real ones:
-            // compare the COM relative to the more loaded foot in each.
+            // `truth_in_plan` compares the COM relative to the more loaded foot in each.
             if let Some(truth) = &truth {
-                let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
-                    Side::Left
-                } else {
-                    Side::Right
-                };
-                let est = estimate.feet[side.index()]
-                    .inverse_transform_point([estimate.com[0], estimate.com[1]]);
-                let real = ground_pose(&truth.soles[side.index()])
-                    .inverse_transform_point([truth.com[0], truth.com[1]]);
-                stats.com_sq += (est[0] - real[0]).powi(2) + (est[1] - real[1]).powi(2);
+                stats.com_sq += (estimate.com[0] - truth.com[0]).powi(2)
+                    + (estimate.com[1] - truth.com[1]).powi(2);
                 stats.com_n += 1;
             }
         }
@@ -344,7 +342,7 @@ impl Session {
             }
         }
         // A landing is judged once the foot has settled: at the end of the next double support.
-        if let Some(truth_after) = &truth_after
+        if let Some(truth_after) = &raw_truth_after
             && (out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing)
         {
             for (step, foot, planned, planned_support) in self.pending.drain(..) {
@@ -379,20 +377,39 @@ impl Session {
         });
         let out_t = out.t_s;
         let done = input.observe(self.controller.output());
-        if let Some(reason) = self.fallen(out_t) {
+        if let Some(reason) = self.fallen(out_t, raw_truth_after.as_ref()) {
             return Ok(Some(End::Fell(reason)));
         }
         Ok(done.then_some(End::Finished))
     }
 
-    /// The fall check on the estimate; records the fall.
-    fn fallen(&mut self, t_s: f64) -> Option<String> {
+    /// The fall check on the estimate (what the real robot has) and, on the simulator, on the
+    /// truth too (an estimate that has lost track must not hide a fall); records the fall.
+    fn fallen(&mut self, t_s: f64, truth: Option<&GroundTruth>) -> Option<String> {
         let est = &self.estimate;
         let height = self.config.posture.torso_height;
+        let true_tilt_height = truth.map(|t| {
+            let z = t.world_from_torso.rotation * nalgebra::Vector3::z();
+            (
+                z.z.clamp(-1.0, 1.0).acos(),
+                t.world_from_torso.translation.z,
+            )
+        });
         let reason = if est.torso_tilt_rad > FALL_TILT_RAD {
             format!("torso tilted {:.0}°", est.torso_tilt_rad.to_degrees())
         } else if est.torso_height_m < FALL_HEIGHT_SHARE * height {
             format!("torso down to {:.2} m", est.torso_height_m)
+        } else if let Some((tilt, h)) = true_tilt_height
+            && (tilt > FALL_TILT_RAD || h < FALL_HEIGHT_SHARE * height)
+        {
+            format!(
+                "torso tilted {:.0}° and {:.2} m high (simulator truth; the estimate says {:.0}°, \
+                 {:.2} m)",
+                tilt.to_degrees(),
+                h,
+                est.torso_tilt_rad.to_degrees(),
+                est.torso_height_m
+            )
         } else {
             return None;
         };
@@ -510,8 +527,40 @@ fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
     out.feet.map(|(pose, _)| pose)
 }
 
+/// The simulator's truth in the controller's frame. The controller, the estimate and everything
+/// the viewer shows of the plan live in the plan's frame; the simulated robot slides and yaws a
+/// few centimetres over a walk (README "Simulator": the world drift), so its world coordinates
+/// are not the plan's. The more loaded foot (by the estimate) is where the plan has it: the truth
+/// is moved (x, y, yaw) so that this foot's real ground pose lands on its planned one. The drawn
+/// robot then stands on its footprints; at a support exchange it shifts by the landing error
+/// (≤ 6 mm). Landing errors and the world drift are measured on the raw truth.
+fn truth_in_plan(truth: &GroundTruth, estimate: &Estimate) -> GroundTruth {
+    let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
+        Side::Left
+    } else {
+        Side::Right
+    };
+    let pose3 = |p: Pose2| {
+        nalgebra::Isometry3::new(
+            nalgebra::Vector3::new(p.x, p.y, 0.0),
+            nalgebra::Vector3::new(0.0, 0.0, p.yaw),
+        )
+    };
+    let real = ground_pose(&truth.soles[side.index()]);
+    let plan_from_world = pose3(estimate.feet[side.index()]) * pose3(real).inverse();
+    let com = plan_from_world * nalgebra::Point3::from(truth.com);
+    let shift = estimate.feet[side.index()].compose(&real.inverse());
+    GroundTruth {
+        com: com.coords.into(),
+        world_from_torso: plan_from_world * truth.world_from_torso,
+        zmp: truth.zmp.map(|z| shift.transform_point(z)),
+        soles: truth.soles.map(|s| plan_from_world * s),
+        ..*truth
+    }
+}
+
 /// The simulator's true CP (COM from truth, velocity from the estimate's filter, as truth has no
-/// filtered velocity) and true ZMP.
+/// filtered velocity) and true ZMP, `truth` in the plan's frame ([`truth_in_plan`]).
 fn true_measurement(truth: &GroundTruth, tc: f64, estimate: &Estimate) -> Measurement {
     let v = estimate.com_velocity;
     Measurement {
