@@ -338,7 +338,12 @@ impl Controller {
         let finite = measurement.cp.iter().all(|v| v.is_finite())
             && measurement
                 .zmp
-                .is_none_or(|z| z.iter().all(|v| v.is_finite()));
+                .is_none_or(|z| z.iter().all(|v| v.is_finite()))
+            && measurement
+                .feet
+                .iter()
+                .flatten()
+                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite());
         if !finite && !self.measurement_rejected {
             events.push(WalkEvent::MeasurementRejected {
                 t_s: self.walker.time_s(),

@@ -465,7 +465,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     assert!(s.fall.is_none(), "fell: {:?}", s.fall);
     assert!(s.finished && s.steps >= 14);
     // Regression bounds for the targets that are not met yet (README "Simulator": CP RMS
-    // 10.9 mm against < 10; a support-foot FSR at 0 in 9 single-support ticks, all in the first
+    // 10.9 mm against < 10; a support-foot FSR at 0 in 11 single-support ticks, all in the first
     // 10 ms of single support, against none): what the CP controller reaches today, with margin.
     assert!(
         s.cp_error_rms_m < 0.0125,

@@ -760,6 +760,35 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         assert!(out.joints.0.iter().all(|v| v.is_finite()));
     }
     assert_eq!(rejected, 1);
+    // A finite CP and ZMP with a non-finite foot CoP is rejected too (a new spell: one event),
+    // and the sole targets stay finite.
+    let good = controller.ideal_measurement();
+    controller.tick(&walk, &good);
+    let bad_foot = capwalk::controller::Measurement {
+        feet: [
+            Some(capwalk::controller::FootPressure {
+                cop: [f64::NAN, 0.0],
+                load_n: 28.0,
+            }),
+            Some(capwalk::controller::FootPressure {
+                cop: [0.0, 0.0],
+                load_n: f64::INFINITY,
+            }),
+        ],
+        ..good
+    };
+    let mut rejected = 0;
+    for _ in 0..10 {
+        let out = controller.tick(&walk, &bad_foot);
+        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
+        assert!(out.joints.0.iter().all(|v| v.is_finite()));
+        assert!(
+            out.sole_tilt
+                .iter()
+                .all(|t| t.roll.is_finite() && t.pitch.is_finite())
+        );
+    }
+    assert_eq!(rejected, 1);
     // A bad command: reported once; a stop sent with it still stops.
     let mut bad = config.initial_command();
     bad.timing.single_support[0] = f64::NAN;

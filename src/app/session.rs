@@ -314,7 +314,7 @@ impl Session {
             stats.cp_max = stats.cp_max.max(e.norm());
             stats.cp_n += 1;
             // The estimate is anchored on the planned feet, the truth stands on the real ones:
-            // `truth_in_plan` compares the COM relative to the more loaded foot in each.
+            // `truth_in_plan` compares the COM relative to the loaded feet in each.
             if let Some(truth) = &truth {
                 stats.com_sq += (estimate.com[0] - truth.com[0]).powi(2)
                     + (estimate.com[1] - truth.com[1]).powi(2);
@@ -530,26 +530,34 @@ fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
 /// The simulator's truth in the controller's frame. The controller, the estimate and everything
 /// the viewer shows of the plan live in the plan's frame; the simulated robot slides and yaws a
 /// few centimetres over a walk (README "Simulator": the world drift), so its world coordinates
-/// are not the plan's. The more loaded foot (by the estimate) is where the plan has it: the truth
-/// is moved (x, y, yaw) so that this foot's real ground pose lands on its planned one. The drawn
-/// robot then stands on its footprints; at a support exchange it shifts by the landing error
-/// (≤ 6 mm). Landing errors and the world drift are measured on the raw truth.
+/// are not the plan's. A loaded foot is where the plan has it: the truth is moved (x, y, yaw) so
+/// that the loaded feet's real ground poses land on their planned ones, blended by the estimate's
+/// anchor weights (as the estimate blends its anchors; by the larger load in the air). The drawn
+/// robot then stands on its footprints; over a support exchange it shifts smoothly by the
+/// landing error (≤ 6 mm). Landing errors and the world drift are measured on the raw truth.
 fn truth_in_plan(truth: &GroundTruth, estimate: &Estimate) -> GroundTruth {
-    let side = if estimate.foot_load_n[0] >= estimate.foot_load_n[1] {
-        Side::Left
+    // Per foot: the plan-from-world shift that puts its real ground pose on its planned one.
+    let per_foot = Side::BOTH
+        .map(|s| estimate.feet[s.index()].compose(&ground_pose(&truth.soles[s.index()]).inverse()));
+    let w = estimate.anchor_weight;
+    let w1 = if w[0] + w[1] > 0.0 {
+        w[1] / (w[0] + w[1])
+    } else if estimate.foot_load_n[1] > estimate.foot_load_n[0] {
+        1.0
     } else {
-        Side::Right
+        0.0
     };
-    let pose3 = |p: Pose2| {
-        nalgebra::Isometry3::new(
-            nalgebra::Vector3::new(p.x, p.y, 0.0),
-            nalgebra::Vector3::new(0.0, 0.0, p.yaw),
-        )
-    };
-    let real = ground_pose(&truth.soles[side.index()]);
-    let plan_from_world = pose3(estimate.feet[side.index()]) * pose3(real).inverse();
+    let (a, b) = (per_foot[0], per_foot[1]);
+    let shift = Pose2::new(
+        a.x + w1 * (b.x - a.x),
+        a.y + w1 * (b.y - a.y),
+        a.yaw + w1 * crate::walking::geometry::wrap_angle(b.yaw - a.yaw),
+    );
+    let plan_from_world = nalgebra::Isometry3::new(
+        nalgebra::Vector3::new(shift.x, shift.y, 0.0),
+        nalgebra::Vector3::new(0.0, 0.0, shift.yaw),
+    );
     let com = plan_from_world * nalgebra::Point3::from(truth.com);
-    let shift = estimate.feet[side.index()].compose(&real.inverse());
     GroundTruth {
         com: com.coords.into(),
         world_from_torso: plan_from_world * truth.world_from_torso,
@@ -560,7 +568,9 @@ fn truth_in_plan(truth: &GroundTruth, estimate: &Estimate) -> GroundTruth {
 }
 
 /// The simulator's true CP (COM from truth, velocity from the estimate's filter, as truth has no
-/// filtered velocity) and true ZMP, `truth` in the plan's frame ([`truth_in_plan`]).
+/// filtered velocity) and true ZMP, `truth` in the plan's frame ([`truth_in_plan`]). The ankle
+/// damping still gets the feet's CoPs from the FSRs (the simulated FSRs report each foot's true
+/// CoP within the FSR rectangle).
 fn true_measurement(truth: &GroundTruth, tc: f64, estimate: &Estimate) -> Measurement {
     let v = estimate.com_velocity;
     Measurement {

@@ -123,9 +123,9 @@ pub fn stiffness_of_p_gain(p: u8, max_torque: f64) -> f64 {
 impl SimParams {
     /// The fast physics preset (`--physics fast`): one 5 ms step per control period with 3
     /// solver iterations, instead of five 1 ms steps with 2. Measured on scenario 1 (release,
-    /// README "Simulator"): 13× real time instead of 3.7×, CP tracking 11.3 / 29.8 mm instead of
-    /// 10.9 / 29.0 mm, the ZMP in the region 94 % of single support instead of 95 %, landing
-    /// errors ≤ 6.1 mm instead of 5.6 mm.
+    /// README "Simulator"): 13× real time instead of 3.7×, CP tracking 11.2 / 29.9 mm instead of
+    /// 10.9 / 29.6 mm, the ZMP in the region 94 % of single support instead of 95 %, landing
+    /// errors ≤ 6.1 mm instead of 5.7 mm.
     #[must_use]
     pub fn fast() -> Self {
         Self {

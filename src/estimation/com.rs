@@ -12,7 +12,10 @@
 //! disagree (the foot not flat, or the tilt estimate off) the sole origin is still pinned to the
 //! foothold and the sole is not quite flat.
 //!
-//! **Velocity.** Finite difference of the COM estimate, through a first-order low-pass
+//! **Velocity.** The COM seen from each loaded foot (in that foot's ground frame) is differenced,
+//! the per-foot velocities are turned back into the world and blended by the anchor weights
+//! ([`VelocityFilter::update_on_feet`]: a shift of the weights between two anchors that disagree
+//! by a few mm moves the blended COM but is no velocity), then low-passed,
 //! `v ← v + k·(v_raw − v)`, `k = dt/(τ + dt)`. A constant velocity is tracked without error once
 //! settled (time constant τ); a COM accelerating at `a` is seen late by about `τ + dt/2` (the
 //! filter plus the half period of the difference), i.e. a velocity error `a·(τ + dt/2)` and a CP
@@ -70,11 +73,12 @@ pub fn ground_pose(world_from_frame: &Isometry3<f64>) -> Pose2 {
     Pose2::new(t.x, t.y, x.y.atan2(x.x))
 }
 
-/// The COM velocity: low-passed finite difference of the COM estimate.
+/// The COM velocity: low-passed finite difference of the COM seen from the loaded feet.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VelocityFilter {
-    last: Option<Vector3<f64>>,
-    /// The COM seen from each foot at the last update, in that foot's ground frame.
+    /// The COM seen from each loaded foot at the last update, in that foot's ground frame (`None`
+    /// for a foot that was not loaded: its first loaded period is not differenced against its
+    /// view from the air).
     last_on_foot: [Option<Vector3<f64>>; 2],
     velocity: Vector3<f64>,
 }
@@ -100,42 +104,15 @@ pub fn com_on_foot(com: &Vector3<f64>, foothold: &Pose2) -> Vector3<f64> {
 }
 
 impl VelocityFilter {
-    /// Feeds the COM estimate `com` after `dt_s` (≥ 0) and returns the filtered velocity. The raw
-    /// difference is bounded to `max_speed_mps` (a jump of the anchor is not a velocity);
-    /// `dt_s = 0` only replaces the reference point.
-    pub fn update(
-        &mut self,
-        com: Vector3<f64>,
-        dt_s: f64,
-        time_constant_s: f64,
-        max_speed_mps: f64,
-    ) -> Vector3<f64> {
-        if let Some(last) = self.last
-            && dt_s > 0.0
-        {
-            let mut raw = (com - last) / dt_s;
-            let speed = raw.norm();
-            if !speed.is_finite() {
-                raw = self.velocity;
-            } else if speed > max_speed_mps {
-                raw *= max_speed_mps / speed;
-            }
-            let k = dt_s / (time_constant_s + dt_s);
-            self.velocity += k * (raw - self.velocity);
-        }
-        self.last = Some(com);
-        self.velocity
-    }
-
     /// Feeds the COM seen from each foot (`feet[i]`, see [`FootView`]) and returns the filtered
     /// velocity. Each foot's COM is differenced in that foot's own frame and the world velocities
     /// are blended by the weights: when the weights shift from one foot to the other and the two
     /// anchors disagree by a few millimetres (the real feet are not exactly where the plan put
-    /// them), the blended position `com` steps but no velocity appears. The raw velocity is
-    /// bounded like [`VelocityFilter::update`]'s.
+    /// them), the blended position steps but no velocity appears. The raw velocity is
+    /// bounded to `max_speed_mps` (a jump of an anchor is not a velocity); `dt_s = 0` only
+    /// replaces the reference points.
     pub fn update_on_feet(
         &mut self,
-        com: Vector3<f64>,
         feet: [FootView; 2],
         dt_s: f64,
         time_constant_s: f64,
@@ -166,15 +143,13 @@ impl VelocityFilter {
             let k = dt_s / (time_constant_s + dt_s);
             self.velocity += k * (raw - self.velocity);
         }
-        self.last = Some(com);
-        self.last_on_foot = feet.map(|f| Some(f.com));
+        self.last_on_foot = feet.map(|f| (f.weight > 0.0).then_some(f.com));
         self.velocity
     }
 
-    /// Forgets the reference point, keeping the velocity: the next update differentiates from
+    /// Forgets the reference points, keeping the velocity: the next update differentiates from
     /// there (used when the estimate jumps on purpose: touchdown after flight).
-    pub fn rebase(&mut self, com: Vector3<f64>) {
-        self.last = Some(com);
+    pub fn rebase(&mut self) {
         self.last_on_foot = [None; 2];
     }
 
@@ -246,31 +221,57 @@ mod tests {
                 yaw: yaw[k],
                 weight: w[k],
             });
-            let v = f.update_on_feet(com[0], views, dt, 0.02, 2.0);
+            let v = f.update_on_feet(views, dt, 0.02, 2.0);
             if i >= 100 {
                 peak = peak.max((v - Vector3::new(0.1, 0.0, 0.0)).norm());
             }
         }
         assert!(peak < 1e-9, "velocity off by {peak} m/s");
-        // The blended position steps by the 4 mm: a plain difference of it would see 0.8 m/s.
+        // The blended position steps by the 4 mm over the 5 periods: a plain difference of it
+        // would see 0.16 m/s more than the COM's 0.1 m/s.
     }
 
     #[test]
     fn velocity_filter_tracks_a_ramp_and_bounds_jumps() {
         let mut f = VelocityFilter::default();
         let dt = 0.005;
+        let foot = |x: f64, weight: f64| FootView {
+            com: Vector3::new(x, 0.0, 0.2),
+            yaw: 0.0,
+            weight,
+        };
         for i in 0..200 {
-            f.update(
-                Vector3::new(0.1 * dt * f64::from(i), 0.0, 0.0),
-                dt,
-                0.02,
-                2.0,
-            );
+            let x = 0.1 * dt * f64::from(i);
+            f.update_on_feet([foot(x, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
         }
         assert!((f.velocity().x - 0.1).abs() < 1e-9);
-        let v = f.update(Vector3::new(1.0, 0.0, 0.0), dt, 0.02, 2.0);
+        let v = f.update_on_feet([foot(1.0, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
         assert!(v.x <= 0.1 + 0.2 * 2.0);
-        let v = f.update(Vector3::new(f64::INFINITY, 0.0, 0.0), dt, 0.02, 2.0);
+        let v = f.update_on_feet([foot(f64::INFINITY, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
         assert!(v.iter().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn a_foot_that_touches_down_is_not_differenced_against_its_view_from_the_air() {
+        let mut f = VelocityFilter::default();
+        let dt = 0.005;
+        let foot = |x: f64, weight: f64| FootView {
+            com: Vector3::new(x, 0.0, 0.2),
+            yaw: 0.0,
+            weight,
+        };
+        let mut x = 0.0;
+        for _ in 0..200 {
+            x += 0.1 * dt;
+            // Foot 1 swings: the COM seen from it moves fast (the foot moves, not the COM).
+            f.update_on_feet([foot(x, 1.0), foot(-20.0 * x, 0.0)], dt, 0.02, 2.0);
+        }
+        x += 0.1 * dt;
+        // Touchdown: foot 1 carries half the weight from this period on.
+        let v = f.update_on_feet([foot(x, 1.0), foot(0.3, 1.0)], dt, 0.02, 2.0);
+        assert!((v.x - 0.1).abs() < 1e-9, "{v:?}");
+        x += 0.1 * dt;
+        let v = f.update_on_feet([foot(x, 1.0), foot(0.3 + 0.1 * dt, 1.0)], dt, 0.02, 2.0);
+        assert!((v.x - 0.1).abs() < 1e-9, "{v:?}");
     }
 }

@@ -31,7 +31,8 @@
 //!    anchored one; the velocity filter restarts its difference there (no spike). Before any foot
 //!    has ever been loaded (a robot hanging on a stand) the estimate stands on both footholds with
 //!    equal weights, still flagged airborne;
-//! 6. COM velocity: low-passed finite difference ([`com::VelocityFilter`], lag in its doc);
+//! 6. COM velocity: the COM seen from each loaded foot, differenced in that foot's frame, blended
+//!    by the anchor weights and low-passed ([`com::VelocityFilter`], lag in the `com` module doc);
 //!    CP ξ = x + Tc·ẋ;
 //! 7. ZMP from all eight FSRs, each foot placed at its foothold if loaded, else where the
 //!    kinematics put it.
@@ -402,7 +403,7 @@ impl Estimator {
             let position = last.world_from_torso.translation.vector + v * dt;
             let rotation =
                 UnitQuaternion::from_axis_angle(&Vector3::z_axis(), self.torso_yaw) * tilt;
-            self.velocity.rebase(com);
+            self.velocity.rebase();
             (
                 Isometry3::from_parts(Translation3::from(position), rotation),
                 self.torso_yaw,
@@ -427,7 +428,7 @@ impl Estimator {
             if !airborne && self.support != Support::Ground {
                 // Touchdown (or the first loaded frame after the virtual stance): the anchor
                 // jumps on purpose; differentiate from here on.
-                self.velocity.rebase(com.coords);
+                self.velocity.rebase();
             } else {
                 let views = [0, 1].map(|i| FootView {
                     com: com_on_foot(
@@ -438,7 +439,6 @@ impl Estimator {
                     weight: weights[i],
                 });
                 self.velocity.update_on_feet(
-                    com.coords,
                     views,
                     dt,
                     p.velocity_time_constant_s,
@@ -472,7 +472,7 @@ impl Estimator {
             faults.numeric = true;
             self.velocity.reset();
             let com = Vector3::from(last.com);
-            self.velocity.rebase(com);
+            self.velocity.rebase();
             (last.world_from_torso, com, Vector3::zeros())
         };
 

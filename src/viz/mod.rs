@@ -563,8 +563,12 @@ impl Recorder {
             .chain(&paths::COMMAND)
             .chain(&paths::BUS)
         {
-            let name = path.rsplit('/').next().unwrap_or(path);
-            let mut lines = rerun::SeriesLines::new().with_names([name]);
+            // The last segment names the series; the ankle tilts say which foot.
+            let name = match path.strip_prefix("plots/ankle/") {
+                Some(rest) => rest.replace('/', " "),
+                None => path.rsplit('/').next().unwrap_or(path).to_owned(),
+            };
+            let mut lines = rerun::SeriesLines::new().with_names([name.as_str()]);
             // Logged on change: drawn as a staircase, never as ramps between changes.
             if path.starts_with("plots/mwpg/")
                 || path.starts_with("plots/command/")

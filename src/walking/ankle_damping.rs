@@ -17,8 +17,9 @@
 //! axes: positive pitch presses the toe, positive roll presses the right edge), F_z the foot's
 //! load (N), D a damping (N·m·s/rad): a torque error F_z·e of 1 N·m tilts the sole at 1/D rad/s.
 //! The CoP then settles with a time constant of about D/K, K the ankle servo's stiffness
-//! (N·m/rad). A foot that is not the single-support foot (double support, swing, standing)
-//! returns its tilt to zero with time constant T_r, so that it lands flat. The tilt is bounded.
+//! (N·m/rad). A foot that is not the single-support foot (double support, swing) returns its tilt
+//! to zero with time constant T_r, so that it lands flat; standing (and `--stabilizer none`) sets
+//! both tilts to zero at once ([`AnkleDamping::reset`]). The tilt is bounded.
 
 use serde::{Deserialize, Serialize};
 

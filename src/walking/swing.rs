@@ -131,8 +131,30 @@ impl SwingFoot {
     }
 }
 
+/// The downward speed at landing for a descent of `descent_s` from the lift: the configured one,
+/// but at most k·lift/descent with k = 10/3. The descending quintic from rest at the apex to
+/// (0, −V, 0) is, in units of the lift and the descent time, a function of k = V·descent/lift
+/// alone; above k = 2.5 it first climbs before it comes down, by 4.1 % of the lift at k = 10/3
+/// (and by 90 % at k = 10). So the foot never rises more than 4.1 % above the lift, whatever the
+/// single-support time: the shipped 0.5 m/s with the 3 cm lift and the paper's 0.4 s single
+/// support is k = 10/3 (31.2 mm at the top); a 1 s single support lands at 0.2 m/s.
+fn landing_speed(shape: &SwingShape, descent_s: f64) -> f64 {
+    shape
+        .landing_speed_mps
+        .min(MAX_LANDING_K * shape.lift_m / descent_s.max(MIN_PLAN_TIME_S))
+        .max(0.0)
+}
+
+/// Largest landing speed × descent time / lift ([`landing_speed`]).
+const MAX_LANDING_K: f64 = 10.0 / 3.0;
+
+/// How far above the lift the swing foot may go: the overshoot of the quintic at
+/// [`MAX_LANDING_K`] (4.1 %), with a little room.
+#[cfg(test)]
+const MAX_OVERSHOOT: f64 = 0.042;
+
 /// The height `dt_s` later: rise to the lift at mid-swing, then descend to 0 at landing, at the
-/// landing speed.
+/// landing speed ([`landing_speed`]): never below the ground, never more than 4.1 % above the lift.
 fn height_after(
     z: Kinematic,
     elapsed_s: f64,
@@ -148,7 +170,7 @@ fn height_after(
     };
     let ground = Kinematic {
         p: 0.0,
-        v: -shape.landing_speed_mps,
+        v: -landing_speed(shape, 0.5 * (elapsed_s + remaining_s)),
         a: 0.0,
     };
     if to_apex > dt_s {
@@ -169,6 +191,53 @@ mod tests {
         lift_m: 0.03,
         landing_speed_mps: 0.5,
     };
+
+    #[test]
+    fn the_height_stays_between_the_ground_and_the_lift_and_lands_at_the_landing_speed() {
+        let dt = 0.005;
+        for lift_m in [0.01, 0.03, 0.1] {
+            for landing_speed_mps in [0.0, 0.5, 1.0] {
+                for swing_s in [0.1, 0.15, 0.3, 0.4, 0.6, 1.0, 2.0] {
+                    let shape = SwingShape {
+                        lift_m,
+                        landing_speed_mps,
+                    };
+                    let target = Pose2::new(0.05, 0.0, 0.0);
+                    let mut foot = SwingFoot::at_rest(Pose2::new(-0.05, 0.0, 0.0));
+                    let (mut t, mut highest, mut last_v) = (0.0f64, 0.0f64, 0.0);
+                    while swing_s - t > dt + 1e-12 {
+                        foot.advance(target, t, swing_s - t, dt, &shape);
+                        t += dt;
+                        assert!(foot.z.p >= -1e-12, "{shape:?} {swing_s} s: below ground");
+                        highest = highest.max(foot.z.p);
+                        last_v = foot.z.v;
+                    }
+                    assert!(
+                        highest <= lift_m * (1.0 + MAX_OVERSHOOT),
+                        "{shape:?} {swing_s} s: {highest} m"
+                    );
+                    assert!(
+                        highest >= 0.9 * lift_m,
+                        "{shape:?} {swing_s} s: {highest} m"
+                    );
+                    // One period before landing the foot moves down at (more than half) the landing
+                    // speed, when there is one.
+                    let v = landing_speed(&shape, 0.5 * swing_s);
+                    assert!(
+                        last_v <= -0.5 * v,
+                        "{shape:?} {swing_s} s: {last_v} m/s against {v}"
+                    );
+                }
+            }
+        }
+        let shape = SwingShape {
+            lift_m: 0.03,
+            landing_speed_mps: 0.5,
+        };
+        // The shipped shape at the paper's 0.4 s single support keeps its 0.5 m/s; 1 s does not.
+        assert!((landing_speed(&shape, 0.2) - 0.5).abs() < 1e-12);
+        assert!((landing_speed(&shape, 0.5) - 0.2).abs() < 1e-12);
+    }
 
     #[test]
     fn quintic_meets_boundary_conditions() {
