@@ -390,11 +390,9 @@ fn support_exchange_does_not_jump() {
 
 /// The velocity is the COM's relative to the loaded feet, which the estimator takes as planted:
 /// the whole robot carried along with its footholds (feet sliding, or a foothold the plan moves)
-/// is not a velocity, the position follows the footholds and ξ = x + Tc·ẋ. Then in the air the
-/// COM carries on at its last velocity; at touchdown the anchored estimate comes back without a
-/// velocity spike.
+/// is not a velocity; the position follows the footholds and ξ = x + Tc·ẋ.
 #[test]
-fn cp_of_a_carried_robot_and_flight() {
+fn a_robot_carried_with_its_footholds_has_no_velocity() {
     let truth = standing(2.0 * DEG, 3.0 * DEG);
     let v = Vector3::new(0.12, -0.05, 0.0);
     let half = [0.5 * weight(); 2];
@@ -416,31 +414,56 @@ fn cp_of_a_carried_robot_and_flight() {
     for k in 0..2 {
         assert!((e.cp[k] - (e.com[k] + TC * e.com_velocity[k])).abs() < 1e-12);
     }
-    // (A COM moving over planted feet is differentiated by `com::VelocityFilter::update_on_feet`,
-    // tested there.)
-    let v = Vector3::from(e.com_velocity);
+}
+
+/// The COM moving over planted feet (the legs' joints change, the footholds stay): the velocity
+/// settles on the COM's and ξ = x + Tc·ẋ; then in the air the COM carries on at that velocity; at
+/// touchdown the anchored estimate comes back without a velocity spike.
+#[test]
+fn cp_of_a_com_moving_over_planted_feet_and_flight() {
+    let feet = [Pose2::new(0.0, 0.037, 0.0), Pose2::new(0.0, -0.037, 0.0)];
+    let v = [0.05, -0.02];
+    let at = |t: f64| posture(0.0, 0.0, 0.0, feet, [v[0] * t, v[1] * t]);
+    let half = [0.5 * weight(); 2];
+    let mut est = estimator();
+    let mut t = 0.0;
+    let mut truth = at(t);
+    for _ in 0..100 {
+        t += DT;
+        truth = at(t);
+        est.update(&frame(&truth, half, [[0.0; 2]; 2]), &feet, DT);
+    }
+    let e = *est.estimate();
+    // Encoders are 0.088° steps: the velocity is the COM's to a few mm/s.
+    let seen = Vector3::from(e.com_velocity);
+    assert!(
+        (seen - Vector3::new(v[0], v[1], 0.0)).norm() < 0.01,
+        "{seen:?} against {v:?}"
+    );
+    for k in 0..2 {
+        assert!((e.cp[k] - (e.com[k] + TC * e.com_velocity[k])).abs() < 1e-12);
+        assert!((e.cp[k] - (truth.com[k] + TC * v[k])).abs() < 3e-3);
+    }
 
     // Lift off: nothing loaded.
     let air = frame(&truth, [0.0; 2], [[0.0; 2]; 2]);
     let mut com = e.com;
     for _ in 0..20 {
-        t += DT;
-        let a = *est.update(&air, &truth.shifted(v * t).footholds(), DT);
+        let a = *est.update(&air, &feet, DT);
         assert!(a.airborne && a.zmp.is_none() && a.loaded == [false; 2]);
         assert_eq!(a.anchor_weight, [0.0; 2]);
         for k in 0..3 {
-            assert!((a.com[k] - (com[k] + v[k] * DT)).abs() < 1e-12);
+            assert!((a.com[k] - (com[k] + seen[k] * DT)).abs() < 1e-12);
         }
-        assert!((Vector3::from(a.com_velocity) - v).norm() < 1e-6);
+        assert!((Vector3::from(a.com_velocity) - seen).norm() < 1e-9);
         com = a.com;
     }
-    // Touch down with the footholds not moved during the flight: the estimate snaps back to the
-    // anchor and the velocity is not disturbed by the snap.
-    let held = truth.shifted(v * (t - 20.0 * DT));
-    let d = *est.update(&loaded, &held.footholds(), DT);
+    // Touch down where it lifted off: the estimate snaps back to the anchor (the 5 mm the flight
+    // carried it undone) and the velocity is not disturbed by the snap.
+    let d = *est.update(&frame(&truth, half, [[0.0; 2]; 2]), &feet, DT);
     assert!(!d.airborne);
-    assert!(err3(d.com, held.com) < 1.5e-3);
-    assert!((Vector3::from(d.com_velocity) - v).norm() < 1e-6);
+    assert!(err3(d.com, truth.com) < 1.5e-3);
+    assert!((Vector3::from(d.com_velocity) - seen).norm() < 1e-9);
 }
 
 #[test]
