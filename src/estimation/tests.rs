@@ -440,9 +440,9 @@ fn cp_of_a_com_moving_over_planted_feet_and_flight() {
         (seen - Vector3::new(v[0], v[1], 0.0)).norm() < 0.01,
         "{seen:?} against {v:?}"
     );
-    for k in 0..2 {
+    for (k, vk) in v.iter().enumerate() {
         assert!((e.cp[k] - (e.com[k] + TC * e.com_velocity[k])).abs() < 1e-12);
-        assert!((e.cp[k] - (truth.com[k] + TC * v[k])).abs() < 3e-3);
+        assert!((e.cp[k] - (truth.com[k] + TC * vk)).abs() < 3e-3);
     }
 
     // Lift off: nothing loaded.
