@@ -840,3 +840,55 @@ fn turning_from_stepping_in_place_is_feasible() {
         other => panic!("turning in place should be feasible, got {other:?}"),
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Ankle damping, end to end through the controller and the IK.
+
+/// In single support, a support-foot CoP behind and to the left of p_d tilts the commanded
+/// support sole toe-down and right-edge-down (which moves the CoP forward and right); the swing
+/// foot is not tilted; the joint targets put the sole there.
+#[test]
+fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right_edge_down() {
+    let config = config();
+    let mut controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
+    let walk = WalkRequest {
+        walk: true,
+        command: config.initial_command(),
+    };
+    // Walk on the ideal measurement into the first single support.
+    let mut ticks = 0;
+    while controller.output().phase != PhaseKind::SingleSupport {
+        let m = controller.ideal_measurement();
+        controller.tick(&walk, &m);
+        ticks += 1;
+        assert!(ticks < 1000, "no single support");
+    }
+    let swing = controller.output().swing.unwrap();
+    let support = swing.other();
+    let model = controller.model().clone();
+    for _ in 0..20 {
+        let out = controller.output();
+        let p_d = out.desired_zmp;
+        let pose = out.footholds[support.index()];
+        // 1 cm behind and 1 cm left of p_d, in the support foot's frame.
+        let local = pose.inverse_transform_point(p_d);
+        let cop = pose.transform_point([local[0] - 0.01, local[1] + 0.01]);
+        let mut m = controller.ideal_measurement();
+        m.feet[support.index()] = Some(capwalk::controller::FootPressure { cop, load_n: 28.0 });
+        controller.tick(&walk, &m);
+    }
+    let out = controller.output();
+    assert_eq!(out.phase, PhaseKind::SingleSupport);
+    let tilt = out.sole_tilt[support.index()];
+    assert!(tilt.pitch > 0.01 && tilt.roll > 0.01, "{tilt:?}");
+    assert_eq!(out.sole_tilt[swing.index()].pitch, 0.0);
+    assert_eq!(out.sole_tilt[swing.index()].roll, 0.0);
+    // The commanded sole: its x axis points down at the toe, its y axis down at the right (−y)
+    // edge, i.e. up at the left one.
+    let mut poses = model.link_poses();
+    model.forward_kinematics(&out.world_from_torso, &out.joints, &mut poses);
+    let sole = model.sole_pose(support, &poses);
+    let x = sole.rotation * nalgebra::Vector3::x();
+    let y = sole.rotation * nalgebra::Vector3::y();
+    assert!(x.z < -0.005 && y.z > 0.005, "sole x {x:?}, y {y:?}");
+}
