@@ -231,15 +231,19 @@ mod tests {
         // would see 0.16 m/s more than the COM's 0.1 m/s.
     }
 
+    /// A foot facing +x that sees the COM at `x` (0.2 m up), with anchor weight `weight`.
+    fn foot(x: f64, weight: f64) -> FootView {
+        FootView {
+            com: Vector3::new(x, 0.0, 0.2),
+            yaw: 0.0,
+            weight,
+        }
+    }
+
     #[test]
     fn velocity_filter_tracks_a_ramp_and_bounds_jumps() {
         let mut f = VelocityFilter::default();
         let dt = 0.005;
-        let foot = |x: f64, weight: f64| FootView {
-            com: Vector3::new(x, 0.0, 0.2),
-            yaw: 0.0,
-            weight,
-        };
         for i in 0..200 {
             let x = 0.1 * dt * f64::from(i);
             f.update_on_feet([foot(x, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
@@ -255,11 +259,6 @@ mod tests {
     fn a_foot_that_touches_down_is_not_differenced_against_its_view_from_the_air() {
         let mut f = VelocityFilter::default();
         let dt = 0.005;
-        let foot = |x: f64, weight: f64| FootView {
-            com: Vector3::new(x, 0.0, 0.2),
-            yaw: 0.0,
-            weight,
-        };
         let mut x = 0.0;
         for _ in 0..200 {
             x += 0.1 * dt;
