@@ -88,7 +88,8 @@ const GONE_ERRNO: [i32; 3] = [
     19, // ENODEV
 ];
 
-fn is_idle(e: &io::Error) -> bool {
+/// A read that found nothing yet (timeout, would block, interrupted): not an error of the port.
+pub(crate) fn is_idle(e: &io::Error) -> bool {
     matches!(
         e.kind(),
         io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted

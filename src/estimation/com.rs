@@ -98,9 +98,8 @@ pub struct FootView {
 /// z up from the ground), m.
 #[must_use]
 pub fn com_on_foot(com: &Vector3<f64>, foothold: &Pose2) -> Vector3<f64> {
-    let (s, c) = foothold.yaw.sin_cos();
-    let (dx, dy) = (com.x - foothold.x, com.y - foothold.y);
-    Vector3::new(c * dx + s * dy, -s * dx + c * dy, com.z)
+    let [x, y] = foothold.inverse_transform_point([com.x, com.y]);
+    Vector3::new(x, y, com.z)
 }
 
 impl VelocityFilter {
@@ -126,8 +125,8 @@ impl VelocityFilter {
                     && foot.weight > 0.0
                 {
                     let d = (foot.com - last) / dt_s;
-                    let (s, c) = foot.yaw.sin_cos();
-                    raw += foot.weight * Vector3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z);
+                    let [x, y] = Pose2::new(0.0, 0.0, foot.yaw).rotate([d.x, d.y]);
+                    raw += foot.weight * Vector3::new(x, y, d.z);
                     sum += foot.weight;
                 }
             }

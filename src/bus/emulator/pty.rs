@@ -31,6 +31,7 @@ use serialport::{SerialPort, TTYPort};
 use thiserror::Error;
 
 use super::super::decoder::{CAPACITY, Decoder};
+use super::super::host::is_idle;
 use super::super::protocol::{MAX_PACKET_BYTES, instruction};
 use super::{Emulator, Reply};
 use crate::model::Joints;
@@ -98,13 +99,6 @@ pub enum ServeError {
 fn lock(emulator: &Mutex<Emulator>) -> MutexGuard<'_, Emulator> {
     // The emulator holds no invariant a panic half-way could break for the next caller.
     emulator.lock().unwrap_or_else(PoisonError::into_inner)
-}
-
-fn is_idle(e: &io::Error) -> bool {
-    matches!(
-        e.kind(),
-        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
-    )
 }
 
 /// One control period of the plant with the emulator's goals; the sensors at its end.
