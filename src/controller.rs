@@ -211,15 +211,8 @@ impl Controller {
         let sole_left = sole[0].ok_or(ControllerError::NoSole(Side::Left))?;
         let mut fsr_rect = [[0.0; 4]; 2];
         for side in Side::BOTH {
-            let p =
-                crate::sensors::fsr_positions(&model, side).ok_or(ControllerError::NoSole(side))?;
-            let (xs, ys) = (p.map(|c| c[0]), p.map(|c| c[1]));
-            fsr_rect[side.index()] = [
-                xs.into_iter().fold(f64::INFINITY, f64::min),
-                xs.into_iter().fold(f64::NEG_INFINITY, f64::max),
-                ys.into_iter().fold(f64::INFINITY, f64::min),
-                ys.into_iter().fold(f64::NEG_INFINITY, f64::max),
-            ];
+            fsr_rect[side.index()] =
+                crate::sensors::fsr_rectangle(&model, side).ok_or(ControllerError::NoSole(side))?;
         }
         let mass = model.total_mass();
         let mut body = WholeBodySolver::new(model);

@@ -144,6 +144,20 @@ pub fn fsr_positions(model: &RobotModel, side: Side) -> Option<[[f64; 2]; 4]> {
     ])
 }
 
+/// The rectangle the four FSRs of `side` span, `[x_min, x_max, y_min, y_max]`, foot frame, m.
+#[must_use]
+pub fn fsr_rectangle(model: &RobotModel, side: Side) -> Option<[f64; 4]> {
+    let f = model.sole_footprint(side)?;
+    let cx = 0.5 * (f.x_min + f.x_max);
+    let cy = 0.5 * (f.y_min + f.y_max);
+    Some([
+        cx - FSR_OFFSET_X_M,
+        cx + FSR_OFFSET_X_M,
+        cy - FSR_OFFSET_Y_M,
+        cy + FSR_OFFSET_Y_M,
+    ])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -178,6 +192,14 @@ mod tests {
             }
             // front-outer is outward of front-inner
             assert!((p[0][1] - p[1][1]) * side.outward() > 0.0);
+            // The rectangle is the one the four span.
+            let r = fsr_rectangle(&model, side).unwrap();
+            for q in p {
+                assert!(
+                    [r[0], r[1]].iter().any(|x| (q[0] - x).abs() < 1e-12)
+                        && [r[2], r[3]].iter().any(|y| (q[1] - y).abs() < 1e-12)
+                );
+            }
         }
     }
 }

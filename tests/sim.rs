@@ -160,15 +160,29 @@ fn run(
     stabilizer: capwalk::controller::Stabilizer,
     save: Option<std::path::PathBuf>,
 ) -> capwalk::app::run::RunSummary {
-    let config = Config::default_config().unwrap();
-    let options = capwalk::app::run::RunOptions {
+    run_with(scenario, &options(stabilizer, save))
+}
+
+/// The default run options (shipped configuration, accurate physics, on the estimate).
+fn options(
+    stabilizer: capwalk::controller::Stabilizer,
+    save: Option<std::path::PathBuf>,
+) -> capwalk::app::run::RunOptions {
+    capwalk::app::run::RunOptions {
         stabilizer,
-        reference: config.gait.reference,
+        reference: Config::default_config().unwrap().gait.reference,
         sim: SimParams::default(),
         save,
         use_truth: false,
-    };
-    capwalk::app::run::run_sim(&config, scenario, &options).unwrap()
+    }
+}
+
+fn run_with(
+    scenario: &capwalk::scenario::Scenario,
+    options: &capwalk::app::run::RunOptions,
+) -> capwalk::app::run::RunSummary {
+    let config = Config::default_config().unwrap();
+    capwalk::app::run::run_sim(&config, scenario, options).unwrap()
 }
 
 /// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
@@ -177,17 +191,13 @@ fn run(
 /// over the walk), so the controller tracks as well as on its estimate.
 #[test]
 fn the_fast_physics_preset_walks_scenario_1_on_the_estimate_and_on_the_truth() {
-    let config = Config::default_config().unwrap();
     for use_truth in [false, true] {
         let options = capwalk::app::run::RunOptions {
-            stabilizer: capwalk::controller::Stabilizer::Cp,
-            reference: config.gait.reference,
             sim: SimParams::fast(),
-            save: None,
             use_truth,
+            ..options(capwalk::controller::Stabilizer::Cp, None)
         };
-        let s =
-            capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
+        let s = run_with(&scenario_file("paper-1.toml"), &options);
         assert!(
             s.fall.is_none() && s.finished,
             "{use_truth}: fell: {:?}",
