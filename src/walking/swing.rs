@@ -135,7 +135,7 @@ impl SwingFoot {
 /// but at most k·lift/descent with k = 10/3. The descending quintic from rest at the apex to
 /// (0, −V, 0) is, in units of the lift and the descent time, a function of k = V·descent/lift
 /// alone; above k = 2.5 it first climbs before it comes down, by 4.1 % of the lift at k = 10/3
-/// (and by 90 % at k = 10). So the foot never rises more than 4.1 % above the lift, whatever the
+/// (29 % at k = 5, 122 % at k = 10). So the foot never rises more than 4.1 % above the lift, whatever the
 /// single-support time: the shipped 0.5 m/s with the 3 cm lift and the paper's 0.4 s single
 /// support is k = 10/3 (31.2 mm at the top); a 1 s single support lands at 0.2 m/s.
 fn landing_speed(shape: &SwingShape, descent_s: f64) -> f64 {
