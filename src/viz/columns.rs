@@ -129,8 +129,19 @@ impl Columns {
         }
     }
 
-    /// The filled columns; `self` keeps the same columns, empty.
-    pub fn take(&mut self) -> Columns {
+    /// The filled columns; `self` carries on with `spare` (a batch [`Columns::send`] emptied:
+    /// the same columns, their capacity kept), or with a new empty set if there is none (the
+    /// first batches, before one has come back).
+    pub fn take(&mut self, spare: Option<Columns>) -> Columns {
+        let wall_s = self.wall_s;
+        let Some(mut spare) = spare.filter(|s| s.columns.len() == self.columns.len()) else {
+            return self.take_fresh();
+        };
+        spare.wall_s = wall_s;
+        std::mem::replace(self, spare)
+    }
+
+    fn take_fresh(&mut self) -> Columns {
         let empty = self
             .columns
             .iter()
@@ -153,7 +164,7 @@ impl Columns {
         }
     }
 
-    /// Sends every non-empty column and empties them (capacity stays).
+    /// Sends every non-empty column and empties them (capacity stays, for [`Columns::take`]).
     pub fn send(&mut self, rec: &RecordingStream) -> Result<(), VizError> {
         for c in &mut self.columns {
             if c.times.is_empty() {
@@ -200,5 +211,39 @@ impl Columns {
             c.walls.clear();
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_sent_and_handed_back_is_refilled_without_new_buffers() {
+        let (rec, _storage) = rerun::RecordingStreamBuilder::new("capwalk-columns-test")
+            .memory()
+            .unwrap();
+        let mut c = Columns::default();
+        let id = c.add("plots/x", Kind::Scalar);
+        for i in 0..25 {
+            c.scalar(id, f64::from(i) * 0.005, i64::from(i), 1.0);
+        }
+        let mut batch = c.take(None);
+        assert_eq!(batch.columns[0].times.len(), 25);
+        assert!(c.columns[0].times.is_empty());
+        batch.send(&rec).unwrap();
+        assert!(batch.columns[0].times.is_empty());
+        let capacity = batch.columns[0].times.capacity();
+        assert!(capacity >= 25);
+        for i in 25..50 {
+            c.scalar(id, f64::from(i) * 0.005, i64::from(i), 2.0);
+        }
+        let second = c.take(Some(batch));
+        assert_eq!(second.columns[0].times.len(), 25);
+        assert_eq!(second.columns[0].times[0], 25.0 * 0.005);
+        // The set now being filled is the one handed back, with its capacity.
+        assert!(c.columns[0].times.is_empty());
+        assert_eq!(c.columns[0].times.capacity(), capacity);
+        assert_eq!(c.columns[0].path, "plots/x");
     }
 }

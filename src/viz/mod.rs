@@ -758,7 +758,7 @@ impl Recorder {
     fn send_pending(&mut self) -> Result<(), VizError> {
         self.pending_ticks = 0;
         match &self.sender {
-            Some(sender) if self.rec.is_some() => sender.send(self.columns.take()),
+            Some(sender) if self.rec.is_some() => sender.send(self.columns.take(sender.spare())),
             _ => Ok(()),
         }
     }
@@ -973,24 +973,34 @@ impl Recorder {
 }
 
 /// The thread that turns filled [`Columns`] into `send_columns` calls, so that this work is
-/// not the control loop's.
+/// not the control loop's. It hands each emptied batch back, so the loop's buffers are reused
+/// rather than allocated anew every batch.
 struct ColumnSender {
     tx: std::sync::mpsc::Sender<Columns>,
+    back: std::sync::mpsc::Receiver<Columns>,
     handle: std::thread::JoinHandle<Result<(), VizError>>,
 }
 
 impl ColumnSender {
     fn spawn(rec: RecordingStream) -> std::io::Result<Self> {
         let (tx, rx) = std::sync::mpsc::channel::<Columns>();
+        let (back_tx, back) = std::sync::mpsc::channel::<Columns>();
         let handle = std::thread::Builder::new()
             .name("capwalk-rerun".into())
             .spawn(move || {
                 for mut batch in rx {
                     batch.send(&rec)?;
+                    // The loop may have stopped taking them back (finishing): nothing to do.
+                    let _ = back_tx.send(batch);
                 }
                 Ok(())
             })?;
-        Ok(Self { tx, handle })
+        Ok(Self { tx, back, handle })
+    }
+
+    /// An emptied batch to fill next, if one has come back.
+    fn spare(&self) -> Option<Columns> {
+        self.back.try_recv().ok()
     }
 
     /// Hands a batch over (an error if the thread has stopped on a failure).
