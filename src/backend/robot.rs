@@ -39,7 +39,7 @@ use thiserror::Error;
 
 use super::{Backend, BackendError, Notice, Severity};
 use crate::Side;
-use crate::bus::cycle::{ServoCommand, goal_sync_write, robot_bulk_read};
+use crate::bus::cycle::{ServoCommand, goal_sync_write, robot_bulk_items};
 use crate::bus::host::{BusPort, Expect, Host, LinkError, ReplyFault};
 use crate::bus::protocol::{EncodeError, ErrorBits, Instruction, StatusPacket, SyncWrite};
 use crate::bus::table::{Cm730Block, FsrBlock, id, mx28, slot};
@@ -654,11 +654,8 @@ impl<P: BusPort> Robot<P> {
         let start = Instant::now();
         let budget_end = start + ms(self.config.tick_budget_ms);
         let servo = self.health_servo();
-        let bulk = robot_bulk_read(servo.map(JointId::dynamixel_id));
-        let Instruction::BulkRead(items) = &bulk else {
-            return Ok(());
-        };
-        let items = items.clone();
+        let items = robot_bulk_items(servo.map(JointId::dynamixel_id));
+        let bulk = Instruction::BulkRead(items.clone());
         let expect: Vec<Expect> = items
             .iter()
             .map(|i| Expect {

@@ -49,7 +49,13 @@ pub fn goal_sync_write(commands: &Joints<Option<ServoCommand>>) -> Instruction {
 /// from 26, 10 bytes of the right one from 26 — `FF FF FE 0C 92 00 1E C8 18 0A 70 1A 0A 6F 1A 3E`.
 #[must_use]
 pub fn sensor_bulk_read() -> Instruction {
-    Instruction::BulkRead(vec![
+    Instruction::BulkRead(sensor_bulk_items())
+}
+
+/// The blocks of [`sensor_bulk_read`].
+#[must_use]
+pub fn sensor_bulk_items() -> Vec<BulkReadItem> {
+    vec![
         BulkReadItem {
             length: cm730::BULK_LENGTH,
             id: id::CM730,
@@ -65,7 +71,7 @@ pub fn sensor_bulk_read() -> Instruction {
             id: id::FSR_RIGHT,
             address: fsr::BULK_ADDRESS,
         },
-    ])
+    ]
 }
 
 /// WRITE of the CM-730's Dynamixel power register (§2.6): `on` powers the servos and FSR boards.
@@ -108,20 +114,16 @@ pub struct BusBudget {
     pub total_us: f64,
 }
 
-/// The budget of a cycle made of `sync_write` and `bulk_read` at 1 Mbps, each answering device
-/// waiting `return_delay_us` before its status (MX-28/CM-730 return delay register × 2 µs,
-/// §2.8). Counts wire time only, not the host's or the devices' processing. A `bulk_read` that
-/// is not a BULK_READ is counted as a request without answers.
+/// The budget of a cycle made of `sync_write` and a BULK_READ of `items` at 1 Mbps, each
+/// answering device waiting `return_delay_us` before its status (MX-28/CM-730 return delay
+/// register × 2 µs, §2.8). Counts wire time only, not the host's or the devices' processing.
 #[must_use]
 pub fn cycle_budget(
     sync_write: &Instruction,
-    bulk_read: &Instruction,
+    items: &[BulkReadItem],
     return_delay_us: f64,
 ) -> BusBudget {
-    let items: &[BulkReadItem] = match bulk_read {
-        Instruction::BulkRead(items) => items,
-        _ => &[],
-    };
+    let bulk_read = Instruction::BulkRead(items.to_vec());
     let bytes_written = sync_write.wire_len() + bulk_read.wire_len();
     let bytes_read = items
         .iter()
@@ -147,7 +149,7 @@ pub fn darwin_cycle_budget() -> BusBudget {
         i_gain: 0,
         d_gain: 0,
     });
-    cycle_budget(&all, &sensor_bulk_read(), 0.0)
+    cycle_budget(&all, &sensor_bulk_items(), 0.0)
 }
 
 /// The robot backend's per-tick BULK_READ: [`sensor_bulk_read`]'s three blocks, then, if
@@ -156,10 +158,13 @@ pub fn darwin_cycle_budget() -> BusBudget {
 /// at 110 µs a tick instead of the 2.2 ms all twenty would cost.
 #[must_use]
 pub fn robot_bulk_read(servo: Option<u8>) -> Instruction {
-    let mut items = match sensor_bulk_read() {
-        Instruction::BulkRead(items) => items,
-        _ => Vec::new(),
-    };
+    Instruction::BulkRead(robot_bulk_items(servo))
+}
+
+/// The blocks of [`robot_bulk_read`].
+#[must_use]
+pub fn robot_bulk_items(servo: Option<u8>) -> Vec<BulkReadItem> {
+    let mut items = sensor_bulk_items();
     if let Some(id) = servo {
         items.push(BulkReadItem {
             length: 2,
@@ -167,7 +172,7 @@ pub fn robot_bulk_read(servo: Option<u8>) -> Instruction {
             address: mx28::PRESENT_POSITION,
         });
     }
-    Instruction::BulkRead(items)
+    items
 }
 
 /// The robot backend's cycle: the 20-servo SYNC_WRITE and [`robot_bulk_read`] with one servo,
@@ -180,7 +185,7 @@ pub fn robot_cycle_budget() -> BusBudget {
         i_gain: 0,
         d_gain: 0,
     });
-    cycle_budget(&all, &robot_bulk_read(Some(1)), 0.0)
+    cycle_budget(&all, &robot_bulk_items(Some(1)), 0.0)
 }
 
 /// The cycle if every servo's present position were bulk-read too (2 bytes from 36 of IDs
@@ -194,14 +199,11 @@ pub fn all_positions_cycle_budget() -> BusBudget {
         i_gain: 0,
         d_gain: 0,
     });
-    let mut items = match sensor_bulk_read() {
-        Instruction::BulkRead(items) => items,
-        _ => Vec::new(),
-    };
+    let mut items = sensor_bulk_items();
     items.extend(JointId::ALL.map(|j| BulkReadItem {
         length: 2,
         id: j.dynamixel_id(),
         address: mx28::PRESENT_POSITION,
     }));
-    cycle_budget(&all, &Instruction::BulkRead(items), 0.0)
+    cycle_budget(&all, &items, 0.0)
 }

@@ -6,7 +6,7 @@ use proptest::prelude::*;
 
 use super::cycle::{
     ServoCommand, cycle_budget, darwin_cycle_budget, dxl_power, goal_sync_write, head_led,
-    sensor_bulk_read,
+    sensor_bulk_items, sensor_bulk_read,
 };
 use super::decoder::{CAPACITY, DecodeError, Decoder};
 use super::protocol::{
@@ -630,7 +630,7 @@ fn darwin_cycle_fits_five_milliseconds() {
     // The factory return delay (250 → 500 µs per device) would eat most of the margin.
     let slow = cycle_budget(
         &goal_sync_write(&Joints::splat(None)),
-        &sensor_bulk_read(),
+        &sensor_bulk_items(),
         500.0,
     );
     assert_eq!(slow.bytes_written, 8 + 16);
