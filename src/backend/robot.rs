@@ -40,8 +40,10 @@ use thiserror::Error;
 use super::{Backend, BackendError, Notice, Severity};
 use crate::Side;
 use crate::bus::cycle::{ServoCommand, goal_sync_write, robot_bulk_items};
-use crate::bus::host::{BusPort, Expect, Host, LinkError, ReplyFault};
-use crate::bus::protocol::{EncodeError, ErrorBits, Instruction, StatusPacket, SyncWrite};
+use crate::bus::host::{BusPort, Exchange, Expect, Host, LinkError, ReplyFault};
+use crate::bus::protocol::{
+    BulkReadItem, EncodeError, ErrorBits, Instruction, StatusPacket, SyncWrite,
+};
 use crate::bus::table::{Cm730Block, FsrBlock, id, mx28, slot};
 use crate::model::{JointId, Joints, RobotModel};
 use crate::sensors::{SensorFrame, angle_to_ticks, ticks_to_angle};
@@ -668,10 +670,7 @@ impl<P: BusPort> Robot<P> {
         packets.push(&bulk);
         // Answers are awaited until the tick's budget: a late one is better than a retry.
         let x = self.host.exchange_until(&packets, &expect, budget_end)?;
-        let mut bytes = (x.bytes_written + x.bytes_read) as u64;
-        self.stats.bytes_written += x.bytes_written as u64;
-        self.stats.bytes_read += x.bytes_read as u64;
-        self.stats.stray_bytes += x.stray_bytes as u64;
+        let mut bytes = self.count_bytes(&x);
         for (item, reply) in items.iter().zip(x.replies) {
             let Some(slot) = slot::of_id(item.id) else {
                 continue;
@@ -689,26 +688,8 @@ impl<P: BusPort> Robot<P> {
                     break;
                 }
                 attempts += 1;
-                self.stats.retries += 1;
-                let read = Instruction::Read {
-                    id: item.id,
-                    address: item.address,
-                    length: item.length,
-                };
-                let expect = [Expect {
-                    id: item.id,
-                    params: usize::from(item.length),
-                }];
-                let r = self.host.exchange(&[&read], &expect, Some(budget_end))?;
-                bytes += (r.bytes_written + r.bytes_read) as u64;
-                self.stats.bytes_written += r.bytes_written as u64;
-                self.stats.bytes_read += r.bytes_read as u64;
-                self.stats.stray_bytes += r.stray_bytes as u64;
-                let reply = r
-                    .replies
-                    .into_iter()
-                    .next()
-                    .unwrap_or(Err(ReplyFault::Timeout));
+                let (reply, retry_bytes) = self.retry(item, budget_end)?;
+                bytes += retry_bytes;
                 result = reply.and_then(|s| self.accept(slot, &s));
                 if result.is_ok() {
                     self.stats.retries_ok += 1;
@@ -734,6 +715,41 @@ impl<P: BusPort> Robot<P> {
         self.stats.tick_us = us;
         self.stats.max_tick_us = self.stats.max_tick_us.max(us);
         Ok(())
+    }
+
+    /// Adds an exchange's bytes to the statistics; returns the bytes it put on the wire.
+    fn count_bytes(&mut self, x: &Exchange) -> u64 {
+        self.stats.bytes_written += x.bytes_written as u64;
+        self.stats.bytes_read += x.bytes_read as u64;
+        self.stats.stray_bytes += x.stray_bytes as u64;
+        (x.bytes_written + x.bytes_read) as u64
+    }
+
+    /// One retry of a bulk-read block: a READ of the same registers, awaited until `budget_end`.
+    /// Its answer (a timeout if none) and the bytes it cost.
+    fn retry(
+        &mut self,
+        item: &BulkReadItem,
+        budget_end: Instant,
+    ) -> Result<(Result<StatusPacket, ReplyFault>, u64), RobotError> {
+        self.stats.retries += 1;
+        let read = Instruction::Read {
+            id: item.id,
+            address: item.address,
+            length: item.length,
+        };
+        let expect = [Expect {
+            id: item.id,
+            params: usize::from(item.length),
+        }];
+        let r = self.host.exchange(&[&read], &expect, Some(budget_end))?;
+        let bytes = self.count_bytes(&r);
+        let reply = r
+            .replies
+            .into_iter()
+            .next()
+            .unwrap_or(Err(ReplyFault::Timeout));
+        Ok((reply, bytes))
     }
 
     /// Sets the goals from joint targets (servo convention, rad), clamped to the joint limits;
