@@ -37,6 +37,14 @@ pub use pty::{
 };
 
 use self::device::Device;
+
+/// Whether an instruction (by its code) starts a control tick: the host sends one SYNC_WRITE of
+/// the goals per tick (`bus::cycle`). The emulator's clock and the pty server's plant both go by
+/// it.
+#[must_use]
+pub fn starts_tick(code: u8) -> bool {
+    code == super::protocol::instruction::SYNC_WRITE
+}
 use self::rng::XorShift64;
 use super::decoder::DecodeError;
 use super::protocol::{BROADCAST_ID, ErrorBits, Frame, Instruction, StatusPacket};
@@ -222,7 +230,7 @@ impl Emulator {
             }
         }
         self.refresh();
-        if let (Instruction::SyncWrite(_), Some(period)) = (instruction, self.options.tick_period_s)
+        if let (true, Some(period)) = (starts_tick(instruction.code()), self.options.tick_period_s)
         {
             self.advance(period);
         }

@@ -33,7 +33,7 @@ use thiserror::Error;
 use super::super::decoder::{CAPACITY, Decoder};
 use super::super::host::is_idle;
 use super::super::protocol::{MAX_PACKET_BYTES, instruction};
-use super::{Emulator, Reply};
+use super::{Emulator, Reply, starts_tick};
 use crate::model::Joints;
 use crate::sensors::SensorFrame;
 
@@ -156,9 +156,8 @@ pub fn serve_with(
             };
             due += wire_time(options.byte_time, request_bytes);
             let code = decoded.as_ref().ok().map(|f| f.code);
-            if code == Some(instruction::SYNC_WRITE)
-                && let Some(p) = plant.as_deref_mut()
-            {
+            let tick = code.is_some_and(starts_tick);
+            if tick && let Some(p) = plant.as_deref_mut() {
                 if std::mem::take(&mut pending) {
                     next_sensors = Some(step_plant(p, emulator)?);
                 }
@@ -181,7 +180,7 @@ pub fn serve_with(
                 }
             }
             match code {
-                Some(instruction::SYNC_WRITE) => pending = plant.is_some(),
+                _ if tick => pending = plant.is_some(),
                 Some(instruction::BULK_READ) if std::mem::take(&mut pending) => {
                     if let Some(p) = plant.as_deref_mut() {
                         next_sensors = Some(step_plant(p, emulator)?);
