@@ -85,7 +85,9 @@ pub fn dxl_power(on: bool) -> Instruction {
     }
 }
 
-/// WRITE of the CM-730's head LED colour, BGR555 (§2.6).
+/// WRITE of the CM-730's head LED colour, BGR555 (§2.6). Not used by the driver yet; its bytes
+/// are checked against the framework's.
+#[cfg(test)]
 #[must_use]
 pub fn head_led(bgr555: u16) -> Instruction {
     Instruction::Write {

@@ -150,7 +150,8 @@ impl Decoder {
         }
     }
 
-    /// Bytes held, waiting for the rest of a packet.
+    /// Bytes held, waiting for the rest of a packet (tests).
+    #[cfg(test)]
     #[must_use]
     pub fn buffered(&self) -> usize {
         self.buf.len()

@@ -277,7 +277,8 @@ impl Emulator {
         self.refresh();
     }
 
-    /// The emulator's clock, s.
+    /// The emulator's clock, s (tests).
+    #[cfg(test)]
     #[must_use]
     pub fn time_s(&self) -> f64 {
         self.time_s
@@ -360,7 +361,8 @@ impl Emulator {
         }
     }
 
-    /// Sets the CM-730's button bits (bit 0 MODE, bit 1 START).
+    /// Sets the CM-730's button bits (bit 0 MODE, bit 1 START) (tests).
+    #[cfg(test)]
     pub fn set_buttons(&mut self, buttons: u8) {
         self.devices[slot::CM730].set_u8(cm730::BUTTON, buttons);
     }
