@@ -247,6 +247,10 @@ impl Config {
             return Err(("ankle_damping.bound_rad", "must be at most 0.3 rad".into()));
         }
         non_negative("ankle_damping.margin_m", a.margin_m)?;
+        non_negative(
+            "ankle_damping.double_support_margin_m",
+            a.double_support_margin_m,
+        )?;
         let l = &self.limits;
         non_negative("limits.max_forward", l.max_forward)?;
         positive("limits.min_side", l.min_side)?;

@@ -100,7 +100,8 @@ pub struct Measurement {
     /// Measured ZMP p_c (`None` when no foot is loaded).
     pub zmp: Option<[f64; 2]>,
     /// Centre of pressure and load of each foot `[left, right]` (`None`: not measured, or the
-    /// foot is unloaded); the ankle damping control uses the support foot's.
+    /// foot is unloaded); the ankle damping control uses the support foot's in single support
+    /// and each loaded foot's in double support (its edge guard).
     pub feet: [Option<FootPressure>; 2],
 }
 
@@ -397,18 +398,21 @@ impl Controller {
             let single_support = self.walker.phase() == PhaseKind::SingleSupport;
             let footholds = self.walker.feet();
             let tracking = Side::BOTH.map(|side| {
-                if !single_support || self.walker.swing() != Some(side.other()) {
-                    return None;
-                }
                 let foot = measurement.feet[side.index()]?;
                 let pose = footholds[side.index()];
-                let desired = self.ankle.clip_desired(
-                    pose.inverse_transform_point(clipped),
-                    self.fsr_rect[side.index()],
-                );
+                let measured = pose.inverse_transform_point(foot.cop);
+                let rect = self.fsr_rect[side.index()];
+                let desired = if !single_support {
+                    self.ankle.guard_edges(measured, rect)
+                } else if self.walker.swing() == Some(side.other()) {
+                    self.ankle
+                        .clip_desired(pose.inverse_transform_point(clipped), rect)
+                } else {
+                    return None;
+                };
                 Some(CopTracking {
                     desired,
-                    measured: pose.inverse_transform_point(foot.cop),
+                    measured,
                     load_n: foot.load_n,
                 })
             });

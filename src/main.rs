@@ -112,8 +112,10 @@ struct RunArgs {
     /// Multiply every link's mass by this (simulator; robustness studies).
     #[arg(long)]
     mass_scale: Option<f64>,
-    /// Physics of the simulator: `accurate` (1 ms steps, 2 solver iterations, about 3.7× real
-    /// time headless) or `fast` (5 ms, 3 iterations, about 13×, slightly worse tracking).
+    /// Physics of the simulator: `accurate` (1 ms steps, 2 solver iterations, about 6× real
+    /// time headless), `balanced` (2.5 ms, 3 iterations, about 1.7× faster: walks the same, but a
+    /// robot standing still creeps on its feet) or `fast` (5 ms, 3 iterations, about 2.5× faster,
+    /// worse foot contacts).
     #[arg(long, value_enum, default_value = "accurate")]
     physics: PhysicsKind,
     /// Print the summary as one JSON object.
@@ -124,6 +126,7 @@ struct RunArgs {
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PhysicsKind {
     Accurate,
+    Balanced,
     Fast,
 }
 
@@ -260,6 +263,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "sim_rtf": sim.sim_rtf,
                     "sim_rtf_recording": sim.sim_rtf_recording,
                     "sim_rtf_fast": sim.sim_rtf_fast,
+                    "sim_rtf_balanced": sim.sim_rtf_balanced,
                     "physics_dt": sim.physics_dt,
                     "solver_iterations": sim.solver_iterations,
                     "loop_period_us": live.loop_period_us,
@@ -286,12 +290,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 println!(
                     "simulator, scenario 1 headless: {:.1}× real time, {:.1}× while recording \
-                     (physics {} ms, {} solver iterations); {:.1}× with --physics fast",
+                     (physics {} ms, {} solver iterations); {:.1}× with --physics fast, {:.1}× \
+                     with --physics balanced",
                     sim.sim_rtf,
                     sim.sim_rtf_recording,
                     sim.physics_dt * 1e3,
                     sim.solver_iterations,
-                    sim.sim_rtf_fast
+                    sim.sim_rtf_fast,
+                    sim.sim_rtf_balanced
                 );
                 let l = &live.loop_period_us;
                 println!(
@@ -349,6 +355,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     }
     let defaults = match args.physics {
         PhysicsKind::Accurate => capwalk::backend::sim::SimParams::default(),
+        PhysicsKind::Balanced => capwalk::backend::sim::SimParams::balanced(),
         PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
     };
     let sim = capwalk::backend::sim::SimParams {

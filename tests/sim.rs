@@ -185,8 +185,10 @@ fn run_with(
     capwalk::app::run::run_sim(&config, scenario, options).unwrap()
 }
 
-/// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
-/// with every landing within 1 cm; its tracking is a little worse (README "Simulator"). With
+/// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1;
+/// its tracking and landings are worse (README "Simulator": CP 10.3 mm RMS, landings ≤ 10.1 mm,
+/// hence the 1.5 cm bound here, the one collision detection per 5 ms letting a foot touch down
+/// a little off). With
 /// `--use-truth` too: the truth is fed in the plan's frame (the robot drifts ~8 cm in the world
 /// over the walk), so the controller tracks as well as on its estimate.
 #[test]
@@ -203,7 +205,7 @@ fn the_fast_physics_preset_walks_scenario_1_on_the_estimate_and_on_the_truth() {
             "{use_truth}: fell: {:?}",
             s.fall
         );
-        assert_landings_within_1_cm(&s);
+        assert_landings_within(&s, 0.015);
         assert!(
             s.cp_error_rms_m < 0.0125,
             "{use_truth}: CP error RMS {}",
@@ -241,9 +243,15 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 
 /// Every foot landed within 1 cm of where the plan put it, relative to the real support foot.
 fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
+    assert_landings_within(s, 0.01);
+}
+
+/// Every foot landed within `bound` (m) of where the plan put it, relative to the real support
+/// foot.
+fn assert_landings_within(s: &capwalk::app::run::RunSummary, bound: f64) {
     for l in &s.landings {
         assert!(
-            l.error_m < 0.01,
+            l.error_m < bound,
             "step {} landed {} m off",
             l.step,
             l.error_m
@@ -276,11 +284,11 @@ fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
 
 /// SPEC/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
 /// (README "Simulator"): sideways towards the swing foot, during step 4's single support, the CP
-/// controller survives up to 1.8 N·s and the bare MWPG up to 1.5 N·s.
+/// controller survives 2.2 N·s and falls at 2.3; the bare MWPG survives 2.0 and falls at 2.1.
 #[test]
 fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
     let scenario =
-        stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 1.7], 8);
+        stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 2.15], 8);
     let cp = run(&scenario, capwalk::controller::Stabilizer::Cp, None);
     let none = run(&scenario, capwalk::controller::Stabilizer::None, None);
     assert!(
@@ -288,7 +296,10 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
         "CP controller: {:?}",
         cp.fall
     );
-    assert!(none.fall.is_some(), "the bare MWPG survived a 1.7 N·s push");
+    assert!(
+        none.fall.is_some(),
+        "the bare MWPG survived a 2.15 N·s push"
+    );
 }
 
 /// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
@@ -474,24 +485,17 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     assert!(s.recording_error.is_none(), "{:?}", s.recording_error);
     assert!(s.fall.is_none(), "fell: {:?}", s.fall);
     assert!(s.finished && s.steps >= 14);
-    // Regression bounds for the issue's targets that are not met yet (README "Simulator": CP RMS
-    // 10.9 mm against < 10; a support-foot FSR at 0 in 11 single-support ticks, all in the first
-    // 10 ms of single support, against none): what the CP controller reaches today, with margin.
-    assert!(
-        s.cp_error_rms_m < 0.0125,
-        "CP error RMS {}",
-        s.cp_error_rms_m
-    );
-    assert!(
-        s.support_unloaded_ticks <= 20,
+    // The issue's targets: CP error RMS below 1 cm and max below 3 cm; the support foot never
+    // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
+    // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
+    // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
+    // "Simulator" has the figures (CP RMS 9.9 mm: the margin is small).
+    assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
+    assert_eq!(
+        s.support_unloaded_ticks, 0,
         "support foot FSR at 0 in {} of {} single-support ticks",
-        s.support_unloaded_ticks,
-        s.single_support_ticks
+        s.support_unloaded_ticks, s.single_support_ticks
     );
-    // The issue's targets that hold today: CP error max below 3 cm; the measured ZMP in the
-    // allowable region in at least 95 % of single-support ticks; every foot lands within 1 cm of
-    // where the plan put it (relative to the support foot); the COM estimate within 1 cm RMS of
-    // the truth.
     assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);
     assert!(
         s.zmp_in_region_share >= 0.95,

@@ -67,6 +67,8 @@ pub struct SimBench {
     pub sim_rtf_recording: f64,
     /// Headless with the fast physics preset ([`crate::backend::sim::SimParams::fast`]).
     pub sim_rtf_fast: f64,
+    /// Headless with the balanced one ([`crate::backend::sim::SimParams::balanced`]).
+    pub sim_rtf_balanced: f64,
     /// Physics step, s, and solver iterations.
     pub physics_dt: f64,
     pub solver_iterations: usize,
@@ -81,7 +83,8 @@ fn paper_1() -> Result<crate::scenario::Scenario, BenchError> {
     .map_err(|e| BenchError::Run(e.to_string()))
 }
 
-/// Runs scenario 1 on the simulator twice, without and with a recording (to a temporary file).
+/// Runs scenario 1 on the simulator: headless and recording (to a temporary file) with the
+/// default physics, then headless with the fast and the balanced presets.
 pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
     let scenario = paper_1()?;
     let sim = crate::backend::sim::SimParams::default();
@@ -107,10 +110,16 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
         save: None,
         ..options.clone()
     })?;
+    let sim_rtf_balanced = rtf(&super::run::RunOptions {
+        sim: crate::backend::sim::SimParams::balanced(),
+        save: None,
+        ..options.clone()
+    })?;
     Ok(SimBench {
         sim_rtf,
         sim_rtf_recording: sim_rtf_recording?,
         sim_rtf_fast,
+        sim_rtf_balanced,
         physics_dt: sim.physics_dt,
         solver_iterations: sim.solver_iterations,
     })

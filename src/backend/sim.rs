@@ -3,7 +3,12 @@
 //! each, an IMU on the torso and 12-bit encoders. Nothing holds it up but its feet.
 //!
 //! Physics (see `../shared/reference/rerun-rapier.md` §5–§11 for the measurements behind these):
-//! - multibody joints with a floating torso root, self-contacts off, `can_sleep(false)`;
+//! - the legs are one multibody with a floating torso root, `can_sleep(false)`; each arm and the
+//!   head are small multibodies of their own, hung from the torso by an impulse joint at the
+//!   shoulder pitch and head pan servos ([`insert_robot`]: a named simplification for speed);
+//!   robot colliders touch only the ground;
+//! - 1 ms physics steps with 2 solver iterations (substeps of 0.5 ms, 10 per 5 ms control
+//!   period; [`SimParams::balanced`] and [`SimParams::fast`] are the other presets);
 //! - servos: `MotorModel::ForceBased` PD in N·m/rad with the torque limit of the MX-28 (2.5 N·m),
 //!   and the servo's speed limit applied to the goal (the goal a servo tracks moves towards the
 //!   commanded one at ≤ `max_speed`);
@@ -24,7 +29,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rapier3d::prelude::*;
-use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
 
 use super::{Backend, BackendError};
@@ -121,11 +126,24 @@ pub fn stiffness_of_p_gain(p: u8, max_torque: f64) -> f64 {
 }
 
 impl SimParams {
+    /// The balanced physics preset (`--physics balanced`): two 2.5 ms steps per control period
+    /// with 3 solver iterations (6 substeps of 0.83 ms) instead of the default's five 1 ms steps
+    /// with 2 (10 substeps of 0.5 ms). About 1.7× as fast and it walks the same (README
+    /// "Simulator"), but a robot standing still creeps on its feet: 26 mm and 0.16 rad of yaw in
+    /// 5 s, against 5 mm and 0.05 rad (the friction of the FSR contacts under the legs' steady
+    /// internal force converges less with longer substeps).
+    #[must_use]
+    pub fn balanced() -> Self {
+        Self {
+            physics_dt: 0.0025,
+            solver_iterations: 3,
+            ..Self::default()
+        }
+    }
+
     /// The fast physics preset (`--physics fast`): one 5 ms step per control period with 3
-    /// solver iterations, instead of five 1 ms steps with 2. Measured on scenario 1 (release,
-    /// README "Simulator"): 13× real time instead of 3.7×, CP tracking 11.2 / 29.9 mm instead of
-    /// 10.9 / 29.6 mm, the ZMP in the region 94 % of single support instead of 95 %, landing
-    /// errors ≤ 6.1 mm instead of 5.7 mm.
+    /// solver iterations (3 substeps, one collision detection per control period). About 2.5×
+    /// the default's speed, with worse tracking and foot contacts (README "Simulator").
     #[must_use]
     pub fn fast() -> Self {
         Self {
@@ -202,11 +220,19 @@ pub struct GroundTruth {
     pub soles: [Isometry3<f64>; 2],
 }
 
+/// Where a servo's joint lives in the physics world: in a multibody, or an impulse joint (the
+/// shoulder pitch and head pan servos; see [`insert_robot`]).
+#[derive(Debug, Clone, Copy)]
+enum ServoJoint {
+    Multibody(MultibodyJointHandle),
+    Impulse(ImpulseJointHandle),
+}
+
 /// The simulated robot.
 pub struct Simulator {
     world: PhysicsWorld,
     params: SimParams,
-    joints: Joints<MultibodyJointHandle>,
+    joints: Joints<ServoJoint>,
     /// Rigid bodies with their model link index, for truth and viewers.
     bodies: Vec<(usize, RigidBodyHandle)>,
     torso: RigidBodyHandle,
@@ -257,6 +283,9 @@ impl Simulator {
                 .density(0.0)
                 .friction(params.friction as f32),
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            // The sole links are empty frames on fixed joints: no bodies for them in the
+            // multibody (its mass matrix is rebuilt per link, every substep).
+            squeeze_empty_fixed_links: true,
             ..Default::default()
         };
         let mut raw =
@@ -305,35 +334,41 @@ impl Simulator {
         let k = params.contact_stiffening as f32;
         ip.contact_softness.natural_frequency *= k;
         ip.static_contact_softness.natural_frequency *= k;
-        let handles = robot.insert_using_multibody_joints(
-            &mut world.bodies,
-            &mut world.colliders,
-            &mut world.multibody_joints,
-            UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
-        );
+        // The upper-body servos on the torso (shoulder pitch, head pan) hang the arms and the
+        // head from it by impulse joints (see `insert_robot`).
+        let torso_link = link_names.iter().position(|n| n == "body_link");
+        let impulse: Vec<bool> = joint_names
+            .iter()
+            .zip(&robot.joints)
+            .map(|(n, j)| {
+                let upper = JointId::ALL
+                    .iter()
+                    .any(|id| id.urdf_name() == n && !id.is_leg());
+                upper && Some(j.link1) == torso_link
+            })
+            .collect();
+        let (links, handles) = insert_robot(robot, &mut world, &impulse);
         let body_of = |name: &str| {
             link_names
                 .iter()
                 .position(|n| n == name)
-                .map(|i| handles.links[i].body)
+                .map(|i| links[i])
                 .ok_or_else(|| SimError::MissingLink(name.to_owned()))
         };
         let torso = body_of("body_link")?;
         world.bodies[torso].set_body_type(RigidBodyType::Dynamic, true);
-        let mut joints = Joints([MultibodyJointHandle::invalid(); 20]);
+        let mut joints = Joints([ServoJoint::Multibody(MultibodyJointHandle::invalid()); 20]);
         for id in JointId::ALL {
             let i = joint_names
                 .iter()
                 .position(|n| n == id.urdf_name())
                 .ok_or(SimError::MissingJoint(id.urdf_name()))?;
-            joints[id] = handles.joints[i]
-                .joint
-                .ok_or(SimError::MissingJoint(id.urdf_name()))?;
+            joints[id] = handles[i].ok_or(SimError::MissingJoint(id.urdf_name()))?;
         }
         let bodies = link_names
             .iter()
-            .zip(&handles.links)
-            .filter_map(|(name, h)| model.link_index(name).map(|i| (i, h.body)))
+            .zip(&links)
+            .filter_map(|(name, h)| model.link_index(name).map(|i| (i, *h)))
             .collect();
         let mut ankle = [torso; 2];
         for (side, id) in [
@@ -345,6 +380,7 @@ impl Simulator {
         let ground_body = world.insert_body(RigidBodyBuilder::fixed());
         let ground = world.insert_collider(
             ColliderBuilder::cuboid(20.0, 20.0, 0.5)
+                .collision_groups(GROUND_GROUPS)
                 .translation(Vector::new(0.0, 0.0, -0.5))
                 .friction(params.friction as f32),
             Some(ground_body),
@@ -367,6 +403,7 @@ impl Simulator {
                 fsr_local[side.index()][k] = centre;
                 fsr[side.index()][k] = world.insert_collider(
                     ColliderBuilder::ball(FSR_RADIUS_M as f32)
+                        .collision_groups(ROBOT_GROUPS)
                         .translation(Vector::new(
                             centre[0] as f32,
                             centre[1] as f32,
@@ -414,10 +451,20 @@ impl Simulator {
 
     fn set_motor(&mut self, id: JointId, goal: f64) {
         let servo = self.servo_of(id);
-        if let Some((mb, link)) = self.world.multibody_joints.get_mut(self.joints[id])
-            && let Some(link) = mb.link_mut(link)
-        {
-            let data = &mut link.joint.data;
+        let data = match self.joints[id] {
+            ServoJoint::Multibody(h) => self
+                .world
+                .multibody_joints
+                .get_mut(h)
+                .and_then(|(mb, link)| mb.link_mut(link))
+                .map(|link| &mut link.joint.data),
+            ServoJoint::Impulse(h) => self
+                .world
+                .impulse_joints
+                .get_mut(h, false)
+                .map(|j| &mut j.data),
+        };
+        if let Some(data) = data {
             data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
             data.set_motor_position(
                 JointAxis::AngX,
@@ -431,11 +478,24 @@ impl Simulator {
 
     /// Present joint angle, rad.
     fn joint_angle(&self, id: JointId) -> f64 {
-        self.world
-            .multibody_joints
-            .get(self.joints[id])
-            .and_then(|(mb, link)| mb.link(link))
-            .map_or(0.0, |l| f64::from(l.joint().coords()[3]))
+        match self.joints[id] {
+            ServoJoint::Multibody(h) => self
+                .world
+                .multibody_joints
+                .get(h)
+                .and_then(|(mb, link)| mb.link(link))
+                .map_or(0.0, |l| f64::from(l.joint().coords()[3])),
+            // The rotation of the child's joint frame in the parent's, about the joint's x axis
+            // (its only free one).
+            ServoJoint::Impulse(h) => self.world.impulse_joints.get(h).map_or(0.0, |j| {
+                let frame = |body: RigidBodyHandle, local: &Pose| {
+                    self.world.bodies[body].position().rotation * local.rotation
+                };
+                let r = frame(j.body1(), &j.data.local_frame1).inverse()
+                    * frame(j.body2(), &j.data.local_frame2);
+                2.0 * f64::from(r.x).atan2(f64::from(r.w))
+            }),
+        }
     }
 
     /// Simulated time, s.
@@ -641,6 +701,71 @@ impl Simulator {
             .iter()
             .map(|(i, h)| (*i, pose_to_na(self.world.bodies[*h].position())))
     }
+}
+
+/// Robot colliders touch the ground only (no self-contacts).
+const ROBOT_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+/// The ground touches everything.
+const GROUND_GROUPS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_2, Group::ALL, InteractionTestMode::And);
+
+/// Puts the robot's links into `world` and returns their bodies (in `robot.links` order) and, per
+/// joint of `robot.joints`, its handle (`None` if rapier refused a multibody joint).
+///
+/// Joints with `impulse[i]` (the shoulder pitch and head pan servos, which hang the arms and the
+/// head from the torso) become impulse joints; every other joint is a multibody joint, so the
+/// legs make one multibody rooted at the torso (reduced coordinates: stiff, no drift, where the
+/// robot's weight goes) and each arm and the head one small multibody of its own, rooted at its
+/// first link. All of them carry the same servo model. A named simplification for speed: rapier
+/// rebuilds and LU-factors a multibody's dense mass matrix every substep, at a cost between the
+/// square and the cube of its degrees of freedom, and one multibody of all 20 joints has 26
+/// instead of 18; the split halves the simulator's time per step. What it changes: the shoulder
+/// and head joints are held by an iterative (PGS) constraint between a 1 kg torso and 25 g
+/// links, so they track their goals to ~0.013 rad instead of ~0.006 rad (measured standing).
+/// (Impulse joints on every upper-body joint were faster still but let the shoulders sag by
+/// 0.07 rad and swing, which disturbed the walk.)
+fn insert_robot(
+    robot: UrdfRobot,
+    world: &mut PhysicsWorld,
+    impulse: &[bool],
+) -> (Vec<RigidBodyHandle>, Vec<Option<ServoJoint>>) {
+    let bodies: Vec<RigidBodyHandle> = robot
+        .links
+        .into_iter()
+        .map(|link| {
+            let body = world.bodies.insert(link.body);
+            for c in link.colliders {
+                let mut collider = c.collider;
+                collider.set_collision_groups(ROBOT_GROUPS);
+                world
+                    .colliders
+                    .insert_with_parent(collider, body, &mut world.bodies);
+            }
+            body
+        })
+        .collect();
+    let joints = robot
+        .joints
+        .into_iter()
+        .zip(impulse)
+        .map(|(j, &impulse)| {
+            let (parent, child) = (bodies[j.link1], bodies[j.link2]);
+            if impulse {
+                let h = world.impulse_joints.insert(parent, child, j.joint, false);
+                Some(ServoJoint::Impulse(h))
+            } else {
+                let h = world
+                    .multibody_joints
+                    .insert(parent, child, j.joint, false)?;
+                if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
+                    mb.set_self_contacts_enabled(false);
+                }
+                Some(ServoJoint::Multibody(h))
+            }
+        })
+        .collect();
+    (bodies, joints)
 }
 
 /// Spreads the total of `forces` (N, at the ball centres `positions`, foot-fixed frame, order of

@@ -17,9 +17,18 @@
 //! axes: positive pitch presses the toe, positive roll presses the right edge), F_z the foot's
 //! load (N), D a damping (N·m·s/rad): a torque error F_z·e of 1 N·m tilts the sole at 1/D rad/s.
 //! The CoP then settles with a time constant of about D/K, K the ankle servo's stiffness
-//! (N·m/rad). A foot that is not the single-support foot (double support, swing) returns its tilt
-//! to zero with time constant T_r, so that it lands flat; standing (and `--stabilizer none`) sets
-//! both tilts to zero at once ([`AnkleDamping::reset`]). The tilt is bounded.
+//! (N·m/rad). The swing foot returns its tilt to zero with time constant T_r, so that it lands
+//! flat; standing (and `--stabilizer none`) sets both tilts to zero at once
+//! ([`AnkleDamping::reset`]). The tilt is bounded.
+//!
+//! In double support (and while starting and stopping) the total ZMP is the COM's business
+//! (the load moves between the feet), but each foot can still be tipped by the other: with both
+//! feet held by friction, the legs press them apart, and the foot that is about to support
+//! stands on its outer edge when its single support begins (measured on scenario 1: 30 single
+//! supports of 14 began with an FSR at 0). So each loaded foot runs the same law with
+//! `desired` = its own CoP clipped `double_support_margin_m` inside its FSR rectangle
+//! ([`AnkleDamping::guard_edges`]): no action while the CoP is inside, a tilt that walks it back
+//! when it reaches an edge. An extension of ours, not in Kajita et al.
 
 use serde::{Deserialize, Serialize};
 
@@ -36,6 +45,9 @@ pub struct AnkleDampingGains {
     pub bound_rad: f64,
     /// The desired CoP is kept this far inside the rectangle of the foot's FSRs, m.
     pub margin_m: f64,
+    /// In double support each loaded foot's CoP is kept this far inside its FSR rectangle (and
+    /// left alone within it), m; see the module doc.
+    pub double_support_margin_m: f64,
 }
 
 /// The tilt of one sole, rad: rotation about the sole's x axis (roll) and y axis (pitch).
@@ -76,22 +88,19 @@ impl AnkleDamping {
     /// (foot frame, m): `desired` kept `margin_m` inside it.
     #[must_use]
     pub fn clip_desired(&self, desired: [f64; 2], fsr_rect: [f64; 4]) -> [f64; 2] {
-        let m = self.gains.margin_m;
-        let clamp = |v: f64, lo: f64, hi: f64| {
-            if lo + m <= hi - m {
-                v.clamp(lo + m, hi - m)
-            } else {
-                0.5 * (lo + hi)
-            }
-        };
-        [
-            clamp(desired[0], fsr_rect[0], fsr_rect[1]),
-            clamp(desired[1], fsr_rect[2], fsr_rect[3]),
-        ]
+        clip_inside(desired, fsr_rect, self.gains.margin_m)
     }
 
-    /// One period: `tracking[i]` is `Some` for the foot whose CoP is controlled (the single
-    /// support foot with a measured CoP), `None` for a foot whose tilt returns to zero.
+    /// The desired CoP of a loaded foot in double support (the edge guard): its `measured` CoP
+    /// kept `double_support_margin_m` inside `fsr_rect` (foot frame, m).
+    #[must_use]
+    pub fn guard_edges(&self, measured: [f64; 2], fsr_rect: [f64; 4]) -> [f64; 2] {
+        clip_inside(measured, fsr_rect, self.gains.double_support_margin_m)
+    }
+
+    /// One period: `tracking[i]` is `Some` for a foot whose CoP is controlled (the single
+    /// support foot, or a loaded foot in double support, with a measured CoP), `None` for a foot
+    /// whose tilt returns to zero.
     pub fn update(&mut self, tracking: [Option<CopTracking>; 2], dt_s: f64) -> [SoleTilt; 2] {
         let g = self.gains;
         for (tilt, track) in self.tilt.iter_mut().zip(tracking) {
@@ -127,6 +136,20 @@ impl AnkleDamping {
     }
 }
 
+/// `p` clamped `margin` inside `rect` `[x_min, x_max, y_min, y_max]` per axis (the rectangle's
+/// middle on an axis too short for the margin).
+fn clip_inside(p: [f64; 2], rect: [f64; 4], margin: f64) -> [f64; 2] {
+    let m = margin;
+    let clamp = |v: f64, lo: f64, hi: f64| {
+        if lo + m <= hi - m {
+            v.clamp(lo + m, hi - m)
+        } else {
+            0.5 * (lo + hi)
+        }
+    };
+    [clamp(p[0], rect[0], rect[1]), clamp(p[1], rect[2], rect[3])]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,6 +161,7 @@ mod tests {
             return_time_s: 0.1,
             bound_rad: 0.1,
             margin_m: 0.005,
+            double_support_margin_m: 0.002,
         }
     }
 
@@ -175,6 +199,26 @@ mod tests {
         }
         let t = a.tilt()[1];
         assert!(t.pitch.abs() < 0.1 * 0.0068 && t.pitch > 0.0, "{t:?}");
+    }
+
+    #[test]
+    fn the_edge_guard_leaves_a_cop_inside_alone_and_walks_one_at_an_edge_back() {
+        let mut a = AnkleDamping::new(gains());
+        let rect = [-0.047, 0.045, -0.016, 0.038];
+        let inside = [0.01, 0.03];
+        assert_eq!(a.guard_edges(inside, rect), inside);
+        let track = |measured| CopTracking {
+            desired: a.guard_edges(measured, rect),
+            measured,
+            load_n: 20.0,
+        };
+        // On the outer (left, +y) edge of a left foot and at its heel: 2 mm inside each.
+        let edge = [-0.047, 0.038];
+        assert_eq!(track(edge).desired, [-0.045, 0.036]);
+        let t = a.update([Some(track(edge)), Some(track(inside))], 0.005);
+        // The CoP is behind and left of where it should be: press the toe and the right edge.
+        assert!(t[0].pitch > 0.0 && t[0].roll > 0.0, "{t:?}");
+        assert_eq!(t[1], SoleTilt::default());
     }
 
     #[test]
