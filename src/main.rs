@@ -112,11 +112,10 @@ struct RunArgs {
     /// Multiply every link's mass by this (simulator; robustness studies).
     #[arg(long)]
     mass_scale: Option<f64>,
-    /// Physics of the simulator: `accurate` (1 ms steps, 2 solver iterations, about 6× real
-    /// time headless), `balanced` (2.5 ms, 3 iterations, about 1.7× faster: walks the same, but a
-    /// robot standing still creeps on its feet) or `fast` (5 ms, 3 iterations, about 2.5× faster,
-    /// worse foot contacts).
-    #[arg(long, value_enum, default_value = "accurate")]
+    /// Physics of the simulator: `standard` (2.5 ms steps, 3 solver iterations, about 11× real
+    /// time headless), `accurate` (1 ms, 2 iterations, about half as fast, much the same
+    /// tracking) or `fast` (5 ms, 3 iterations, about 1.8× faster, worse on long steps).
+    #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
     /// Print the summary as one JSON object.
     #[arg(long)]
@@ -125,8 +124,8 @@ struct RunArgs {
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PhysicsKind {
+    Standard,
     Accurate,
-    Balanced,
     Fast,
 }
 
@@ -263,7 +262,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "sim_rtf": sim.sim_rtf,
                     "sim_rtf_recording": sim.sim_rtf_recording,
                     "sim_rtf_fast": sim.sim_rtf_fast,
-                    "sim_rtf_balanced": sim.sim_rtf_balanced,
+                    "sim_rtf_accurate": sim.sim_rtf_accurate,
                     "physics_dt": sim.physics_dt,
                     "solver_iterations": sim.solver_iterations,
                     "loop_period_us": live.loop_period_us,
@@ -291,13 +290,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!(
                     "simulator, scenario 1 headless: {:.1}× real time, {:.1}× while recording \
                      (physics {} ms, {} solver iterations); {:.1}× with --physics fast, {:.1}× \
-                     with --physics balanced",
+                     with --physics accurate",
                     sim.sim_rtf,
                     sim.sim_rtf_recording,
                     sim.physics_dt * 1e3,
                     sim.solver_iterations,
                     sim.sim_rtf_fast,
-                    sim.sim_rtf_balanced
+                    sim.sim_rtf_accurate
                 );
                 let l = &live.loop_period_us;
                 println!(
@@ -354,8 +353,8 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         );
     }
     let defaults = match args.physics {
-        PhysicsKind::Accurate => capwalk::backend::sim::SimParams::default(),
-        PhysicsKind::Balanced => capwalk::backend::sim::SimParams::balanced(),
+        PhysicsKind::Standard => capwalk::backend::sim::SimParams::default(),
+        PhysicsKind::Accurate => capwalk::backend::sim::SimParams::accurate(),
         PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
     };
     let sim = capwalk::backend::sim::SimParams {

@@ -67,8 +67,8 @@ pub struct SimBench {
     pub sim_rtf_recording: f64,
     /// Headless with the fast physics preset ([`crate::backend::sim::SimParams::fast`]).
     pub sim_rtf_fast: f64,
-    /// Headless with the balanced one ([`crate::backend::sim::SimParams::balanced`]).
-    pub sim_rtf_balanced: f64,
+    /// Headless with the accurate one ([`crate::backend::sim::SimParams::accurate`]).
+    pub sim_rtf_accurate: f64,
     /// Physics step, s, and solver iterations.
     pub physics_dt: f64,
     pub solver_iterations: usize,
@@ -84,7 +84,7 @@ fn paper_1() -> Result<crate::scenario::Scenario, BenchError> {
 }
 
 /// Runs scenario 1 on the simulator: headless and recording (to a temporary file) with the
-/// default physics, then headless with the fast and the balanced presets.
+/// default physics, then headless with the fast and the accurate presets.
 pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
     let scenario = paper_1()?;
     let sim = crate::backend::sim::SimParams::default();
@@ -110,8 +110,8 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
         save: None,
         ..options.clone()
     })?;
-    let sim_rtf_balanced = rtf(&super::run::RunOptions {
-        sim: crate::backend::sim::SimParams::balanced(),
+    let sim_rtf_accurate = rtf(&super::run::RunOptions {
+        sim: crate::backend::sim::SimParams::accurate(),
         save: None,
         ..options.clone()
     })?;
@@ -119,7 +119,7 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
         sim_rtf,
         sim_rtf_recording: sim_rtf_recording?,
         sim_rtf_fast,
-        sim_rtf_balanced,
+        sim_rtf_accurate,
         physics_dt: sim.physics_dt,
         solver_iterations: sim.solver_iterations,
     })

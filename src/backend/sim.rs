@@ -7,8 +7,12 @@
 //!   head are small multibodies of their own, hung from the torso by an impulse joint at the
 //!   shoulder pitch and head pan servos ([`insert_robot`]: a named simplification for speed);
 //!   robot colliders touch only the ground;
-//! - 1 ms physics steps with 2 solver iterations (substeps of 0.5 ms, 10 per 5 ms control
-//!   period; [`SimParams::balanced`] and [`SimParams::fast`] are the other presets);
+//! - 2.5 ms physics steps with 3 solver iterations (substeps of 0.83 ms, 6 per 5 ms control
+//!   period; [`SimParams::accurate`] and [`SimParams::fast`] are the other presets); friction is
+//!   solved in the bias (position-correction) pass of each substep too: rapier leaves it out by
+//!   default, and then a robot standing still creeps on its feet under the legs' steady internal
+//!   force (26 mm and 0.16 rad of yaw in 5 s at this step, 5 mm and 0.05 rad at 1 ms; with it,
+//!   none);
 //! - servos: `MotorModel::ForceBased` PD in N·m/rad with the torque limit of the MX-28 (2.5 N·m),
 //!   and the servo's speed limit applied to the goal (the goal a servo tracks moves towards the
 //!   commanded one at ≤ `max_speed`);
@@ -104,8 +108,8 @@ impl Default for SimParams {
             max_speed: 5.76,
         };
         Self {
-            physics_dt: 0.001,
-            solver_iterations: 2,
+            physics_dt: 0.0025,
+            solver_iterations: 3,
             legs: servo,
             upper_body: ServoParams {
                 stiffness: 10.0,
@@ -126,24 +130,22 @@ pub fn stiffness_of_p_gain(p: u8, max_torque: f64) -> f64 {
 }
 
 impl SimParams {
-    /// The balanced physics preset (`--physics balanced`): two 2.5 ms steps per control period
-    /// with 3 solver iterations (6 substeps of 0.83 ms) instead of the default's five 1 ms steps
-    /// with 2 (10 substeps of 0.5 ms). About 1.7× as fast and it walks the same (README
-    /// "Simulator"), but a robot standing still creeps on its feet: 26 mm and 0.16 rad of yaw in
-    /// 5 s, against 5 mm and 0.05 rad (the friction of the FSR contacts under the legs' steady
-    /// internal force converges less with longer substeps).
+    /// The accurate physics preset (`--physics accurate`): five 1 ms steps per control period
+    /// with 2 solver iterations (10 substeps of 0.5 ms) instead of the default's two 2.5 ms steps
+    /// with 3 (6 substeps of 0.83 ms). About half as fast; it tracks much the same (README
+    /// "Simulator": the default is where the figures stop improving with finer steps).
     #[must_use]
-    pub fn balanced() -> Self {
+    pub fn accurate() -> Self {
         Self {
-            physics_dt: 0.0025,
-            solver_iterations: 3,
+            physics_dt: 0.001,
+            solver_iterations: 2,
             ..Self::default()
         }
     }
 
     /// The fast physics preset (`--physics fast`): one 5 ms step per control period with 3
-    /// solver iterations (3 substeps, one collision detection per control period). About 2.5×
-    /// the default's speed, with worse tracking and foot contacts (README "Simulator").
+    /// solver iterations (3 substeps, one collision detection per control period). About 1.8×
+    /// the default's speed, with worse tracking on long steps (README "Simulator").
     #[must_use]
     pub fn fast() -> Self {
         Self {
@@ -331,6 +333,8 @@ impl Simulator {
         let ip = &mut world.integration_parameters;
         ip.dt = params.physics_dt as f32;
         ip.num_solver_iterations = params.solver_iterations;
+        // Static friction that holds (see the module doc): no creep of a standing robot.
+        ip.friction_in_bias_pass = true;
         let k = params.contact_stiffening as f32;
         ip.contact_softness.natural_frequency *= k;
         ip.static_contact_softness.natural_frequency *= k;
