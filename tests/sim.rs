@@ -185,10 +185,8 @@ fn run_with(
     capwalk::app::run::run_sim(&config, scenario, options).unwrap()
 }
 
-/// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1;
-/// its tracking and landings are worse (README "Simulator": CP 10.3 mm RMS, landings ≤ 10.1 mm,
-/// hence the 1.5 cm bound here, the one collision detection per 5 ms letting a foot touch down
-/// a little off). With
+/// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
+/// with every landing within 1 cm; its tracking is a little worse (README "Simulator"). With
 /// `--use-truth` too: the truth is fed in the plan's frame (the robot drifts ~8 cm in the world
 /// over the walk), so the controller tracks as well as on its estimate.
 #[test]
@@ -205,7 +203,7 @@ fn the_fast_physics_preset_walks_scenario_1_on_the_estimate_and_on_the_truth() {
             "{use_truth}: fell: {:?}",
             s.fall
         );
-        assert_landings_within(&s, 0.015);
+        assert_landings_within_1_cm(&s);
         assert!(
             s.cp_error_rms_m < 0.0125,
             "{use_truth}: CP error RMS {}",
@@ -243,15 +241,9 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 
 /// Every foot landed within 1 cm of where the plan put it, relative to the real support foot.
 fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
-    assert_landings_within(s, 0.01);
-}
-
-/// Every foot landed within `bound` (m) of where the plan put it, relative to the real support
-/// foot.
-fn assert_landings_within(s: &capwalk::app::run::RunSummary, bound: f64) {
     for l in &s.landings {
         assert!(
-            l.error_m < bound,
+            l.error_m < 0.01,
             "step {} landed {} m off",
             l.step,
             l.error_m
@@ -489,7 +481,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
-    // "Simulator" has the figures (CP RMS 9.9 mm: the margin is small).
+    // "Simulator" has the figures (CP RMS 9.6 mm).
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
     assert_eq!(
         s.support_unloaded_ticks, 0,
