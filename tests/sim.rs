@@ -93,6 +93,13 @@ fn simulator_and_model_agree_on_the_kinematics() {
     q[JointId::LHipPitch] = 0.2;
     q[JointId::LAnkleRoll] = 0.1;
     q[JointId::RHipRoll] = -0.1;
+    // The arms and the head hang from the torso by impulse joints (src/backend/sim.rs
+    // `insert_robot`): their encoders and links must agree with the model too.
+    q[JointId::RShoulderPitch] = 0.6;
+    q[JointId::LShoulderRoll] = 0.4;
+    q[JointId::RElbow] = -0.7;
+    q[JointId::HeadPan] = 0.3;
+    q[JointId::HeadTilt] = 0.2;
     sim.ramp_to(&q, 0.2, 0.0).unwrap();
     let truth = sim.truth();
     let mut poses = model.link_poses();
@@ -104,12 +111,57 @@ fn simulator_and_model_agree_on_the_kinematics() {
         let a = fk.rotation.angle_to(&simulated.rotation);
         assert!(d < 1e-4 && a < 1e-3, "{side}: {d} m, {a} rad");
     }
+    let mut links = 0;
+    for (i, simulated) in sim.link_poses() {
+        let fk = *poses.world_from_link(i);
+        let d = (fk.translation.vector - simulated.translation.vector).norm();
+        let a = fk.rotation.angle_to(&simulated.rotation);
+        let name = &model.links()[i].name;
+        assert!(d < 1e-3 && a < 3e-3, "{name}: {d} m, {a} rad");
+        links += 1;
+    }
+    assert!(links >= 20, "{links} simulated links");
     // The encoders report the joint angles to their resolution.
     let frame = sim.sensors();
     for id in JointId::ALL {
         let read = capwalk::sensors::ticks_to_angle(frame.encoders[id]);
         assert!((read - truth.joints[id]).abs() <= 0.5 / capwalk::sensors::TICKS_PER_RAD + 1e-6);
     }
+}
+
+/// The arms and the head hang from the torso by impulse joints (src/backend/sim.rs
+/// `insert_robot`): on a standing robot their servos still reach their goals. Measured: with the
+/// right arm held out 0.6 rad forward its shoulder pitch droops 0.035 rad (0.012 rad when the
+/// whole robot was one multibody), the other joints stay within 0.006 rad.
+#[test]
+fn the_arms_and_head_follow_their_servos() {
+    let (controller, mut sim) = standing();
+    let mut targets = controller.output().joints;
+    let goals = [
+        (JointId::RShoulderPitch, 0.6),
+        (JointId::LShoulderRoll, 0.4),
+        (JointId::RElbow, -0.7),
+        (JointId::HeadPan, 0.3),
+        (JointId::HeadTilt, 0.2),
+    ];
+    for (id, q) in goals {
+        targets[id] = q;
+    }
+    for _ in 0..200 {
+        sim.step_period(&targets).unwrap();
+    }
+    let truth = sim.truth();
+    for (id, q) in goals {
+        let e = truth.joints[id] - q;
+        println!("{id:?}: {:.4} rad off its goal", e);
+        let bound = if id == JointId::RShoulderPitch {
+            0.05
+        } else {
+            0.01
+        };
+        assert!(e.abs() < bound, "{id:?} {e} rad off its goal");
+    }
+    assert!(truth.world_from_torso.translation.z > 0.3, "the robot fell");
 }
 
 #[test]

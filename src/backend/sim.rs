@@ -725,8 +725,9 @@ const GROUND_GROUPS: InteractionGroups =
 /// rebuilds and LU-factors a multibody's dense mass matrix every substep, at a cost between the
 /// square and the cube of its degrees of freedom, and one multibody of all 20 joints has 26
 /// instead of 18; the split halves the simulator's time per step. What it changes: the shoulder
-/// and head joints are held by an iterative (PGS) constraint between a 1 kg torso and 25 g
-/// links, so they track their goals to ~0.013 rad instead of ~0.006 rad (measured standing).
+/// and head pan joints are held by an iterative (PGS) constraint between a 1 kg torso and 25 g
+/// links, so they droop more under load: an arm held out 0.6 rad forward sits 0.035 rad below
+/// its goal instead of 0.012 rad (`tests/sim.rs`).
 /// (Impulse joints on every upper-body joint were faster still but let the shoulders sag by
 /// 0.07 rad and swing, which disturbed the walk.)
 fn insert_robot(
