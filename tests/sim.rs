@@ -164,6 +164,22 @@ fn the_arms_and_head_follow_their_servos() {
     assert!(truth.world_from_torso.translation.z > 0.3, "the robot fell");
 }
 
+/// A physics blow-up (here a push no scenario may ask for: scenarios stop at 10 N·s) is an error
+/// that says so and when, not a robot flying off; a run ends on it like on any backend error,
+/// with the recording closed (`Session::abort`, the path `tests/robot.rs` checks for a bus that
+/// dies).
+#[test]
+fn a_physics_blow_up_is_an_error_that_names_it() {
+    let (controller, mut sim) = standing();
+    sim.push([2000.0, 0.0]);
+    let err = sim.step_period(&controller.output().joints).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("physics blew up at t = ") && text.contains("m/s"),
+        "{text}"
+    );
+}
+
 #[test]
 fn bad_parameters_are_named() {
     let model = RobotModel::darwin_op().unwrap();
