@@ -81,6 +81,10 @@ fn the_robot_stands_on_its_fsrs() {
         end.world_from_torso.translation.z
     );
     assert!(drift < 0.01, "the robot crept {drift} m");
+    // Friction that holds (src/backend/sim.rs): without friction in rapier's bias pass the robot
+    // turned 0.16 rad on its feet in these 5 s.
+    let yaw_drift = (yaw(&end) - yaw(&start)).abs();
+    assert!(yaw_drift < 0.01, "the robot turned {yaw_drift} rad");
 }
 
 #[test]
@@ -120,7 +124,7 @@ fn simulator_and_model_agree_on_the_kinematics() {
         assert!(d < 1e-3 && a < 3e-3, "{name}: {d} m, {a} rad");
         links += 1;
     }
-    assert!(links >= 20, "{links} simulated links");
+    assert_eq!(links, 21, "the torso and a link per joint");
     // The encoders report the joint angles to their resolution.
     let frame = sim.sensors();
     for id in JointId::ALL {

@@ -285,9 +285,6 @@ impl Simulator {
                 .density(0.0)
                 .friction(params.friction as f32),
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            // The sole links are empty frames on fixed joints: no bodies for them in the
-            // multibody (its mass matrix is rebuilt per link, every substep).
-            squeeze_empty_fixed_links: true,
             ..Default::default()
         };
         let mut raw =
@@ -351,7 +348,7 @@ impl Simulator {
                 upper && Some(j.link1) == torso_link
             })
             .collect();
-        let (links, handles) = insert_robot(robot, &mut world, &impulse);
+        let (links, handles) = insert_robot(robot, &mut world, &impulse, &joint_names)?;
         let body_of = |name: &str| {
             link_names
                 .iter()
@@ -367,7 +364,7 @@ impl Simulator {
                 .iter()
                 .position(|n| n == id.urdf_name())
                 .ok_or(SimError::MissingJoint(id.urdf_name()))?;
-            joints[id] = handles[i].ok_or(SimError::MissingJoint(id.urdf_name()))?;
+            joints[id] = handles[i];
         }
         let bodies = link_names
             .iter()
@@ -497,7 +494,9 @@ impl Simulator {
                 };
                 let r = frame(j.body1(), &j.data.local_frame1).inverse()
                     * frame(j.body2(), &j.data.local_frame2);
-                2.0 * f64::from(r.x).atan2(f64::from(r.w))
+                // q and −q are the same rotation: take w ≥ 0 so the angle is in (−π, π].
+                let sign = if r.w < 0.0 { -1.0 } else { 1.0 };
+                2.0 * f64::from(sign * r.x).atan2(f64::from(sign * r.w))
             }),
         }
     }
@@ -715,7 +714,8 @@ const GROUND_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_2, Group::ALL, InteractionTestMode::And);
 
 /// Puts the robot's links into `world` and returns their bodies (in `robot.links` order) and, per
-/// joint of `robot.joints`, its handle (`None` if rapier refused a multibody joint).
+/// joint of `robot.joints`, its handle; `names[i]` names joint `i` for the error if rapier refuses
+/// one (a loop in the tree).
 ///
 /// Joints with `impulse[i]` (the shoulder pitch and head pan servos, which hang the arms and the
 /// head from the torso) become impulse joints; every other joint is a multibody joint, so the
@@ -724,7 +724,7 @@ const GROUND_GROUPS: InteractionGroups =
 /// first link. All of them carry the same servo model. A named simplification for speed: rapier
 /// rebuilds and LU-factors a multibody's dense mass matrix every substep, at a cost between the
 /// square and the cube of its degrees of freedom, and one multibody of all 20 joints has 26
-/// instead of 18; the split halves the simulator's time per step. What it changes: the shoulder
+/// instead of 18; the split makes a physics step about 1.7× faster. What it changes: the shoulder
 /// and head pan joints are held by an iterative (PGS) constraint between a 1 kg torso and 25 g
 /// links, so they droop more under load: an arm held out 0.6 rad forward sits 0.035 rad below
 /// its goal instead of 0.012 rad (`tests/sim.rs`).
@@ -734,7 +734,8 @@ fn insert_robot(
     robot: UrdfRobot,
     world: &mut PhysicsWorld,
     impulse: &[bool],
-) -> (Vec<RigidBodyHandle>, Vec<Option<ServoJoint>>) {
+    names: &[String],
+) -> Result<(Vec<RigidBodyHandle>, Vec<ServoJoint>), SimError> {
     let bodies: Vec<RigidBodyHandle> = robot
         .links
         .into_iter()
@@ -753,24 +754,28 @@ fn insert_robot(
     let joints = robot
         .joints
         .into_iter()
-        .zip(impulse)
-        .map(|(j, &impulse)| {
+        .zip(impulse.iter().zip(names))
+        .map(|(j, (&impulse, name))| {
             let (parent, child) = (bodies[j.link1], bodies[j.link2]);
             if impulse {
                 let h = world.impulse_joints.insert(parent, child, j.joint, false);
-                Some(ServoJoint::Impulse(h))
-            } else {
-                let h = world
-                    .multibody_joints
-                    .insert(parent, child, j.joint, false)?;
-                if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
-                    mb.set_self_contacts_enabled(false);
-                }
-                Some(ServoJoint::Multibody(h))
+                return Ok(ServoJoint::Impulse(h));
             }
+            let h = world
+                .multibody_joints
+                .insert(parent, child, j.joint, false)
+                .ok_or_else(|| {
+                    SimError::Urdf(format!(
+                        "joint {name:?} would close a loop in the multibody (rapier refused it)"
+                    ))
+                })?;
+            if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
+                mb.set_self_contacts_enabled(false);
+            }
+            Ok(ServoJoint::Multibody(h))
         })
-        .collect();
-    (bodies, joints)
+        .collect::<Result<_, _>>()?;
+    Ok((bodies, joints))
 }
 
 /// Spreads the total of `forces` (N, at the ball centres `positions`, foot-fixed frame, order of

@@ -24,11 +24,14 @@
 //! In double support (and while starting and stopping) the total ZMP is the COM's business
 //! (the load moves between the feet), but each foot can still be tipped by the other: with both
 //! feet held by friction, the legs press them apart, and the foot that is about to support
-//! stands on its outer edge when its single support begins (measured on scenario 1: 30 single
-//! supports of 14 began with an FSR at 0). So each loaded foot runs the same law with
-//! `desired` = its own CoP clipped `double_support_margin_m` inside its FSR rectangle
-//! ([`AnkleDamping::guard_edges`]): no action while the CoP is inside, a tilt that walks it back
-//! when it reaches an edge. An extension of ours, not in Kajita et al.
+//! stands on its outer edge when its single support begins (measured on scenario 1: 30–35
+//! single-support ticks with an FSR at 0, all in the first 15 ms of a single support). So each
+//! loaded foot runs the same law with `desired` = its own CoP clipped `double_support_margin_m`
+//! inside its FSR rectangle ([`AnkleDamping::guard_edges`]): no error while the CoP is inside,
+//! so the tilt only leaks (T_a: a single-support tilt carries over smoothly instead of snapping
+//! back at T_r, which measured 0.1 mm worse in CP RMS and 1.7 mm in CP max on scenario 1), and
+//! a tilt that walks the CoP back when it reaches an edge. An extension of ours, not in Kajita
+//! et al.
 
 use serde::{Deserialize, Serialize};
 
