@@ -169,7 +169,8 @@ fn the_arms_and_head_follow_their_servos() {
 }
 
 /// A physics blow-up (here a push no scenario may ask for: scenarios stop at 10 N·s) is an error
-/// that says so and when, not a robot flying off; a run ends on it like on any backend error,
+/// that says so and when, not a robot flying off, and a push that is not a number is refused by
+/// name instead of reaching rapier; a run ends on these like on any backend error,
 /// with the recording closed (`Session::abort`, the path `tests/robot.rs` checks for a bus that
 /// dies).
 #[test]
@@ -180,6 +181,15 @@ fn a_physics_blow_up_is_an_error_that_names_it() {
     let text = err.to_string();
     assert!(
         text.contains("physics blew up at t = ") && text.contains("m/s"),
+        "{text}"
+    );
+    // A push that is not a number is refused by name before rapier sees it (it would panic).
+    let (controller, mut sim) = standing();
+    sim.push([f64::NAN, 0.0]);
+    let err = sim.step_period(&controller.output().joints).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("push") && text.contains("not finite"),
         "{text}"
     );
 }

@@ -541,6 +541,13 @@ impl Simulator {
                 self.set_motor(id, goal);
             }
             let push = std::mem::take(&mut self.pending_push);
+            if !push.iter().all(|v| v.is_finite()) {
+                // Rapier would panic on it (or the state turn to NaN): refuse it by name.
+                return Err(SimError::Parameter {
+                    key: "push",
+                    reason: format!("the impulse {push:?} N·s is not finite"),
+                });
+            }
             let pushing = push != [0.0; 2];
             if pushing {
                 let f = Vector::new((push[0] / dt) as f32, (push[1] / dt) as f32, 0.0);
