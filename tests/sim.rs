@@ -563,7 +563,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
-    // "Simulator" has the figures (CP RMS 9.6 mm).
+    // "Simulator" has the figures (CP RMS 9.3 mm).
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
     assert_eq!(
         s.support_unloaded_ticks, 0,

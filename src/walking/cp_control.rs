@@ -5,7 +5,7 @@
 //! deadbeat law whose CP gain is e^{ΔT/Tc}/(e^{ΔT/Tc} − 1) ≈ Tc/ΔT ≈ 28, so a 1 mm CP error asks
 //! the ZMP to move 2.8 cm. On a robot whose CP is estimated from 0.088° encoders and a 10-bit IMU
 //! that turns measurement noise into ZMP commands at the sole's edge and the simulated robot rocks
-//! until it falls. A longer horizon (config `zmp_control.cp_horizon_s`; the default, 0.4 s, was
+//! until it falls. A longer horizon (config `zmp_control.cp_horizon_s`; the default, 0.25 s, was
 //! chosen in the simulator, see `assets/config/default.toml`) lowers the CP gain. When
 //! ξ_c is on the reference, p_d is the reference's own ZMP for every h. ξ_ref(t + h) is
 //! extrapolated from ξ_ref(t + ΔT) along the reference's pendulum motion (its implied ZMP
