@@ -105,10 +105,14 @@ pub struct Measurement {
     pub feet: [Option<FootPressure>; 2],
 }
 
-/// Centre of pressure of one foot, world frame, m, and the load on it, N.
+/// Centre of pressure of one foot and the load on it, N.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FootPressure {
+    /// World frame, m.
     pub cop: [f64; 2],
+    /// In the foot's own frame (sole origin, x forward), m: what the ankle damping controls, so
+    /// that it does not depend on where the estimate puts a lightly loaded foot.
+    pub cop_in_foot: [f64; 2],
     pub load_n: f64,
 }
 
@@ -333,11 +337,9 @@ impl Controller {
             && measurement
                 .zmp
                 .is_none_or(|z| z.iter().all(|v| v.is_finite()))
-            && measurement
-                .feet
-                .iter()
-                .flatten()
-                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite());
+            && measurement.feet.iter().flatten().all(|f| {
+                f.cop.iter().chain(&f.cop_in_foot).all(|v| v.is_finite()) && f.load_n.is_finite()
+            });
         if !finite && !self.measurement_rejected {
             events.push(WalkEvent::MeasurementRejected {
                 t_s: self.walker.time_s(),
@@ -400,7 +402,7 @@ impl Controller {
             let tracking = Side::BOTH.map(|side| {
                 let foot = measurement.feet[side.index()]?;
                 let pose = footholds[side.index()];
-                let measured = pose.inverse_transform_point(foot.cop);
+                let measured = foot.cop_in_foot;
                 let rect = self.fsr_rect[side.index()];
                 let desired = if !single_support {
                     self.ankle.guard_edges(measured, rect)
