@@ -108,11 +108,9 @@ pub struct Measurement {
 /// Centre of pressure of one foot and the load on it, N.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FootPressure {
-    /// World frame, m.
-    pub cop: [f64; 2],
     /// In the foot's own frame (sole origin, x forward), m: what the ankle damping controls, so
     /// that it does not depend on where the estimate puts a lightly loaded foot.
-    pub cop_in_foot: [f64; 2],
+    pub cop: [f64; 2],
     pub load_n: f64,
 }
 
@@ -337,9 +335,11 @@ impl Controller {
             && measurement
                 .zmp
                 .is_none_or(|z| z.iter().all(|v| v.is_finite()))
-            && measurement.feet.iter().flatten().all(|f| {
-                f.cop.iter().chain(&f.cop_in_foot).all(|v| v.is_finite()) && f.load_n.is_finite()
-            });
+            && measurement
+                .feet
+                .iter()
+                .flatten()
+                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite());
         if !finite && !self.measurement_rejected {
             events.push(WalkEvent::MeasurementRejected {
                 t_s: self.walker.time_s(),
@@ -401,12 +401,12 @@ impl Controller {
             let footholds = self.walker.feet();
             let tracking = Side::BOTH.map(|side| {
                 let foot = measurement.feet[side.index()]?;
-                let pose = footholds[side.index()];
-                let measured = foot.cop_in_foot;
+                let measured = foot.cop;
                 let rect = self.fsr_rect[side.index()];
                 let desired = if !single_support {
                     self.ankle.guard_edges(measured, rect)
                 } else if self.walker.swing() == Some(side.other()) {
+                    let pose = footholds[side.index()];
                     self.ankle
                         .clip_desired(pose.inverse_transform_point(clipped), rect)
                 } else {

@@ -768,12 +768,10 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         feet: [
             Some(capwalk::controller::FootPressure {
                 cop: [f64::NAN, 0.0],
-                cop_in_foot: [0.0, 0.0],
                 load_n: 28.0,
             }),
             Some(capwalk::controller::FootPressure {
                 cop: [0.0, 0.0],
-                cop_in_foot: [0.0, f64::NAN],
                 load_n: f64::INFINITY,
             }),
         ],
@@ -874,14 +872,9 @@ fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right
         let pose = out.footholds[support.index()];
         // 1 cm behind and 1 cm left of p_d, in the support foot's frame.
         let local = pose.inverse_transform_point(p_d);
-        let cop_in_foot = [local[0] - 0.01, local[1] + 0.01];
-        let cop = pose.transform_point(cop_in_foot);
+        let cop = [local[0] - 0.01, local[1] + 0.01];
         let mut m = controller.ideal_measurement();
-        m.feet[support.index()] = Some(capwalk::controller::FootPressure {
-            cop,
-            cop_in_foot,
-            load_n: 28.0,
-        });
+        m.feet[support.index()] = Some(capwalk::controller::FootPressure { cop, load_n: 28.0 });
         controller.tick(&walk, &m);
     }
     let out = controller.output();

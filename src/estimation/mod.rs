@@ -167,12 +167,11 @@ pub struct Estimate {
     /// ZMP from the FSRs (eq. 17); `None` when less than [`EstimatorParams::zmp_min_load_n`] is
     /// on the feet.
     pub zmp: Option<[f64; 2]>,
-    /// Centre of pressure of each foot `[left, right]`, world, m; `None` below
-    /// [`EstimatorParams::zmp_min_load_n`] on that foot.
+    /// Centre of pressure of each foot `[left, right]` in that foot's own frame (sole origin,
+    /// x forward), m: where on the sole the load is, whatever the estimate takes the foot's pose
+    /// to be (`feet[i]` puts it in the world); `None` below [`EstimatorParams::zmp_min_load_n`]
+    /// on that foot.
     pub foot_cop: [Option<[f64; 2]>; 2],
-    /// The same in each foot's own frame (sole origin, x forward), m: where on the sole the load
-    /// is, whatever the estimate takes the foot's pose to be.
-    pub foot_cop_in_foot: [Option<[f64; 2]>; 2],
     /// Load on each foot `[left, right]`, N.
     pub foot_load_n: [f64; 2],
     /// Load on both feet, N.
@@ -211,13 +210,10 @@ impl Estimate {
             cp: self.cp,
             zmp: self.zmp,
             feet: [0, 1].map(|i| {
-                self.foot_cop[i]
-                    .zip(self.foot_cop_in_foot[i])
-                    .map(|(cop, cop_in_foot)| FootPressure {
-                        cop,
-                        cop_in_foot,
-                        load_n: self.foot_load_n[i],
-                    })
+                self.foot_cop[i].map(|cop| FootPressure {
+                    cop,
+                    load_n: self.foot_load_n[i],
+                })
             }),
         }
     }
@@ -229,7 +225,6 @@ impl Estimate {
             cp: [0.0; 2],
             zmp: None,
             foot_cop: [None; 2],
-            foot_cop_in_foot: [None; 2],
             foot_load_n: [0.0; 2],
             total_load_n: 0.0,
             loaded: [false; 2],
@@ -492,14 +487,9 @@ impl Estimator {
             }
         });
         let zmp = forces.zmp(&self.fsr_in_foot, &feet, p.zmp_min_load_n);
-        let foot_cop_in_foot = [0, 1].map(|i| {
+        let foot_cop = [0, 1].map(|i| {
             forces
                 .cop_in_foot(i, &self.fsr_in_foot[i], p.zmp_min_load_n)
-                .filter(|c| c.iter().all(|v| v.is_finite()))
-        });
-        let foot_cop = [0, 1].map(|i| {
-            foot_cop_in_foot[i]
-                .map(|c| feet[i].transform_point(c))
                 .filter(|c| c.iter().all(|v| v.is_finite()))
         });
 
@@ -513,7 +503,6 @@ impl Estimator {
             ],
             zmp,
             foot_cop,
-            foot_cop_in_foot,
             foot_load_n: forces.load_n,
             total_load_n: forces.total_n(),
             loaded,

@@ -189,7 +189,7 @@ fn zmp_is_the_known_centre_of_pressure() {
     // FSR resolution 1 mN over ~11 N per foot and ±5 cm arms: ~1e-5 m.
     assert!((zmp[0] - expected[0]).abs() < 2e-5 && (zmp[1] - expected[1]).abs() < 2e-5);
     for i in 0..2 {
-        let c = e.foot_cop[i].unwrap();
+        let c = e.feet[i].transform_point(e.foot_cop[i].unwrap());
         assert!((c[0] - world[i][0]).abs() < 2e-5 && (c[1] - world[i][1]).abs() < 2e-5);
         assert!((e.foot_load_n[i] - loads[i]).abs() < 4e-3);
     }
