@@ -147,15 +147,13 @@ pub fn fsr_positions(model: &RobotModel, side: Side) -> Option<[[f64; 2]; 4]> {
 /// The rectangle the four FSRs of `side` span, `[x_min, x_max, y_min, y_max]`, foot frame, m.
 #[must_use]
 pub fn fsr_rectangle(model: &RobotModel, side: Side) -> Option<[f64; 4]> {
-    let f = model.sole_footprint(side)?;
-    let cx = 0.5 * (f.x_min + f.x_max);
-    let cy = 0.5 * (f.y_min + f.y_max);
-    Some([
-        cx - FSR_OFFSET_X_M,
-        cx + FSR_OFFSET_X_M,
-        cy - FSR_OFFSET_Y_M,
-        cy + FSR_OFFSET_Y_M,
-    ])
+    let p = fsr_positions(model, side)?;
+    let (xs, ys) = (p.map(|q| q[0]), p.map(|q| q[1]));
+    let (min, max) = (
+        |v: [f64; 4]| v.into_iter().fold(f64::INFINITY, f64::min),
+        |v: [f64; 4]| v.into_iter().fold(f64::NEG_INFINITY, f64::max),
+    );
+    Some([min(xs), max(xs), min(ys), max(ys)])
 }
 
 #[cfg(test)]
