@@ -168,6 +168,15 @@ impl Config {
         Command::from_array(self.gait.initial_command)
     }
 
+    /// The swing foot's shape: lift height and landing speed.
+    #[must_use]
+    pub fn swing_shape(&self) -> crate::walking::swing::SwingShape {
+        crate::walking::swing::SwingShape {
+            lift_m: self.gait.lift_height,
+            landing_speed_mps: self.gait.landing_speed,
+        }
+    }
+
     /// Checks every value; the error names the key.
     pub fn validate(&self) -> Result<(), (&'static str, String)> {
         let positive = |key: &'static str, v: f64| {

@@ -27,7 +27,6 @@ use crate::walking::lipm::Lipm;
 use crate::walking::manipulation::ZmpPlan;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::reference_cp::ReferenceMode;
-use crate::walking::swing::SwingShape;
 use crate::walking::walker::{Nominal, PhaseKind, Walker, WalkerParams};
 
 /// Samples of the reference-CP curve over the current phase in each output.
@@ -251,10 +250,7 @@ impl Controller {
             first_swing: setup.first_swing,
             reference: setup.reference,
             sole: sole_left,
-            swing: SwingShape {
-                lift_m: config.gait.lift_height,
-                landing_speed_mps: config.gait.landing_speed,
-            },
+            swing: config.swing_shape(),
         };
         let walker = Walker::new(params, config.initial_command());
         let torso_guess = posture.solution.world_from_torso.translation.vector;

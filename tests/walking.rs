@@ -24,7 +24,7 @@ use capwalk::walking::feasibility::{
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
 use capwalk::walking::reference_cp::ReferenceMode;
-use capwalk::walking::swing::{SwingFoot, SwingShape};
+use capwalk::walking::swing::SwingFoot;
 use capwalk::walking::walker::PhaseKind;
 
 // ---------------------------------------------------------------------------------------------
@@ -514,26 +514,22 @@ fn scenario_2_third_footstep_is_modified_and_the_rest_applied_as_given() {
 // ---------------------------------------------------------------------------------------------
 // Swing foot: no jump when the target or T changes mid-swing.
 
-/// The shipped swing shape (assets/config/default.toml).
-const SHAPE: SwingShape = SwingShape {
-    lift_m: 0.03,
-    landing_speed_mps: 0.5,
-};
-
 #[test]
 fn swing_foot_has_no_jump_when_target_or_time_changes() {
     let dt = 0.005;
+    // The shipped swing shape.
+    let shape = config().swing_shape();
     let mut foot = SwingFoot::at_rest(capwalk::walking::geometry::Pose2::new(-0.04, -0.074, 0.0));
     let target_a = capwalk::walking::geometry::Pose2::new(0.04, -0.074, 0.0);
     let target_b = capwalk::walking::geometry::Pose2::new(0.09, -0.1, 0.2);
     let mut t = 0.0;
     for _ in 0..30 {
-        foot.advance(target_a, t, 0.4 - t, dt, &SHAPE);
+        foot.advance(target_a, t, 0.4 - t, dt, &shape);
         t += dt;
     }
     let before = foot;
     // New target and a shorter step.
-    foot.advance(target_b, t, 0.3 - t, dt, &SHAPE);
+    foot.advance(target_b, t, 0.3 - t, dt, &shape);
     let jerk_bound = 5000.0; // m/s³: generous for a 0.15 s re-plan
     for (b, a) in [
         (before.x, foot.x),
@@ -548,7 +544,7 @@ fn swing_foot_has_no_jump_when_target_or_time_changes() {
     // It still lands on the new target at the new time.
     t += dt;
     while t < 0.3 - 1e-9 {
-        foot.advance(target_b, t, 0.3 - t, dt, &SHAPE);
+        foot.advance(target_b, t, 0.3 - t, dt, &shape);
         t += dt;
     }
     assert!(
@@ -735,14 +731,20 @@ fn malformed_scenarios_fail_with_file_line_and_reason() {
     }
 }
 
-#[test]
-fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
-    let config = config();
-    let mut controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
+/// A controller of the shipped configuration and the request to walk its initial command.
+fn walking_controller(config: &Config) -> (Controller, WalkRequest) {
+    let controller = Controller::new(config, &Setup::from_config(config)).unwrap();
     let walk = WalkRequest {
         walk: true,
         command: config.initial_command(),
     };
+    (controller, walk)
+}
+
+#[test]
+fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
+    let config = config();
+    let (mut controller, walk) = walking_controller(&config);
     for _ in 0..300 {
         let m = controller.ideal_measurement();
         controller.tick(&walk, &m);
@@ -849,12 +851,7 @@ fn turning_from_stepping_in_place_is_feasible() {
 /// foot is not tilted; the joint targets put the sole there.
 #[test]
 fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right_edge_down() {
-    let config = config();
-    let mut controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
-    let walk = WalkRequest {
-        walk: true,
-        command: config.initial_command(),
-    };
+    let (mut controller, walk) = walking_controller(&config());
     // Walk on the ideal measurement into the first single support.
     let mut ticks = 0;
     while controller.output().phase != PhaseKind::SingleSupport {
