@@ -588,7 +588,7 @@ impl TickOutput {
 
 /// The mean of two angles, rad (the torso faces between the feet).
 fn mean_angle(a: f64, b: f64) -> f64 {
-    a + 0.5 * crate::walking::geometry::wrap_angle(b - a)
+    crate::walking::geometry::lerp_angle(a, b, 0.5)
 }
 
 /// The sole rectangle of `side` in its foot frame, from the model.

@@ -547,12 +547,7 @@ fn truth_in_plan(truth: &GroundTruth, estimate: &Estimate) -> GroundTruth {
     } else {
         0.0
     };
-    let (a, b) = (per_foot[0], per_foot[1]);
-    let shift = Pose2::new(
-        a.x + w1 * (b.x - a.x),
-        a.y + w1 * (b.y - a.y),
-        a.yaw + w1 * crate::walking::geometry::wrap_angle(b.yaw - a.yaw),
-    );
+    let shift = per_foot[0].lerp(&per_foot[1], w1);
     let plan_from_world = nalgebra::Isometry3::new(
         nalgebra::Vector3::new(shift.x, shift.y, 0.0),
         nalgebra::Vector3::new(0.0, 0.0, shift.yaw),

@@ -23,7 +23,7 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
-use crate::walking::geometry::{Pose2, wrap_angle};
+use crate::walking::geometry::{Pose2, lerp_angle, wrap_angle};
 
 /// The torso pose in the world for a foot flat on the ground at `foothold`, and the torso yaw ψ
 /// (wrapped). See the module doc.
@@ -57,7 +57,7 @@ pub fn blend_torso_poses(
     let w1 = weights[1] / sum;
     let w0 = 1.0 - w1;
     let position = poses[0].0.translation.vector * w0 + poses[1].0.translation.vector * w1;
-    let yaw = wrap_angle(poses[0].1 + w1 * wrap_angle(poses[1].1 - poses[0].1));
+    let yaw = wrap_angle(lerp_angle(poses[0].1, poses[1].1, w1));
     let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw) * tilt;
     (
         Isometry3::from_parts(Translation3::from(position), rotation),

@@ -57,6 +57,24 @@ impl Pose2 {
         let [x, y] = self.inverse_rotate([-self.x, -self.y]);
         Pose2::new(x, y, -self.yaw)
     }
+
+    /// The pose a share `t` of the way from `self` to `other` (positions linearly, the yaw along
+    /// the short way, [`lerp_angle`]).
+    #[must_use]
+    pub fn lerp(&self, other: &Pose2, t: f64) -> Pose2 {
+        Pose2::new(
+            self.x + t * (other.x - self.x),
+            self.y + t * (other.y - self.y),
+            lerp_angle(self.yaw, other.yaw, t),
+        )
+    }
+}
+
+/// The angle a share `t` of the way from `a` to `b` along the short way, rad (not wrapped: `a`
+/// at `t = 0`).
+#[must_use]
+pub fn lerp_angle(a: f64, b: f64, t: f64) -> f64 {
+    a + t * wrap_angle(b - a)
 }
 
 /// Wraps an angle to (−π, π], rad.
