@@ -713,7 +713,8 @@ impl Simulator {
     }
 }
 
-/// Robot colliders touch the ground only (no self-contacts).
+/// Robot colliders touch the ground only: no self-contacts, within a multibody or across the
+/// impulse joints (so the multibodies' own self-contact switch is not needed).
 const ROBOT_GROUPS: InteractionGroups =
     InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
 /// The ground touches everything.
@@ -776,9 +777,6 @@ fn insert_robot(
                         "joint {name:?} would close a loop in the multibody (rapier refused it)"
                     ))
                 })?;
-            if let Some((mb, _)) = world.multibody_joints.get_mut(h) {
-                mb.set_self_contacts_enabled(false);
-            }
             Ok(ServoJoint::Multibody(h))
         })
         .collect::<Result<_, _>>()?;
