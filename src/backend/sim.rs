@@ -342,9 +342,7 @@ impl Simulator {
             .iter()
             .zip(&robot.joints)
             .map(|(n, j)| {
-                let upper = JointId::ALL
-                    .iter()
-                    .any(|id| id.urdf_name() == n && !id.is_leg());
+                let upper = JointId::from_urdf_name(n).is_some_and(|id| !id.is_leg());
                 upper && Some(j.link1) == torso_link
             })
             .collect();
