@@ -105,16 +105,15 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
     options.save = Some(path.clone());
     let sim_rtf_recording = rtf(&options);
     let _ = std::fs::remove_file(&path);
-    let sim_rtf_fast = rtf(&super::run::RunOptions {
-        sim: crate::backend::sim::SimParams::fast(),
-        save: None,
-        ..options.clone()
-    })?;
-    let sim_rtf_accurate = rtf(&super::run::RunOptions {
-        sim: crate::backend::sim::SimParams::accurate(),
-        save: None,
-        ..options.clone()
-    })?;
+    let headless_with = |sim| {
+        rtf(&super::run::RunOptions {
+            sim,
+            save: None,
+            ..options.clone()
+        })
+    };
+    let sim_rtf_fast = headless_with(crate::backend::sim::SimParams::fast())?;
+    let sim_rtf_accurate = headless_with(crate::backend::sim::SimParams::accurate())?;
     Ok(SimBench {
         sim_rtf,
         sim_rtf_recording: sim_rtf_recording?,
