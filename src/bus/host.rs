@@ -36,6 +36,25 @@ pub trait BusPort: Read + Write {
     fn port_name(&self) -> String {
         "the serial port".into()
     }
+
+    /// Waits until everything written has left ([`Write::flush`]).
+    fn drain(&mut self) -> io::Result<()> {
+        self.flush()
+    }
+}
+
+/// serialport 4.10's `flush` (`tcdrain`) reports every failure as `Other("flush failed")` and
+/// drops the errno, so a pty or USB adapter that went away mid-flush (EIO) would not read as
+/// gone: the errno `tcdrain` just set is still the thread's, so take it from there.
+fn serial_drain(result: io::Result<()>) -> io::Result<()> {
+    result.map_err(|e| {
+        let os = io::Error::last_os_error();
+        if e.raw_os_error().is_none() && os.raw_os_error().is_some_and(|n| n != 0) {
+            os
+        } else {
+            e
+        }
+    })
 }
 
 impl BusPort for Box<dyn SerialPort> {
@@ -50,6 +69,10 @@ impl BusPort for Box<dyn SerialPort> {
     fn port_name(&self) -> String {
         self.name().unwrap_or_else(|| "the serial port".into())
     }
+
+    fn drain(&mut self) -> io::Result<()> {
+        serial_drain(self.flush())
+    }
 }
 
 impl BusPort for TTYPort {
@@ -63,6 +86,10 @@ impl BusPort for TTYPort {
 
     fn port_name(&self) -> String {
         self.name().unwrap_or_else(|| "the pseudo-terminal".into())
+    }
+
+    fn drain(&mut self) -> io::Result<()> {
+        serial_drain(self.flush())
     }
 }
 
@@ -314,7 +341,7 @@ impl<P: BusPort> Host<P> {
         self.port
             .set_io_timeout(timeout)
             .and_then(|()| self.port.write_all(bytes))
-            .and_then(|()| self.port.flush())
+            .and_then(|()| self.port.drain())
             .map_err(|e| self.fail(e))
     }
 
@@ -346,5 +373,21 @@ impl<P: BusPort> Host<P> {
         }];
         let mut x = self.exchange(&[instruction], &expect, None)?;
         Ok(x.replies.pop().unwrap_or(Err(ReplyFault::Timeout)))
+    }
+}
+
+#[cfg(test)]
+mod drain_tests {
+    use super::*;
+
+    #[test]
+    fn a_flush_failure_without_an_errno_takes_the_one_the_call_left() {
+        // Any failing call leaves its errno for the thread, as tcdrain does inside flush.
+        assert!(std::fs::File::open("/nonexistent/capwalk").is_err());
+        let e = serial_drain(Err(io::Error::other("flush failed"))).unwrap_err();
+        assert_eq!(e.raw_os_error(), Some(2), "{e}"); // ENOENT
+        // An error that has its errno keeps it.
+        let e = serial_drain(Err(io::Error::from_raw_os_error(5))).unwrap_err();
+        assert!(is_gone(&e));
     }
 }
