@@ -89,6 +89,16 @@ pub struct GaitConfig {
     pub initial_command: [f64; 10],
 }
 
+/// Swing ankle levelling (an extension of SPEC §3.10–3.11; [`crate::model::LegGeometry::levelled_ankle_pitch`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnkleLevellingConfig {
+    /// Re-solve the swing leg's ankle pitch from the measured hip, knee and torso pitch.
+    pub enabled: bool,
+    /// After landing the correction fades out linearly over this time, s.
+    pub fade_time_s: f64,
+}
+
 /// Limits of what a person may command (gamepad, keyboard, scenario).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -122,6 +132,8 @@ pub struct Config {
     pub zmp_control: ZmpControlGains,
     /// Foot CoP control by ankle damping (an extension of SPEC §3.9).
     pub ankle_damping: crate::walking::ankle_damping::AnkleDampingGains,
+    /// Swing ankle levelling (an extension of SPEC §3.10–3.11).
+    pub ankle_levelling: AnkleLevellingConfig,
     pub limits: CommandLimits,
     /// What a person may drive and how fast it changes (gamepad, keyboard).
     pub teleop: crate::input::TeleopConfig,
@@ -247,6 +259,10 @@ impl Config {
                 "must be between control.dt and 1 s".into(),
             ));
         }
+        positive(
+            "ankle_levelling.fade_time_s",
+            self.ankle_levelling.fade_time_s,
+        )?;
         let a = &self.ankle_damping;
         non_negative("ankle_damping.damping_nms_per_rad", a.damping_nms_per_rad)?;
         positive("ankle_damping.leak_time_s", a.leak_time_s)?;

@@ -9,14 +9,18 @@
 //! 3. CP tracking: p_d from ξ_t and the measured CP ξ_c(t), clipped to the support polygon;
 //!    the ZMP controller turns p_d − p_c into a COM correction (SPEC §3.9);
 //! 4. target COM = nominal COM + correction at height Zc; feet from the walker (SPEC §3.10);
-//!    whole-body IK places the torso so the model's COM meets the target (SPEC §3.11).
+//!    whole-body IK places the torso so the model's COM meets the target (SPEC §3.11);
+//! 5. the swing leg's ankle pitch is re-solved for the measured hip, knee and torso pitch, so that
+//!    the sole keeps its commanded pitch while the servos lag (ours, `ankle_levelling`).
 
-use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::config::Config;
+use crate::config::{AnkleLevellingConfig, Config};
 use crate::model::leg_ik::Reach;
-use crate::model::{BodyTarget, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver};
+use crate::model::{
+    BodyTarget, JointId, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver,
+};
 use crate::walking::ankle_damping::{AnkleDamping, CopTracking, SoleTilt};
 use crate::walking::command::Command;
 use crate::walking::cp_control::{Correction, ZmpController, desired_zmp, target_ahead};
@@ -102,6 +106,18 @@ pub struct Measurement {
     /// foot is unloaded); the ankle damping control uses the support foot's in single support
     /// and each loaded foot's in double support (its edge guard).
     pub feet: [Option<FootPressure>; 2],
+    /// Encoder angles and the torso's attitude (`None`: not measured). The swing leg's ankle
+    /// levelling uses them.
+    pub body: Option<BodyMeasurement>,
+}
+
+/// The measured posture of the body: encoder angles (rad, servo convention) and the torso's roll
+/// and pitch from the IMU (rad, world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyMeasurement {
+    pub joints: Joints<f64>,
+    pub torso_roll_rad: f64,
+    pub torso_pitch_rad: f64,
 }
 
 /// Centre of pressure of one foot and the load on it, N.
@@ -183,6 +199,10 @@ pub struct Controller {
     fsr_rect: [[f64; 4]; 2],
     body: WholeBodySolver,
     upper_body: UpperBody,
+    levelling: AnkleLevellingConfig,
+    /// The leg whose ankle is levelled and the weight of the correction (1 in swing, fading to 0
+    /// after landing).
+    levelled: Option<(Side, f64)>,
     lipm: Lipm,
     dt_s: f64,
     torso_pitch: f64,
@@ -261,6 +281,8 @@ impl Controller {
             fsr_rect,
             body,
             upper_body,
+            levelling: config.ankle_levelling,
+            levelled: None,
             lipm,
             dt_s: config.control.dt,
             torso_pitch: config.posture.torso_pitch,
@@ -319,6 +341,7 @@ impl Controller {
             cp: n.cp,
             zmp: Some(n.zmp),
             feet: [None; 2],
+            body: None,
         }
     }
 
@@ -335,7 +358,12 @@ impl Controller {
                 .feet
                 .iter()
                 .flatten()
-                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite());
+                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite())
+            && measurement.body.is_none_or(|b| {
+                b.joints.0.iter().all(|v| v.is_finite())
+                    && b.torso_roll_rad.is_finite()
+                    && b.torso_pitch_rad.is_finite()
+            });
         if !finite && !self.measurement_rejected {
             events.push(WalkEvent::MeasurementRejected {
                 t_s: self.walker.time_s(),
@@ -350,6 +378,7 @@ impl Controller {
                 cp: self.walker.nominal().cp,
                 zmp: None,
                 feet: [None; 2],
+                body: None,
             };
             &substitute
         };
@@ -423,7 +452,17 @@ impl Controller {
         }
         let tick = self.output.tick + 1;
         self.output = self.compose_output(tick, Some(measurement), Some(raw), clipped, is_clipping);
+        let previous = self.output.joints;
         self.solve_body(&mut events);
+        if let Some(body) = &measurement.body
+            && self.levelling.enabled
+            && !standing
+            && self.stabilizer == Stabilizer::Cp
+        {
+            self.level_swing_ankle(&previous, body);
+        } else {
+            self.levelled = None;
+        }
         self.output.events = events;
         &self.output
     }
@@ -497,6 +536,37 @@ impl Controller {
             com_error: self.output.com_error,
             events: Events::default(),
         }
+    }
+
+    /// Swing ankle levelling ([`crate::model::LegGeometry::levelled_ankle_pitch`]): the swing
+    /// leg's ankle pitch is re-solved for the hip and knee where they will be, assuming they lag
+    /// their new goals as much as they lag the last ones (`previous`, what the servos were sent),
+    /// and for the measured torso pitch, so that the sole keeps the pitch the IK gave it. The
+    /// correction is full in single support and fades out over `fade_time_s` after landing
+    /// (the hip and knee catch up, the ankle damping takes the foot over).
+    fn level_swing_ankle(&mut self, previous: &Joints<f64>, body: &BodyMeasurement) {
+        let fade = self.dt_s / self.levelling.fade_time_s;
+        self.levelled = match (self.walker.swing(), self.levelled) {
+            (Some(side), _) => Some((side, 1.0)),
+            (None, Some((side, w))) => (w - fade > 0.0).then_some((side, w - fade)),
+            (None, None) => None,
+        };
+        let Some((side, weight)) = self.levelled else {
+            return;
+        };
+        let ids = JointId::leg(side);
+        let commanded = self.output.joints.leg(side);
+        let mut expected = commanded;
+        for k in 0..4 {
+            expected[k] += body.joints[ids[k]] - previous[ids[k]];
+        }
+        let assumed = Rotation3::from_euler_angles(0.0, self.torso_pitch, 0.0);
+        let measured = Rotation3::from_euler_angles(body.torso_roll_rad, body.torso_pitch_rad, 0.0);
+        let error = measured.inverse() * assumed;
+        let leg = self.body.model().leg(side);
+        let levelled = leg.levelled_ankle_pitch(&commanded, &expected, &error);
+        let ankle = &mut self.output.joints[ids[4]];
+        *ankle += weight * (levelled - *ankle);
     }
 
     /// Whole-body IK for the output's target COM and feet (SPEC §3.11).

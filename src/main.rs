@@ -494,8 +494,8 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             .fold(0.0, f64::max);
         println!(
             "{}: {} steps in {:.2} s ({:.1}× real time), ended: {}; CP error RMS {:.1} mm, max {:.1} mm; \
-             ZMP in region {:.0} % of single support; {} command changes, {} modified by Algorithm 1; \
-             worst landing error {:.1} mm; COM estimate error RMS {:.1} mm",
+             ZMP in region {:.0} % of single support{}; {} command changes, {} modified by \
+             Algorithm 1; worst landing error {:.1} mm; COM estimate error RMS {:.1} mm",
             summary.scenario,
             summary.steps,
             summary.duration_s,
@@ -504,6 +504,15 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             1e3 * summary.cp_error_rms_m,
             1e3 * summary.cp_error_max_m,
             100.0 * summary.zmp_in_region_share,
+            if summary.zmp_in_region_share == summary.zmp_in_robot_region_share {
+                String::new()
+            } else {
+                format!(
+                    " (in the robot's region {:.0} %, nominal ZMP in region {:.0} %)",
+                    100.0 * summary.zmp_in_robot_region_share,
+                    100.0 * summary.nominal_zmp_in_region_share
+                )
+            },
             summary.command_changes,
             summary.modifications.len(),
             1e3 * worst,

@@ -8,7 +8,7 @@ use capwalk::model::{
     BodyTarget, DARWIN_OP_URDF, JointId, Joints, ModelError, Reach, RobotModel, UpperBody,
     WholeBodySolver,
 };
-use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 
 fn model() -> RobotModel {
@@ -468,6 +468,54 @@ fn yaw_beyond_the_hip_yaw_limit_is_clamped_but_the_foot_position_kept() {
             (reached_yaw.abs() - 53_f64.to_radians()).abs() < 1e-9,
             "{side}: {reached_yaw}"
         );
+    }
+}
+
+#[test]
+fn the_levelled_ankle_keeps_the_sole_pitch_when_hip_knee_and_torso_lag() {
+    let model = model();
+    // Pitch of a sole (rad, about the world y axis): from its x axis.
+    let pitch = |r: &UnitQuaternion<f64>| {
+        let x = r * Vector3::x();
+        (-x.z).atan2(x.x.hypot(x.y))
+    };
+    for side in Side::BOTH {
+        let hip = model.leg(side).hip_in_torso;
+        // A swing foot behind the hip, lifted and turned a little.
+        let target = pose(hip.x - 0.06, hip.y, hip.z - 0.16, 0.0, 0.0, 0.1);
+        let commanded = model.leg_ik(side, &target).angles;
+        let leg = model.leg(side);
+        let ankle = leg.levelled_ankle_pitch(&commanded, &commanded, &Rotation3::identity());
+        assert!(
+            (ankle - commanded[4]).abs() < 1e-12,
+            "{side}: no lag, no change"
+        );
+
+        // The hip pitch lags by 0.25 rad and the knee by 0.1 rad; the torso leans 0.06 rad back,
+        // then also 0.02 rad sideways. Only the pitch is solved for, about the sole's own y axis:
+        // the foot's 0.1 rad of yaw and the roll leave a second-order residual.
+        let s = leg.axis_signs;
+        let mut actual = commanded;
+        actual[2] += s[2] * 0.25;
+        actual[3] -= s[3] * 0.1;
+        let assumed = UnitQuaternion::identity();
+        for (roll, tolerance) in [(0.0, 5e-4), (0.02, 3e-3)] {
+            let measured = UnitQuaternion::from_euler_angles(roll, -0.06, 0.0);
+            let error = (measured.inverse() * assumed).to_rotation_matrix();
+            let mut levelled = actual;
+            levelled[4] = leg.levelled_ankle_pitch(&commanded, &actual, &error);
+            let wanted = pitch(&(assumed * leg_fk(&model, side, commanded).rotation));
+            let lagging = pitch(&(measured * leg_fk(&model, side, actual).rotation));
+            let got = pitch(&(measured * leg_fk(&model, side, levelled).rotation));
+            assert!(
+                (lagging - wanted).abs() > 0.05,
+                "{side}: the lag tilts the sole"
+            );
+            assert!(
+                (got - wanted).abs() < tolerance,
+                "{side}, roll {roll}: sole pitch {got} rad, commanded {wanted} rad"
+            );
+        }
     }
 }
 

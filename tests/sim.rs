@@ -454,11 +454,12 @@ fn a_commanded_zmp_shift_moves_the_measured_zmp_the_same_way() {
     }
 }
 
-/// The limit walks: the longest forward step that stays up (8 cm; 10 cm falls), turning in
-/// place at 20° per step, and stepping sideways; no fall over 20 steps.
+/// The limit walks: the longest forward step a person may command (10 cm, README
+/// "Simulator"), turning in place at 20° per step, and stepping sideways; no fall over 20 steps,
+/// and no foot slipping or stumbling (each lands within 1 cm of its plan).
 #[test]
 fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
-    for name in ["forward-8.toml", "turn-in-place.toml", "sideways.toml"] {
+    for name in ["forward-10.toml", "turn-in-place.toml", "sideways.toml"] {
         let s = run(
             &scenario_file(name),
             capwalk::controller::Stabilizer::Cp,
@@ -466,6 +467,7 @@ fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
         );
         assert!(s.fall.is_none(), "{name}: fell: {:?}", s.fall);
         assert!(s.finished && s.steps >= 20, "{name}: {} steps", s.steps);
+        assert_landings_within_1_cm(&s);
     }
 }
 
@@ -563,7 +565,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
-    // "Simulator" has the figures (CP RMS 9.3 mm).
+    // "Simulator" has the figures (CP RMS 9.2 mm).
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
     assert_eq!(
         s.support_unloaded_ticks, 0,
@@ -647,6 +649,39 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     assert!(s2.fall.is_none(), "fell: {:?}", s2.fall);
     assert!(s2.finished && s2.steps >= 10);
     assert_landings_within_1_cm(&s2);
+    // The same targets. The reduced region (P ±3 mm, Q 2.5 / −1.5 mm) is a planning constraint
+    // (SPEC §3.5): the MWPG's nominal ZMP stays in it throughout (that is what makes step 3
+    // infeasible), while the measured ZMP, which the CP feedback moves by several mm, is held to
+    // the robot's allowable region, the one the sole can carry (README "Simulator": a decision).
+    assert!(
+        s2.cp_error_rms_m < 0.01,
+        "CP error RMS {}",
+        s2.cp_error_rms_m
+    );
+    assert!(
+        s2.cp_error_max_m < 0.03,
+        "CP error max {}",
+        s2.cp_error_max_m
+    );
+    assert_eq!(
+        s2.support_unloaded_ticks, 0,
+        "support foot FSR at 0 in {} of {} single-support ticks",
+        s2.support_unloaded_ticks, s2.single_support_ticks
+    );
+    assert_eq!(
+        s2.nominal_zmp_in_region_share, 1.0,
+        "nominal ZMP out of the reduced region"
+    );
+    assert!(
+        s2.zmp_in_robot_region_share >= 0.95,
+        "ZMP in the robot's region {}",
+        s2.zmp_in_robot_region_share
+    );
+    assert!(
+        s2.com_estimate_error_rms_m < 0.01,
+        "COM estimate error RMS {}",
+        s2.com_estimate_error_rms_m
+    );
     let r2 = read_back(&rrd2);
     let (t_mod, _) = r2
         .events

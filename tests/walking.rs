@@ -753,6 +753,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         cp: [f64::NAN, 0.0],
         zmp: Some([0.0, f64::INFINITY]),
         feet: [None; 2],
+        body: None,
     };
     let mut rejected = 0;
     for _ in 0..10 {
@@ -789,6 +790,25 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
                 .iter()
                 .all(|t| t.roll.is_finite() && t.pitch.is_finite())
         );
+    }
+    assert_eq!(rejected, 1);
+    // A non-finite encoder angle or torso attitude too (they feed the swing ankle levelling).
+    controller.tick(&walk, &good);
+    let mut joints = capwalk::model::Joints::splat(0.1);
+    joints[capwalk::model::JointId::LKnee] = f64::NAN;
+    let bad_body = capwalk::controller::Measurement {
+        body: Some(capwalk::controller::BodyMeasurement {
+            joints,
+            torso_roll_rad: 0.0,
+            torso_pitch_rad: f64::INFINITY,
+        }),
+        ..good
+    };
+    let mut rejected = 0;
+    for _ in 0..10 {
+        let out = controller.tick(&walk, &bad_body);
+        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
+        assert!(out.joints.0.iter().all(|v| v.is_finite()));
     }
     assert_eq!(rejected, 1);
     // A bad command: reported once; a stop sent with it still stops.

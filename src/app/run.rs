@@ -80,10 +80,21 @@ pub struct RunSummary {
     /// ‖ξ_ref − ξ_c‖ over the walk, m.
     pub cp_error_rms_m: f64,
     pub cp_error_max_m: f64,
-    /// Share of single-support ticks with the measured ZMP inside the allowable region.
+    /// Share of single-support ticks with the measured ZMP inside the allowable region (the
+    /// scenario's: the reduced one in scenario 2).
     pub zmp_in_region_share: f64,
-    /// Single-support ticks on which an FSR of the support foot read 0.
+    /// The same in the robot's allowable region (config `[region]`, the paper's DARwIn-OP
+    /// values): the region the sole can carry, whatever region the scenario plans in.
+    pub zmp_in_robot_region_share: f64,
+    /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
+    /// (the planning constraint of SPEC §3.5).
+    pub nominal_zmp_in_region_share: f64,
+    /// Single-support ticks on which an FSR of the support foot read 0 while the swing foot bore
+    /// no load (the support foot tipping).
     pub support_unloaded_ticks: u32,
+    /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
+    /// down again and borne load (the estimator's contact): the real single support had ended.
+    pub touchdown_ticks: u32,
     pub single_support_ticks: u32,
     pub landings: Vec<LandingError>,
     /// ‖estimated − true COM‖ (horizontal) over the walk, each relative to the more loaded foot

@@ -93,6 +93,7 @@ impl IdealLipm {
             cp: self.cp,
             zmp: Some(self.zmp),
             feet: [None; 2],
+            body: None,
         }
     }
 

@@ -39,7 +39,12 @@ struct Stats {
     cp_n: u32,
     ss: u32,
     ss_in_region: u32,
+    ss_in_robot_region: u32,
+    ss_nominal_in_region: u32,
     unloaded: u32,
+    touchdown: u32,
+    /// The step whose swing foot has been seen off the ground (FSR load below contact).
+    lifted_step: Option<u32>,
     com_sq: f64,
     com_n: u32,
     first_t: Option<f64>,
@@ -327,7 +332,31 @@ impl Session {
             if measured.zmp.is_some_and(|z| region.contains(z)) {
                 stats.ss_in_region += 1;
             }
-            if frame.fsr[swing.other().index()].contains(&0) {
+            if region.contains(out.nominal.zmp) {
+                stats.ss_nominal_in_region += 1;
+            }
+            let support = swing.other();
+            let foothold = out.footholds[support.index()];
+            let robot_region = ConvexPolygon::hull(
+                &self
+                    .config
+                    .region
+                    .corners(support)
+                    .map(|c| foothold.transform_point(c)),
+            );
+            if measured.zmp.is_some_and(|z| robot_region.contains(z)) {
+                stats.ss_in_robot_region += 1;
+            }
+            // A support FSR at 0 is a tipping foot, unless the swing foot, after it had lifted
+            // off, has touched down again and taken load (a landing a tick or two before the
+            // plan's): then it is the load moving over.
+            let swing_loaded = self.estimate.loaded[swing.index()];
+            if !swing_loaded {
+                stats.lifted_step = Some(out.step);
+            }
+            if swing_loaded && stats.lifted_step == Some(out.step) {
+                stats.touchdown += 1;
+            } else if frame.fsr[support.index()].contains(&0) {
                 stats.unloaded += 1;
             }
         }
@@ -429,6 +458,13 @@ impl Session {
                 0.0
             }
         };
+        let share = |n: u32| {
+            if s.ss > 0 {
+                f64::from(n) / f64::from(s.ss)
+            } else {
+                1.0
+            }
+        };
         RunSummary {
             scenario: self.name.clone(),
             duration_s: self.ticks as f64 * self.controller.dt_s(),
@@ -438,12 +474,11 @@ impl Session {
             finished,
             cp_error_rms_m: rms(s.cp_sq, s.cp_n),
             cp_error_max_m: s.cp_max,
-            zmp_in_region_share: if s.ss > 0 {
-                f64::from(s.ss_in_region) / f64::from(s.ss)
-            } else {
-                1.0
-            },
+            zmp_in_region_share: share(s.ss_in_region),
+            zmp_in_robot_region_share: share(s.ss_in_robot_region),
+            nominal_zmp_in_region_share: share(s.ss_nominal_in_region),
             support_unloaded_ticks: s.unloaded,
+            touchdown_ticks: s.touchdown,
             single_support_ticks: s.ss,
             landings: self.landings.clone(),
             com_estimate_error_rms_m: rms(s.com_sq, s.com_n),
@@ -572,5 +607,6 @@ fn true_measurement(truth: &GroundTruth, tc: f64, estimate: &Estimate) -> Measur
         cp: [truth.com[0] + tc * v[0], truth.com[1] + tc * v[1]],
         zmp: truth.zmp,
         feet: estimate.measurement().feet,
+        body: estimate.measurement().body,
     }
 }

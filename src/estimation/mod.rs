@@ -53,7 +53,7 @@ mod tests;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::controller::{FootPressure, Measurement};
+use crate::controller::{BodyMeasurement, FootPressure, Measurement};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::sensors::{SensorFrame, counts_to_accel, counts_to_gyro, fsr_positions, ticks_to_angle};
 use crate::walking::geometry::Pose2;
@@ -198,6 +198,8 @@ pub struct Estimate {
     pub airborne: bool,
     /// The attitude filter has had an accelerometer reading (before: upright assumed).
     pub attitude_initialised: bool,
+    /// Joint angles from the encoders (the last valid reading of each), rad.
+    pub joints: Joints<f64>,
     /// What was wrong with the input of this update.
     pub faults: InputFaults,
 }
@@ -214,6 +216,11 @@ impl Estimate {
                     cop,
                     load_n: self.foot_load_n[i],
                 })
+            }),
+            body: self.attitude_initialised.then_some(BodyMeasurement {
+                joints: self.joints,
+                torso_roll_rad: self.roll_rad,
+                torso_pitch_rad: self.pitch_rad,
             }),
         }
     }
@@ -237,6 +244,7 @@ impl Estimate {
             torso_height_m: 0.0,
             airborne: true,
             attitude_initialised: false,
+            joints: Joints::default(),
             faults: InputFaults::default(),
         }
     }
@@ -519,6 +527,7 @@ impl Estimator {
             torso_height_m: world_from_torso.translation.z,
             airborne,
             attitude_initialised: self.attitude.initialised(),
+            joints: self.joints,
             faults,
         };
         &self.estimate

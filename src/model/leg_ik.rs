@@ -292,6 +292,38 @@ impl LegGeometry {
         }
     }
 
+    /// Ankle levelling: the ankle pitch (servo convention, rad, within its limits) that gives the
+    /// sole the pitch `commanded` (chain order, rad) gives it, when the hip yaw, hip roll, hip
+    /// pitch and knee are at `actual` instead and the torso is turned by `torso_error` from the
+    /// attitude the command assumed (`torso_error = R_measuredᵀ·R_assumed`, torso axes).
+    ///
+    /// From the module doc's `Rf = Rz(θ1)·Rx(θ2)·Ry(θ3 + θ4 + θ5)·Rx(θ6)`: the sole's orientation
+    /// in the world is `R_torso·Rf`, so the sole keeps its commanded orientation where
+    /// `Rz(θ1')·Rx(θ2')·Ry(β)·Rx(θ6) = E·Rf` (primes: actual, `E = torso_error`). Only the pitch
+    /// `β` is solved for (`Ry(β)` is the y-rotation part of `(Rz(θ1')·Rx(θ2'))ᵀ·E·Rf·Rx(−θ6)`,
+    /// exact when the tilt error is about the sole's y axis; the rest is left to the ankle roll's
+    /// command) and `θ5 = β − θ3' − θ4'`. Angles in `actual` past `commanded` by more than a turn
+    /// are not expected (both come from the same limited joints).
+    #[must_use]
+    pub fn levelled_ankle_pitch(
+        &self,
+        commanded: &[f64; 6],
+        actual: &[f64; 6],
+        torso_error: &Rotation3<f64>,
+    ) -> f64 {
+        let theta = |q: &[f64; 6], k: usize| self.axis_signs[k] * q[k];
+        let sole = rotation_z(theta(commanded, 0))
+            * rotation_x(theta(commanded, 1))
+            * rotation_y(theta(commanded, 2) + theta(commanded, 3) + theta(commanded, 4))
+            * rotation_x(theta(commanded, 5));
+        let hip = rotation_z(theta(actual, 0)) * rotation_x(theta(actual, 1));
+        let m = hip.transpose() * torso_error.matrix() * sole * rotation_x(-theta(commanded, 5));
+        let beta = m[(0, 2)].atan2(m[(0, 0)]);
+        let ankle = wrap_angle(beta - theta(actual, 2) - theta(actual, 3));
+        let (lower, upper) = self.limits[4];
+        clamp_circular(self.axis_signs[4] * ankle, lower, upper)
+    }
+
     /// The straight leg (clamped into the limits), flagged as an invalid target.
     fn invalid_target(&self) -> LegSolution {
         LegSolution {
