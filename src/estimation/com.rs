@@ -15,11 +15,18 @@
 //! **Velocity.** The COM seen from each loaded foot (in that foot's ground frame) is differenced,
 //! the per-foot velocities are turned back into the world and blended by the anchor weights
 //! ([`VelocityFilter::update_on_feet`]: a shift of the weights between two anchors that disagree
-//! by a few mm moves the blended COM but is no velocity), then low-passed,
-//! `v ← v + k·(v_raw − v)`, `k = dt/(τ + dt)`. A constant velocity is tracked without error once
-//! settled (time constant τ); a COM accelerating at `a` is seen late by about `τ + dt/2` (the
-//! filter plus the half period of the difference), i.e. a velocity error `a·(τ + dt/2)` and a CP
-//! error `Tc·a·(τ + dt/2)`: about 3.1 mm per m/s² with τ = 20 ms, Tc = 0.139 s, dt = 5 ms.
+//! by a few mm moves the blended COM but is no velocity). That raw velocity corrects a prediction
+//! from the LIPM acceleration (a complementary filter):
+//! `v⁻ = v + a·dt`, `v ← v⁻ + k·(v_raw − v⁻)`, `k = dt/(τ + dt)`, with `a = w·(x − p)/Tc²`
+//! (SPEC §3.1; x the COM and p the measured ZMP of the last update, horizontal) and `w` in
+//! [0, 1] the trust in that model (the estimator lowers it while the feet do not carry the robot's
+//! weight: landing impacts, bounces). Without the prediction (`w = 0`) a COM accelerating at `a`
+//! is seen late by about `τ + dt/2` (the filter plus the half period of the difference): a CP
+//! error of `Tc·a·(τ + dt/2)`, 3.1 mm per m/s² with τ = 20 ms, Tc = 0.139 s, dt = 5 ms, and the
+//! COM accelerates at 1.5 m/s² at the end of a single support. With it, a COM that moves as the
+//! LIPM says is tracked without that lag; where the real ZMP and COM disagree with the LIPM by `e`
+//! (angular momentum, a swing leg) the velocity is biased by `w·e·τ/Tc²`: 1.6 cm/s, a CP error of
+//! 2.2 mm, per cm of `e` at τ = 30 ms.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
@@ -110,9 +117,13 @@ impl VelocityFilter {
     /// them), the blended position steps but no velocity appears. The raw velocity is
     /// bounded to `max_speed_mps` (a jump of an anchor is not a velocity); `dt_s = 0` only
     /// replaces the reference points.
+    ///
+    /// `acceleration` (m/s², world) predicts the velocity over the period before the difference
+    /// corrects it (see the module doc; zero for a plain low-pass).
     pub fn update_on_feet(
         &mut self,
         feet: [FootView; 2],
+        acceleration: Vector3<f64>,
         dt_s: f64,
         time_constant_s: f64,
         max_speed_mps: f64,
@@ -132,6 +143,7 @@ impl VelocityFilter {
             }
         }
         if sum > 0.0 {
+            self.velocity += acceleration * dt_s;
             let mut raw = raw / sum;
             let speed = raw.norm();
             if !speed.is_finite() {
@@ -220,7 +232,7 @@ mod tests {
                 yaw: yaw[k],
                 weight: w[k],
             });
-            let v = f.update_on_feet(views, dt, 0.02, 2.0);
+            let v = f.update_on_feet(views, Vector3::zeros(), dt, 0.02, 2.0);
             if i >= 100 {
                 peak = peak.max((v - Vector3::new(0.1, 0.0, 0.0)).norm());
             }
@@ -245,13 +257,64 @@ mod tests {
         let dt = 0.005;
         for i in 0..200 {
             let x = 0.1 * dt * f64::from(i);
-            f.update_on_feet([foot(x, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
+            f.update_on_feet(
+                [foot(x, 1.0), foot(0.0, 0.0)],
+                Vector3::zeros(),
+                dt,
+                0.02,
+                2.0,
+            );
         }
         assert!((f.velocity().x - 0.1).abs() < 1e-9);
-        let v = f.update_on_feet([foot(1.0, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
+        let v = f.update_on_feet(
+            [foot(1.0, 1.0), foot(0.0, 0.0)],
+            Vector3::zeros(),
+            dt,
+            0.02,
+            2.0,
+        );
         assert!(v.x <= 0.1 + 0.2 * 2.0);
-        let v = f.update_on_feet([foot(f64::INFINITY, 1.0), foot(0.0, 0.0)], dt, 0.02, 2.0);
+        let v = f.update_on_feet(
+            [foot(f64::INFINITY, 1.0), foot(0.0, 0.0)],
+            Vector3::zeros(),
+            dt,
+            0.02,
+            2.0,
+        );
         assert!(v.iter().all(|c| c.is_finite()));
+    }
+
+    #[test]
+    fn the_lipm_prediction_removes_the_lag_of_an_accelerating_com() {
+        // The COM accelerates at 1.5 m/s² (the end of a single support); the prediction gets that
+        // acceleration. Seen late by τ + dt/2 without it, by dt/2 (the difference's) with it.
+        let (dt, tau, a) = (0.005, 0.03, 1.5);
+        let lag = |predict: bool| {
+            let mut f = VelocityFilter::default();
+            let mut v = Vector3::zeros();
+            for i in 0..100 {
+                let t = dt * f64::from(i);
+                let x = 0.5 * a * t * t;
+                let acceleration = if predict { a } else { 0.0 };
+                v = f.update_on_feet(
+                    [foot(x, 1.0), foot(0.0, 0.0)],
+                    Vector3::new(acceleration, 0.0, 0.0),
+                    dt,
+                    tau,
+                    2.0,
+                );
+            }
+            (a * dt * 99.0 - v.x) / a
+        };
+        let (plain, predicted) = (lag(false), lag(true));
+        assert!(
+            (plain - (tau + dt / 2.0)).abs() < 1e-3,
+            "plain lag {plain} s"
+        );
+        assert!(
+            (predicted - dt / 2.0).abs() < 1e-6,
+            "predicted lag {predicted} s"
+        );
     }
 
     #[test]
@@ -262,14 +325,32 @@ mod tests {
         for _ in 0..200 {
             x += 0.1 * dt;
             // Foot 1 swings: the COM seen from it moves fast (the foot moves, not the COM).
-            f.update_on_feet([foot(x, 1.0), foot(-20.0 * x, 0.0)], dt, 0.02, 2.0);
+            f.update_on_feet(
+                [foot(x, 1.0), foot(-20.0 * x, 0.0)],
+                Vector3::zeros(),
+                dt,
+                0.02,
+                2.0,
+            );
         }
         x += 0.1 * dt;
         // Touchdown: foot 1 carries half the weight from this period on.
-        let v = f.update_on_feet([foot(x, 1.0), foot(0.3, 1.0)], dt, 0.02, 2.0);
+        let v = f.update_on_feet(
+            [foot(x, 1.0), foot(0.3, 1.0)],
+            Vector3::zeros(),
+            dt,
+            0.02,
+            2.0,
+        );
         assert!((v.x - 0.1).abs() < 1e-9, "{v:?}");
         x += 0.1 * dt;
-        let v = f.update_on_feet([foot(x, 1.0), foot(0.3 + 0.1 * dt, 1.0)], dt, 0.02, 2.0);
+        let v = f.update_on_feet(
+            [foot(x, 1.0), foot(0.3 + 0.1 * dt, 1.0)],
+            Vector3::zeros(),
+            dt,
+            0.02,
+            2.0,
+        );
         assert!((v.x - 0.1).abs() < 1e-9, "{v:?}");
     }
 }

@@ -31,9 +31,10 @@
 //!    anchored one; the velocity filter restarts its difference there (no spike). Before any foot
 //!    has ever been loaded (a robot hanging on a stand) the estimate stands on both footholds with
 //!    equal weights, still flagged airborne;
-//! 6. COM velocity: the COM seen from each loaded foot, differenced in that foot's frame, blended
-//!    by the anchor weights and low-passed ([`com::VelocityFilter`], lag in the `com` module doc);
-//!    CP ξ = x + Tc·ẋ;
+//! 6. COM velocity: the LIPM acceleration (x − p)/Tc² of the last estimate predicts it, and the
+//!    COM seen from each loaded foot, differenced in that foot's frame and blended by the anchor
+//!    weights, corrects it ([`com::VelocityFilter`], a complementary filter; its lag and bias in
+//!    the `com` module doc); CP ξ = x + Tc·ẋ;
 //! 7. ZMP from all eight FSRs, each foot placed at its foothold if loaded, else where the
 //!    kinematics put it.
 //!
@@ -84,8 +85,14 @@ pub struct EstimatorParams {
     /// Gyro zero-rate offset subtracted from every reading, rad/s, body frame (from a calibration
     /// at rest; the estimator does not calibrate).
     pub gyro_bias_rad_s: [f64; 3],
-    /// Time constant of the COM velocity low-pass, s (≥ 0; 0 = raw finite difference).
+    /// Time constant τ of the COM velocity filter, s (≥ 0; 0 = raw finite difference): how fast
+    /// the differenced COM corrects the LIPM prediction ([`com`] module doc).
     pub velocity_time_constant_s: f64,
+    /// Trust in the LIPM prediction of the COM velocity: full while the FSRs carry the robot's
+    /// mean load (a 1 s low-pass of their total), none beyond ± this share of it, linear in
+    /// between (≥ 0; 0 turns the prediction off). Impacts and bounces, when the ZMP says little
+    /// about the COM's acceleration, move the load far from its mean.
+    pub prediction_load_band: f64,
     /// Largest COM speed a finite difference may report, m/s (> 0): a jump of the anchor (a
     /// foothold that moved) is not taken for a velocity.
     pub max_com_speed_mps: f64,
@@ -99,14 +106,16 @@ pub struct EstimatorParams {
 }
 
 impl Default for EstimatorParams {
-    /// τ 0.5 s, gate 2.5 m/s², no gyro bias, velocity τ 20 ms, 2 m/s, ZMP from 2 N, contact on at
-    /// 3 N and off below 1.5 N (the DARwIn-OP weighs 28.7 N).
+    /// τ 0.5 s, gate 2.5 m/s², no gyro bias, velocity τ 30 ms with the LIPM prediction trusted
+    /// within ±20 % of the mean load, 2 m/s, ZMP from 2 N, contact on at 3 N and off below 1.5 N
+    /// (the DARwIn-OP weighs 28.7 N). README "Simulator" has what the prediction and τ changed.
     fn default() -> Self {
         Self {
             attitude_time_constant_s: 0.5,
             accel_gate_mps2: 2.5,
             gyro_bias_rad_s: [0.0; 3],
-            velocity_time_constant_s: 0.02,
+            velocity_time_constant_s: 0.03,
+            prediction_load_band: 0.2,
             max_com_speed_mps: 2.0,
             zmp_min_load_n: 2.0,
             contact_on_n: 3.0,
@@ -274,6 +283,8 @@ pub struct Estimator {
     attitude: AttitudeFilter,
     contact: ContactHysteresis,
     velocity: VelocityFilter,
+    /// Low-passed total FSR load while on the ground, N (starts at the model's weight).
+    mean_load_n: f64,
     torso_yaw: f64,
     support: Support,
     estimate: Estimate,
@@ -306,6 +317,7 @@ impl Estimator {
             attitude: AttitudeFilter::new(),
             contact: ContactHysteresis::default(),
             velocity: VelocityFilter::default(),
+            mean_load_n: model.total_mass() * GRAVITY,
             torso_yaw: 0.0,
             support: Support::Never,
             estimate: Estimate::initial(),
@@ -337,6 +349,7 @@ impl Estimator {
         self.attitude.reset();
         self.contact.reset();
         self.velocity.reset();
+        self.mean_load_n = self.model.total_mass() * GRAVITY;
         self.torso_yaw = 0.0;
         self.support = Support::Never;
         self.estimate = Estimate::initial();
@@ -397,6 +410,10 @@ impl Estimator {
             .contact
             .update(forces.load_n, p.contact_on_n, p.contact_off_n);
         let airborne = !loaded[0] && !loaded[1];
+        if !airborne && forces.total_n().is_finite() {
+            self.mean_load_n +=
+                (forces.total_n() - self.mean_load_n) * dt / (MEAN_LOAD_TIME_S + dt);
+        }
 
         // Kinematics with the torso at the origin.
         self.model
@@ -448,8 +465,10 @@ impl Estimator {
                     yaw: self.footholds[i].yaw,
                     weight: weights[i],
                 });
+                let acceleration = self.lipm_acceleration(&last);
                 self.velocity.update_on_feet(
                     views,
+                    acceleration,
                     dt,
                     p.velocity_time_constant_s,
                     p.max_com_speed_mps,
@@ -534,6 +553,27 @@ impl Estimator {
     }
 }
 
+impl Estimator {
+    /// The LIPM's COM acceleration `(x − p)/Tc²` from the last estimate's COM and ZMP
+    /// (horizontal, m/s²), weighted by the trust [`EstimatorParams::prediction_load_band`] gives it
+    /// at that estimate's load; zero without a ZMP.
+    fn lipm_acceleration(&self, last: &Estimate) -> Vector3<f64> {
+        let band = self.params.prediction_load_band;
+        let Some(zmp) = last.zmp else {
+            return Vector3::zeros();
+        };
+        if band <= 0.0 || self.mean_load_n <= 0.0 {
+            return Vector3::zeros();
+        }
+        let trust = (1.0 - (last.total_load_n / self.mean_load_n - 1.0).abs() / band).max(0.0);
+        let k = trust / (self.tc_s * self.tc_s);
+        Vector3::new(k * (last.com[0] - zmp[0]), k * (last.com[1] - zmp[1]), 0.0)
+    }
+}
+
+/// Low-pass time constant of the mean FSR load, s.
+const MEAN_LOAD_TIME_S: f64 = 1.0;
+
 /// Anchoring weights of the feet: `load − off` for a loaded foot, 0 otherwise; equal over the
 /// loaded feet if that sums to zero. At least one foot must be loaded.
 fn anchor_weights(loaded: [bool; 2], load_n: [f64; 2], off_n: f64) -> [f64; 2] {
@@ -582,6 +622,12 @@ fn check_params(p: &EstimatorParams) -> Result<(), EstimationError> {
         "velocity_time_constant_s",
         p.velocity_time_constant_s,
         p.velocity_time_constant_s >= 0.0,
+        "must be ≥ 0",
+    )?;
+    check(
+        "prediction_load_band",
+        p.prediction_load_band,
+        p.prediction_load_band >= 0.0,
         "must be ≥ 0",
     )?;
     check(

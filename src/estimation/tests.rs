@@ -132,6 +132,18 @@ fn frame(truth: &Truth, load_n: [f64; 2], cop: [[f64; 2]; 2]) -> SensorFrame {
     }
 }
 
+/// The frame of `truth` with the robot's weight on its feet and the ZMP right under the COM, as
+/// for a COM at rest or moving at constant velocity (the LIPM: ẍ = 0 where p = x). Feet at yaw 0:
+/// each carries the share that puts the ZMP's y under the COM, its CoP at the COM's x.
+fn frame_over_com(truth: &Truth) -> SensorFrame {
+    let [left, right] = truth.footholds();
+    assert!(left.yaw.abs() < 1e-9 && right.yaw.abs() < 1e-9);
+    let share = (truth.com.y - right.y) / (left.y - right.y);
+    let load = [share * weight(), (1.0 - share) * weight()];
+    let cop = [[truth.com.x - left.x, 0.0], [truth.com.x - right.x, 0.0]];
+    frame(truth, load, cop)
+}
+
 fn weight() -> f64 {
     model().total_mass() * GRAVITY
 }
@@ -395,8 +407,7 @@ fn support_exchange_does_not_jump() {
 fn a_robot_carried_with_its_footholds_has_no_velocity() {
     let truth = standing(2.0 * DEG, 3.0 * DEG);
     let v = Vector3::new(0.12, -0.05, 0.0);
-    let half = [0.5 * weight(); 2];
-    let loaded = frame(&truth, half, [[0.0; 2]; 2]);
+    let loaded = frame_over_com(&truth);
     let mut est = estimator();
     let mut t = 0.0;
     for _ in 0..200 {
@@ -405,11 +416,26 @@ fn a_robot_carried_with_its_footholds_has_no_velocity() {
     }
     let e = *est.estimate();
     let moved = truth.shifted(v * t);
+    // Not the 0.13 m/s the robot is carried at. What is left is the LIPM prediction reading the
+    // estimated COM's offset from the ZMP (the encoders' 0.088° steps put it up to ~1 mm from the
+    // true COM, over which the ZMP is) as an acceleration: about 1 mm/s, 0.2 mm of CP.
     assert!(
-        Vector3::from(e.com_velocity).norm() < 1e-9,
+        Vector3::from(e.com_velocity).norm() < 3e-3,
         "{:?}",
         e.com_velocity
     );
+    // Without the prediction, the differenced COM alone sees no velocity at all.
+    let params = EstimatorParams {
+        prediction_load_band: 0.0,
+        ..EstimatorParams::default()
+    };
+    let mut plain = Estimator::new(&model(), TC, params).unwrap();
+    for i in 1..=200 {
+        let moved = truth.shifted(v * (DT * f64::from(i)));
+        plain.update(&loaded, &moved.footholds(), DT);
+    }
+    let still = Vector3::from(plain.estimate().com_velocity).norm();
+    assert!(still < 1e-9, "{still} m/s");
     assert!(err3(e.com, moved.com) < 1.5e-3);
     for k in 0..2 {
         assert!((e.cp[k] - (e.com[k] + TC * e.com_velocity[k])).abs() < 1e-12);
@@ -424,14 +450,13 @@ fn cp_of_a_com_moving_over_planted_feet_and_flight() {
     let feet = [Pose2::new(0.0, 0.037, 0.0), Pose2::new(0.0, -0.037, 0.0)];
     let v = [0.05, -0.02];
     let at = |t: f64| posture(0.0, 0.0, 0.0, feet, [v[0] * t, v[1] * t]);
-    let half = [0.5 * weight(); 2];
     let mut est = estimator();
     let mut t = 0.0;
     let mut truth = at(t);
     for _ in 0..100 {
         t += DT;
         truth = at(t);
-        est.update(&frame(&truth, half, [[0.0; 2]; 2]), &feet, DT);
+        est.update(&frame_over_com(&truth), &feet, DT);
     }
     let e = *est.estimate();
     // Encoders are 0.088° steps: the velocity is the COM's to a few mm/s.
@@ -460,7 +485,7 @@ fn cp_of_a_com_moving_over_planted_feet_and_flight() {
     }
     // Touch down where it lifted off: the estimate snaps back to the anchor (the 5 mm the flight
     // carried it undone) and the velocity is not disturbed by the snap.
-    let d = *est.update(&frame(&truth, half, [[0.0; 2]; 2]), &feet, DT);
+    let d = *est.update(&frame_over_com(&truth), &feet, DT);
     assert!(!d.airborne);
     assert!(err3(d.com, truth.com) < 1.5e-3);
     assert!((Vector3::from(d.com_velocity) - seen).norm() < 1e-9);
