@@ -93,9 +93,10 @@ pub struct GaitConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AnkleLevellingConfig {
-    /// Re-solve the swing leg's ankle pitch from the measured hip, knee and torso pitch.
+    /// Re-solve the swing leg's ankle pitch from the measured hip and knee angles and torso
+    /// attitude.
     pub enabled: bool,
-    /// After landing the correction fades out linearly over this time, s.
+    /// The correction fades in over this time from lift-off and out from landing, s.
     pub fade_time_s: f64,
 }
 

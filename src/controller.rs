@@ -10,8 +10,9 @@
 //!    the ZMP controller turns p_d − p_c into a COM correction (SPEC §3.9);
 //! 4. target COM = nominal COM + correction at height Zc; feet from the walker (SPEC §3.10);
 //!    whole-body IK places the torso so the model's COM meets the target (SPEC §3.11);
-//! 5. the swing leg's ankle pitch is re-solved for the measured hip, knee and torso pitch, so that
-//!    the sole keeps its commanded pitch while the servos lag (ours, `ankle_levelling`).
+//! 5. the swing leg's ankle pitch is re-solved for the measured hip and knee angles and torso
+//!    attitude, so that the sole keeps its commanded pitch while the servos lag (ours,
+//!    `ankle_levelling`).
 
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3};
 
@@ -200,9 +201,12 @@ pub struct Controller {
     body: WholeBodySolver,
     upper_body: UpperBody,
     levelling: AnkleLevellingConfig,
-    /// The leg whose ankle is levelled and the weight of the correction (1 in swing, fading to 0
-    /// after landing).
-    levelled: Option<(Side, f64)>,
+    /// Weight of each leg's ankle levelling `[left, right]`: rising to 1 over `fade_time_s` while
+    /// the leg swings, falling to 0 over the same time after it lands.
+    levelling_weight: [f64; 2],
+    /// The ankle pitch correction applied last to each leg, rad (held for a tick without a body
+    /// measurement).
+    levelling_offset: [f64; 2],
     lipm: Lipm,
     dt_s: f64,
     torso_pitch: f64,
@@ -282,7 +286,8 @@ impl Controller {
             body,
             upper_body,
             levelling: config.ankle_levelling,
-            levelled: None,
+            levelling_weight: [0.0; 2],
+            levelling_offset: [0.0; 2],
             lipm,
             dt_s: config.control.dt,
             torso_pitch: config.posture.torso_pitch,
@@ -358,21 +363,29 @@ impl Controller {
                 .feet
                 .iter()
                 .flatten()
-                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite())
-            && measurement.body.is_none_or(|b| {
-                b.joints.0.iter().all(|v| v.is_finite())
-                    && b.torso_roll_rad.is_finite()
-                    && b.torso_pitch_rad.is_finite()
-            });
-        if !finite && !self.measurement_rejected {
+                .all(|f| f.cop.iter().all(|v| v.is_finite()) && f.load_n.is_finite());
+        // A non-finite body measurement is dropped alone (the CP, ZMP and feet are still used).
+        let body_finite = measurement.body.is_none_or(|b| {
+            b.joints.0.iter().all(|v| v.is_finite())
+                && b.torso_roll_rad.is_finite()
+                && b.torso_pitch_rad.is_finite()
+        });
+        let usable = finite && body_finite;
+        if !usable && !self.measurement_rejected {
             events.push(WalkEvent::MeasurementRejected {
                 t_s: self.walker.time_s(),
             });
         }
-        self.measurement_rejected = !finite;
+        self.measurement_rejected = !usable;
         let substitute;
-        let measurement = if finite {
+        let measurement = if usable {
             measurement
+        } else if finite {
+            substitute = Measurement {
+                body: None,
+                ..*measurement
+            };
+            &substitute
         } else {
             substitute = Measurement {
                 cp: self.walker.nominal().cp,
@@ -454,14 +467,11 @@ impl Controller {
         self.output = self.compose_output(tick, Some(measurement), Some(raw), clipped, is_clipping);
         let previous = self.output.joints;
         self.solve_body(&mut events);
-        if let Some(body) = &measurement.body
-            && self.levelling.enabled
-            && !standing
-            && self.stabilizer == Stabilizer::Cp
-        {
-            self.level_swing_ankle(&previous, body);
+        if self.levelling.enabled && !standing && self.stabilizer == Stabilizer::Cp {
+            self.level_swing_ankle(&previous, measurement.body.as_ref());
         } else {
-            self.levelled = None;
+            self.levelling_weight = [0.0; 2];
+            self.levelling_offset = [0.0; 2];
         }
         self.output.events = events;
         &self.output
@@ -541,32 +551,39 @@ impl Controller {
     /// Swing ankle levelling ([`crate::model::LegGeometry::levelled_ankle_pitch`]): the swing
     /// leg's ankle pitch is re-solved for the hip and knee where they will be, assuming they lag
     /// their new goals as much as they lag the last ones (`previous`, what the servos were sent),
-    /// and for the measured torso pitch, so that the sole keeps the pitch the IK gave it. The
-    /// correction is full in single support and fades out over `fade_time_s` after landing
-    /// (the hip and knee catch up, the ankle damping takes the foot over).
-    fn level_swing_ankle(&mut self, previous: &Joints<f64>, body: &BodyMeasurement) {
-        let fade = self.dt_s / self.levelling.fade_time_s;
-        self.levelled = match (self.walker.swing(), self.levelled) {
-            (Some(side), _) => Some((side, 1.0)),
-            (None, Some((side, w))) => (w - fade > 0.0).then_some((side, w - fade)),
-            (None, None) => None,
-        };
-        let Some((side, weight)) = self.levelled else {
-            return;
-        };
-        let ids = JointId::leg(side);
-        let commanded = self.output.joints.leg(side);
-        let mut expected = commanded;
-        for k in 0..4 {
-            expected[k] += body.joints[ids[k]] - previous[ids[k]];
+    /// and for the torso's measured attitude (roll and pitch), so that the sole's x axis keeps the
+    /// slope the IK gave it. Each leg's correction fades in over `fade_time_s` from its lift-off
+    /// and out over the same time from its landing (the hip and knee catch up, the ankle damping
+    /// takes the foot over). A tick without a (valid) body measurement holds the last correction.
+    fn level_swing_ankle(&mut self, previous: &Joints<f64>, body: Option<&BodyMeasurement>) {
+        let step = self.dt_s / self.levelling.fade_time_s;
+        let swing = self.walker.swing();
+        for side in Side::BOTH {
+            let w = &mut self.levelling_weight[side.index()];
+            let towards = if swing == Some(side) { 1.0 } else { 0.0 };
+            *w = (*w + (towards - *w).clamp(-step, step)).clamp(0.0, 1.0);
+            let ids = JointId::leg(side);
+            if *w == 0.0 {
+                self.levelling_offset[side.index()] = 0.0;
+                continue;
+            }
+            if let Some(body) = body {
+                let commanded = self.output.joints.leg(side);
+                let mut expected = commanded;
+                for k in 0..4 {
+                    expected[k] += body.joints[ids[k]] - previous[ids[k]];
+                }
+                let assumed = Rotation3::from_euler_angles(0.0, self.torso_pitch, 0.0);
+                let measured =
+                    Rotation3::from_euler_angles(body.torso_roll_rad, body.torso_pitch_rad, 0.0);
+                let leg = self.body.model().leg(side);
+                let levelled = leg.levelled_ankle_pitch(&commanded, &expected, &assumed, &measured);
+                self.levelling_offset[side.index()] = *w * (levelled - commanded[4]);
+            }
+            let (lower, upper) = self.body.model().joint_limits(ids[4]);
+            let ankle = &mut self.output.joints[ids[4]];
+            *ankle = (*ankle + self.levelling_offset[side.index()]).clamp(lower, upper);
         }
-        let assumed = Rotation3::from_euler_angles(0.0, self.torso_pitch, 0.0);
-        let measured = Rotation3::from_euler_angles(body.torso_roll_rad, body.torso_pitch_rad, 0.0);
-        let error = measured.inverse() * assumed;
-        let leg = self.body.model().leg(side);
-        let levelled = leg.levelled_ankle_pitch(&commanded, &expected, &error);
-        let ankle = &mut self.output.joints[ids[4]];
-        *ankle += weight * (levelled - *ankle);
     }
 
     /// Whole-body IK for the output's target COM and feet (SPEC §3.11).

@@ -485,34 +485,42 @@ fn the_levelled_ankle_keeps_the_sole_pitch_when_hip_knee_and_torso_lag() {
         let target = pose(hip.x - 0.06, hip.y, hip.z - 0.16, 0.0, 0.0, 0.1);
         let commanded = model.leg_ik(side, &target).angles;
         let leg = model.leg(side);
-        let ankle = leg.levelled_ankle_pitch(&commanded, &commanded, &Rotation3::identity());
+        let upright = Rotation3::identity();
+        let ankle = leg.levelled_ankle_pitch(&commanded, &commanded, &upright, &upright);
         assert!(
             (ankle - commanded[4]).abs() < 1e-12,
             "{side}: no lag, no change"
         );
 
-        // The hip pitch lags by 0.25 rad and the knee by 0.1 rad; the torso leans 0.06 rad back,
-        // then also 0.02 rad sideways. Only the pitch is solved for, about the sole's own y axis:
-        // the foot's 0.1 rad of yaw and the roll leave a second-order residual.
+        // The hip yaw lags by 0.05 rad, the hip roll by 0.03 rad, the hip pitch by 0.25 rad and the
+        // knee by 0.1 rad (the yaw's and roll's lags turn the axis the ankle works about); the
+        // torso, meant to lean 0.05 rad forwards, leans 0.06 rad back, then also 0.02 rad
+        // sideways. The slope of the sole's x axis comes back exactly.
         let s = leg.axis_signs;
         let mut actual = commanded;
+        actual[0] += s[0] * 0.05;
+        actual[1] += s[1] * 0.03;
         actual[2] += s[2] * 0.25;
         actual[3] -= s[3] * 0.1;
-        let assumed = UnitQuaternion::identity();
-        for (roll, tolerance) in [(0.0, 5e-4), (0.02, 3e-3)] {
+        let assumed = UnitQuaternion::from_euler_angles(0.0, 0.05, 0.0);
+        for roll in [0.0, 0.02] {
             let measured = UnitQuaternion::from_euler_angles(roll, -0.06, 0.0);
-            let error = (measured.inverse() * assumed).to_rotation_matrix();
             let mut levelled = actual;
-            levelled[4] = leg.levelled_ankle_pitch(&commanded, &actual, &error);
+            levelled[4] = leg.levelled_ankle_pitch(
+                &commanded,
+                &actual,
+                &assumed.to_rotation_matrix(),
+                &measured.to_rotation_matrix(),
+            );
             let wanted = pitch(&(assumed * leg_fk(&model, side, commanded).rotation));
             let lagging = pitch(&(measured * leg_fk(&model, side, actual).rotation));
             let got = pitch(&(measured * leg_fk(&model, side, levelled).rotation));
             assert!(
-                (lagging - wanted).abs() > 0.05,
+                (lagging - wanted).abs() > 0.02,
                 "{side}: the lag tilts the sole"
             );
             assert!(
-                (got - wanted).abs() < tolerance,
+                (got - wanted).abs() < 1e-9,
                 "{side}, roll {roll}: sole pitch {got} rad, commanded {wanted} rad"
             );
         }

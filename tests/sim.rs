@@ -322,6 +322,23 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 }
 
 /// Every foot landed within 1 cm of where the plan put it, relative to the real support foot.
+/// No support-foot FSR at 0 in single support, and the ticks excused as an early touchdown (a
+/// landing within two periods of the planned one) few: at most one per step.
+fn assert_no_tipping(s: &capwalk::app::run::RunSummary) {
+    assert_eq!(
+        s.support_unloaded_ticks, 0,
+        "{}: support foot FSR at 0 in {} of {} single-support ticks",
+        s.scenario, s.support_unloaded_ticks, s.single_support_ticks
+    );
+    assert!(
+        s.touchdown_ticks <= s.steps,
+        "{}: {} early-touchdown ticks in {} steps",
+        s.scenario,
+        s.touchdown_ticks,
+        s.steps
+    );
+}
+
 fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
     for l in &s.landings {
         assert!(
@@ -469,6 +486,7 @@ fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
         assert!(s.fall.is_none(), "{name}: fell: {:?}", s.fall);
         assert!(s.finished && s.steps >= 20, "{name}: {} steps", s.steps);
         assert_landings_within_1_cm(&s);
+        assert_no_tipping(&s);
     }
 }
 
@@ -568,11 +586,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
     // "Simulator" has the figures (CP RMS 9.2 mm).
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
-    assert_eq!(
-        s.support_unloaded_ticks, 0,
-        "support foot FSR at 0 in {} of {} single-support ticks",
-        s.support_unloaded_ticks, s.single_support_ticks
-    );
+    assert_no_tipping(&s);
     assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);
     assert!(
         s.zmp_in_region_share >= 0.95,
@@ -664,11 +678,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
         "CP error max {}",
         s2.cp_error_max_m
     );
-    assert_eq!(
-        s2.support_unloaded_ticks, 0,
-        "support foot FSR at 0 in {} of {} single-support ticks",
-        s2.support_unloaded_ticks, s2.single_support_ticks
-    );
+    assert_no_tipping(&s2);
     assert_eq!(
         s2.nominal_zmp_in_region_share, 1.0,
         "nominal ZMP out of the reduced region"

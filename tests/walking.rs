@@ -605,7 +605,13 @@ fn the_control_tick_does_not_allocate() {
     let mut modified = false;
     loop {
         let request = run.request(&scenario, controller.output());
-        let m = controller.ideal_measurement();
+        // With encoders and an IMU, so that the swing ankle levelling runs too.
+        let mut m = controller.ideal_measurement();
+        m.body = Some(capwalk::controller::BodyMeasurement {
+            joints: controller.output().joints,
+            torso_roll_rad: 0.01,
+            torso_pitch_rad: -0.02,
+        });
         let before = allocations();
         let out = controller.tick(&request, &m);
         let after = allocations();

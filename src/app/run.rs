@@ -89,11 +89,12 @@ pub struct RunSummary {
     /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
     /// (the planning constraint of SPEC §3.5).
     pub nominal_zmp_in_region_share: f64,
-    /// Single-support ticks on which an FSR of the support foot read 0 while the swing foot bore
-    /// no load (the support foot tipping).
+    /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
+    /// tipping), but for the touchdown ticks.
     pub support_unloaded_ticks: u32,
-    /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
-    /// down again and borne load (the estimator's contact): the real single support had ended.
+    /// Single-support ticks (by the plan) within two periods of the planned landing on which the
+    /// swing foot, after lifting off, had touched down again and borne load (the estimator's
+    /// contact): the real single support had ended, and a support FSR at 0 there is not counted.
     pub touchdown_ticks: u32,
     pub single_support_ticks: u32,
     pub landings: Vec<LandingError>,

@@ -348,13 +348,15 @@ impl Session {
                 stats.ss_in_robot_region += 1;
             }
             // A support FSR at 0 is a tipping foot, unless the swing foot, after it had lifted
-            // off, has touched down again and taken load (a landing a tick or two before the
-            // plan's): then it is the load moving over.
+            // off, has touched down again and taken load within the last two periods of the
+            // plan's single support (a landing a tick or two early): then it is the load moving
+            // over. A swing foot that touches down earlier is a stumble, and counts.
             let swing_loaded = self.estimate.loaded[swing.index()];
             if !swing_loaded {
                 stats.lifted_step = Some(out.step);
             }
-            if swing_loaded && stats.lifted_step == Some(out.step) {
+            let landing = out.phase_remaining_s <= 2.0 * dt + 1e-9;
+            if swing_loaded && landing && stats.lifted_step == Some(out.step) {
                 stats.touchdown += 1;
             } else if frame.fsr[support.index()].contains(&0) {
                 stats.unloaded += 1;

@@ -226,11 +226,15 @@ impl Estimate {
                     load_n: self.foot_load_n[i],
                 })
             }),
-            body: self.attitude_initialised.then_some(BodyMeasurement {
-                joints: self.joints,
-                torso_roll_rad: self.roll_rad,
-                torso_pitch_rad: self.pitch_rad,
-            }),
+            // Only with every encoder read this update (a joint that kept its last angle, or never
+            // had one, would read as a lag of the servo).
+            body: (self.attitude_initialised && self.faults.encoders == 0).then_some(
+                BodyMeasurement {
+                    joints: self.joints,
+                    torso_roll_rad: self.roll_rad,
+                    torso_pitch_rad: self.pitch_rad,
+                },
+            ),
         }
     }
 

@@ -491,6 +491,55 @@ fn cp_of_a_com_moving_over_planted_feet_and_flight() {
     assert!((Vector3::from(d.com_velocity) - seen).norm() < 1e-9);
 }
 
+/// The LIPM prediction (`com` module doc): a COM held still with the ZMP 1 cm behind it reads as
+/// the start of a fall forwards, a velocity bias of (x − p)·τ/Tc² once the filter settles, with
+/// the sign of x − p; the load band scales the trust in it.
+#[test]
+fn the_lipm_prediction_reads_a_zmp_behind_the_com_as_falling_forwards() {
+    let truth = standing(0.0, 0.0);
+    let [left, right] = truth.footholds();
+    for d in [0.01, -0.01] {
+        // Half the weight on each foot, both CoPs `d` behind the COM.
+        let cop = [
+            [truth.com.x - left.x - d, 0.0],
+            [truth.com.x - right.x - d, 0.0],
+        ];
+        let still = frame(&truth, [0.5 * weight(); 2], cop);
+        let mut est = estimator();
+        for _ in 0..400 {
+            est.update(&still, &truth.footholds(), DT);
+        }
+        let e = *est.estimate();
+        let p = e.zmp.unwrap();
+        let tau = EstimatorParams::default().velocity_time_constant_s;
+        let expected = (e.com[0] - p[0]) * tau / (TC * TC);
+        assert!(expected.signum() == d.signum() && expected.abs() > 0.01);
+        assert!(
+            (e.com_velocity[0] - expected).abs() < 0.02 * expected.abs(),
+            "ZMP {d} m behind: velocity {} m/s, expected {expected}",
+            e.com_velocity[0]
+        );
+    }
+    // Trust: full at the mean load, half at +10 % (the band is ±20 %), none at +25 % or −25 %.
+    let est = estimator();
+    let mean = est.mean_load_n;
+    let mut last = *est.estimate();
+    last.com = [0.01, 0.0, 0.19];
+    last.zmp = Some([0.0, 0.0]);
+    let full = 0.01 / (TC * TC);
+    for (load, trust) in [(1.0, 1.0), (1.1, 0.5), (0.9, 0.5), (1.25, 0.0), (0.75, 0.0)] {
+        last.total_load_n = load * mean;
+        let a = est.lipm_acceleration(&last);
+        assert!(
+            (a.x - trust * full).abs() < 1e-9 * full,
+            "load ×{load}: {a:?}"
+        );
+        assert!(a.y.abs() < 1e-12 && a.z == 0.0);
+    }
+    last.zmp = None;
+    assert_eq!(est.lipm_acceleration(&last), Vector3::zeros());
+}
+
 #[test]
 fn hanging_on_a_stand_stands_on_both_footholds() {
     let truth = standing(0.0, 0.0);

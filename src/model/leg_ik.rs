@@ -293,32 +293,56 @@ impl LegGeometry {
     }
 
     /// Ankle levelling: the ankle pitch (servo convention, rad, within its limits) that gives the
-    /// sole the pitch `commanded` (chain order, rad) gives it, when the hip yaw, hip roll, hip
-    /// pitch and knee are at `actual` instead and the torso is turned by `torso_error` from the
-    /// attitude the command assumed (`torso_error = R_measuredᵀ·R_assumed`, torso axes).
+    /// sole's x axis the slope `commanded` (chain order, rad) gives it, when the hip yaw, hip roll,
+    /// hip pitch and knee are at `actual` instead and the torso has the attitude `measured` where
+    /// the command assumed `assumed` (torso-to-world rotations; their yaw drops out).
     ///
-    /// From the module doc's `Rf = Rz(θ1)·Rx(θ2)·Ry(θ3 + θ4 + θ5)·Rx(θ6)`: the sole's orientation
-    /// in the world is `R_torso·Rf`, so the sole keeps its commanded orientation where
-    /// `Rz(θ1')·Rx(θ2')·Ry(β)·Rx(θ6) = E·Rf` (primes: actual, `E = torso_error`). Only the pitch
-    /// `β` is solved for (`Ry(β)` is the y-rotation part of `(Rz(θ1')·Rx(θ2'))ᵀ·E·Rf·Rx(−θ6)`,
-    /// exact when the tilt error is about the sole's y axis; the rest is left to the ankle roll's
-    /// command) and `θ5 = β − θ3' − θ4'`. Angles in `actual` past `commanded` by more than a turn
-    /// are not expected (both come from the same limited joints).
+    /// From the module doc's `Rf = Rz(θ1)·Rx(θ2)·Ry(θ3 + θ4 + θ5)·Rx(θ6)` and the sole rotation
+    /// `R = Rf·R0`: the sole's x axis is `R_torso·Rz(θ1)·Rx(θ2)·Ry(β)·v`, `β = θ3 + θ4 + θ5`,
+    /// `v = Rx(θ6)·R0·x̂`. Its slope (world z component) with the actual hip and torso is
+    /// `g·Ry(β)·v`, `g = (R_measured·Rz(θ1')·Rx(θ2'))ᵀ·ẑ` the up direction in the hip's frame, which
+    /// is `A·cos β + B·sin β + g_y·v_y` with `A = g_x·v_x + g_z·v_z`, `B = g_x·v_z − g_z·v_x`.
+    /// Setting it to the commanded slope `C` gives `β = φ ± acos((C − g_y·v_y)/ρ)`,
+    /// `φ = atan2(B, A)`, `ρ = √(A² + B²)`; the root nearer the commanded `β` is kept (a slope out
+    /// of reach takes the nearest), and `θ5 = β − θ3' − θ4'`. The roll of the sole is the ankle
+    /// roll's business and is left as commanded.
     #[must_use]
     pub fn levelled_ankle_pitch(
         &self,
         commanded: &[f64; 6],
         actual: &[f64; 6],
-        torso_error: &Rotation3<f64>,
+        assumed: &Rotation3<f64>,
+        measured: &Rotation3<f64>,
     ) -> f64 {
         let theta = |q: &[f64; 6], k: usize| self.axis_signs[k] * q[k];
-        let sole = rotation_z(theta(commanded, 0))
+        let beta_commanded = theta(commanded, 2) + theta(commanded, 3) + theta(commanded, 4);
+        let r0 = self.torso_from_sole_rotation_at_zero.to_rotation_matrix();
+        let x_at_zero = r0.matrix() * Vector3::x();
+        let sole_x = rotation_z(theta(commanded, 0))
             * rotation_x(theta(commanded, 1))
-            * rotation_y(theta(commanded, 2) + theta(commanded, 3) + theta(commanded, 4))
-            * rotation_x(theta(commanded, 5));
+            * rotation_y(beta_commanded)
+            * rotation_x(theta(commanded, 5))
+            * x_at_zero;
+        let slope = (assumed.matrix() * sole_x).z;
         let hip = rotation_z(theta(actual, 0)) * rotation_x(theta(actual, 1));
-        let m = hip.transpose() * torso_error.matrix() * sole * rotation_x(-theta(commanded, 5));
-        let beta = m[(0, 2)].atan2(m[(0, 0)]);
+        let g = hip.transpose() * measured.matrix().transpose() * Vector3::z();
+        let v = rotation_x(theta(commanded, 5)) * x_at_zero;
+        let a = g.x * v.x + g.z * v.z;
+        let b = g.x * v.z - g.z * v.x;
+        let rho = a.hypot(b);
+        let beta = if rho > 1e-12 {
+            let phi = b.atan2(a);
+            let spread = ((slope - g.y * v.y) / rho).clamp(-1.0, 1.0).acos();
+            let (plus, minus) = (phi + spread, phi - spread);
+            let near = |x: f64| wrap_angle(x - beta_commanded).abs();
+            if near(plus) <= near(minus) {
+                plus
+            } else {
+                minus
+            }
+        } else {
+            beta_commanded
+        };
         let ankle = wrap_angle(beta - theta(actual, 2) - theta(actual, 3));
         let (lower, upper) = self.limits[4];
         clamp_circular(self.axis_signs[4] * ankle, lower, upper)
