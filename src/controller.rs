@@ -176,8 +176,12 @@ pub struct TickOutput {
     pub sole_tilt: [SoleTilt; 2],
     /// Target COM (nominal + correction, at Zc), m.
     pub target_com: [f64; 3],
-    /// Allowable ZMP region of the support foot (the frame foot in double support), world.
+    /// Allowable ZMP region of the support foot (the frame foot in double support), world: the
+    /// one the walk plans in (the scenario's).
     pub region: [[f64; 2]; 4],
+    /// The robot's allowable region (config `[region]`) around the same foot, world: the one the
+    /// sole carries. The same as `region` unless the scenario plans in another (the reduced one).
+    pub robot_region: [[f64; 2]; 4],
     pub support_polygon: ConvexPolygon,
     /// ξ_ref over the current phase, world.
     pub reference_curve: [[f64; 2]; REFERENCE_CURVE_SAMPLES],
@@ -211,6 +215,7 @@ pub struct Controller {
     dt_s: f64,
     torso_pitch: f64,
     region: ZmpRegion,
+    robot_region: ZmpRegion,
     stabilizer: Stabilizer,
     cp_horizon_s: f64,
     torso_guess: Vector3<f64>,
@@ -292,6 +297,7 @@ impl Controller {
             dt_s: config.control.dt,
             torso_pitch: config.posture.torso_pitch,
             region: setup.region,
+            robot_region: config.region,
             stabilizer: setup.stabilizer,
             cp_horizon_s: config.zmp_control.cp_horizon_s.max(config.control.dt),
             torso_guess,
@@ -499,10 +505,12 @@ impl Controller {
             }
         });
         let frame_pose = w.frame_pose();
-        let region = self
-            .region
-            .corners(w.frame_foot())
-            .map(|c| frame_pose.transform_point(c));
+        let around_frame_foot = |r: &ZmpRegion| {
+            r.corners(w.frame_foot())
+                .map(|c| frame_pose.transform_point(c))
+        };
+        let region = around_frame_foot(&self.region);
+        let robot_region = around_frame_foot(&self.robot_region);
         let mut reference_curve = [[0.0; 2]; REFERENCE_CURVE_SAMPLES];
         w.reference_curve(&mut reference_curve);
         let (lambda, outcome) = w.decision();
@@ -539,6 +547,7 @@ impl Controller {
                 zc,
             ],
             region,
+            robot_region,
             support_polygon: w.support_polygon(),
             reference_curve,
             joints: self.output.joints,
@@ -663,6 +672,7 @@ impl TickOutput {
             sole_tilt: [SoleTilt::default(); 2],
             target_com: [0.0; 3],
             region: [[0.0; 2]; 4],
+            robot_region: [[0.0; 2]; 4],
             support_polygon: ConvexPolygon::hull(&[]),
             reference_curve: [[0.0; 2]; REFERENCE_CURVE_SAMPLES],
             joints: Joints::default(),

@@ -556,6 +556,14 @@ fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::run::RunSumma
         report.zmp_in_region_share,
         s.zmp_in_region_share
     );
+    let ticks = (report.zmp_in_robot_region_share - s.zmp_in_robot_region_share).abs()
+        * f64::from(s.single_support_ticks);
+    assert!(
+        ticks <= 1.0 + 1e-9,
+        "robot region {} vs {}",
+        report.zmp_in_robot_region_share,
+        s.zmp_in_robot_region_share
+    );
     assert_eq!(report.command_changes, s.command_changes);
     let texts: Vec<&str> = report
         .modifications

@@ -56,6 +56,9 @@ pub struct InspectReport {
     pub walking_ticks: usize,
     pub single_support_ticks: usize,
     pub zmp_in_region_share: f64,
+    /// The same in the robot's allowable region (`world/zmp/robot_region`, logged where the
+    /// scenario plans in another region; else the scenario's).
+    pub zmp_in_robot_region_share: f64,
     pub command_changes: u32,
     pub modifications: Vec<Modification>,
     /// Other warnings of the event log (clipping, IK clamps, faults, e-stop, pushes).
@@ -71,6 +74,7 @@ type Series = Vec<(i64, f64)>;
 struct Collected {
     scalars: BTreeMap<String, Series>,
     regions: Vec<(i64, Vec<[f64; 2]>)>,
+    robot_regions: Vec<(i64, Vec<[f64; 2]>)>,
     events: Vec<(i64, String)>,
 }
 
@@ -90,8 +94,13 @@ fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
             .entry(path.to_owned())
             .or_default()
             .extend(rows);
-    } else if path == paths::ZMP_REGION {
+    } else if path == paths::ZMP_REGION || path == paths::ZMP_ROBOT_REGION {
         let id = rerun::LineStrips3D::descriptor_strips().component;
+        let rows = if path == paths::ZMP_REGION {
+            &mut into.regions
+        } else {
+            &mut into.robot_regions
+        };
         for (t, strips) in readback::sim_times_ns(chunk)
             .into_iter()
             .zip(chunk.iter_component::<rerun::components::LineStrip3D>(id))
@@ -102,7 +111,7 @@ fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
                     .iter()
                     .map(|p| [f64::from(p.x()), f64::from(p.y())])
                     .collect();
-                into.regions.push((t, pts));
+                rows.push((t, pts));
             }
         }
     } else if path == paths::EVENTS {
@@ -140,6 +149,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         s.sort_by_key(|(t, _)| *t);
     }
     c.regions.sort_by_key(|(t, _)| *t);
+    c.robot_regions.sort_by_key(|(t, _)| *t);
     c.events.sort_by_key(|(t, _)| *t);
     let errors = c.scalars.get(paths::CP_ERROR).cloned().unwrap_or_default();
     if errors.is_empty() {
@@ -158,6 +168,11 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         .map(|s| s.iter().copied().collect())
         .unwrap_or_default();
     let (mut sq, mut max, mut walking, mut ss, mut inside) = (0.0, 0.0f64, 0usize, 0usize, 0usize);
+    let mut inside_robot = 0usize;
+    let hull = |r: &Vec<[f64; 2]>| {
+        let n = r.len().min(4);
+        ConvexPolygon::hull(&r[..n])
+    };
     for &(t, e) in &errors {
         let code = latest_at(phase, t).copied().unwrap_or(0.0);
         if code == 0.0 {
@@ -168,14 +183,23 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         max = max.max(e);
         if code == 2.0 {
             ss += 1;
-            let region = latest_at(&c.regions, t).map(|r| {
-                let n = r.len().min(4);
-                ConvexPolygon::hull(&r[..n])
-            });
-            if let (Some(region), Some(x), Some(y)) = (region, zx.get(&t), zy.get(&t))
-                && region.contains([*x, *y])
+            let region = latest_at(&c.regions, t).map(hull);
+            // Without a robot region of its own the scenario planned in the robot's.
+            let robot_region = if c.robot_regions.is_empty() {
+                region
+            } else {
+                latest_at(&c.robot_regions, t).map(hull)
+            };
+            let zmp = zx.get(&t).zip(zy.get(&t)).map(|(x, y)| [*x, *y]);
+            if let (Some(region), Some(z)) = (region, zmp)
+                && region.contains(z)
             {
                 inside += 1;
+            }
+            if let (Some(region), Some(z)) = (robot_region, zmp)
+                && region.contains(z)
+            {
+                inside_robot += 1;
             }
         }
     }
@@ -194,6 +218,11 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         cp_error_max_m: max,
         walking_ticks: walking,
         single_support_ticks: ss,
+        zmp_in_robot_region_share: if ss > 0 {
+            inside_robot as f64 / ss as f64
+        } else {
+            1.0
+        },
         zmp_in_region_share: if ss > 0 {
             inside as f64 / ss as f64
         } else {
@@ -269,6 +298,13 @@ impl InspectReport {
             1e3 * self.cp_error_max_m,
             100.0 * self.zmp_in_region_share
         );
+        if self.zmp_in_robot_region_share != self.zmp_in_region_share {
+            let _ = writeln!(
+                s,
+                "  ZMP in the robot's allowable region {:.1} % of single support",
+                100.0 * self.zmp_in_robot_region_share
+            );
+        }
         let _ = writeln!(
             s,
             "  {} command changes, {} infeasible modifications, {} other warnings",

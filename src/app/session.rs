@@ -336,14 +336,7 @@ impl Session {
                 stats.ss_nominal_in_region += 1;
             }
             let support = swing.other();
-            let foothold = out.footholds[support.index()];
-            let robot_region = ConvexPolygon::hull(
-                &self
-                    .config
-                    .region
-                    .corners(support)
-                    .map(|c| foothold.transform_point(c)),
-            );
+            let robot_region = ConvexPolygon::hull(&out.robot_region);
             if measured.zmp.is_some_and(|z| robot_region.contains(z)) {
                 stats.ss_in_robot_region += 1;
             }

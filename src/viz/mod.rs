@@ -187,6 +187,7 @@ impl Stepped {
 #[derive(Default)]
 struct Shown {
     region: Option<[[f64; 2]; 4]>,
+    robot_region: Option<[[f64; 2]; 4]>,
     support: Option<([bool; 2], [Pose2; 2])>,
     target: Option<Option<Pose2>>,
     curve: Option<([f64; 2], [f64; 2])>,
@@ -872,6 +873,18 @@ impl Recorder {
             let ring = vec![closed(&out.region).to_vec()];
             let style = (Color::from_rgb(170, 60, 220), 0.001, 0.003);
             log_outlines(rec, paths::ZMP_REGION, paths::TOP_REGION, &ring, style)?;
+        }
+        if out.robot_region != out.region && shown.robot_region != Some(out.robot_region) {
+            shown.robot_region = Some(out.robot_region);
+            let ring = vec![closed(&out.robot_region).to_vec()];
+            let style = (Color::from_rgb(110, 70, 150), 0.0007, 0.003);
+            log_outlines(
+                rec,
+                paths::ZMP_ROBOT_REGION,
+                paths::TOP_ROBOT_REGION,
+                &ring,
+                style,
+            )?;
         }
         let curve = &out.reference_curve;
         let ends = (curve[0], curve[curve.len() - 1]);

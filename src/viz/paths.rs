@@ -32,6 +32,9 @@ pub const FOOTPRINTS_RIGHT: &str = "world/footprints/right";
 pub const FOOTPRINTS_SUPPORT: &str = "world/footprints/support";
 pub const FOOTPRINTS_TARGET: &str = "world/footprints/target";
 pub const ZMP_REGION: &str = "world/zmp/region";
+/// The robot's allowable region (config `[region]`) where the scenario plans in another (the
+/// reduced region of scenario 2): the one the sole carries. Not logged when the two are the same.
+pub const ZMP_ROBOT_REGION: &str = "world/zmp/robot_region";
 pub const ZMP_MEASURED: &str = "world/zmp/measured";
 pub const ZMP_DESIRED: &str = "world/zmp/desired";
 pub const ZMP_MODIFIABLE: &str = "world/zmp/modifiable";
@@ -103,6 +106,7 @@ pub const TOP_FOOTPRINTS: &str = "top/footprints";
 pub const TOP_SUPPORT: &str = "top/support";
 pub const TOP_TARGET: &str = "top/target";
 pub const TOP_REGION: &str = "top/region";
+pub const TOP_ROBOT_REGION: &str = "top/robot_region";
 pub const TOP_REFERENCE_CURVE: &str = "top/cp/reference_curve";
 pub const TOP_ZMP_MEASURED: &str = "top/zmp/measured";
 pub const TOP_ZMP_DESIRED: &str = "top/zmp/desired";
