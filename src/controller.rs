@@ -208,8 +208,8 @@ pub struct Controller {
     /// Weight of each leg's ankle levelling `[left, right]`: rising to 1 over `fade_time_s` while
     /// the leg swings, falling to 0 over the same time after it lands.
     levelling_weight: [f64; 2],
-    /// The ankle pitch correction applied last to each leg, rad (held for a tick without a body
-    /// measurement).
+    /// The last full ankle pitch correction of each leg (before its weight), rad; held while there
+    /// is no body measurement.
     levelling_offset: [f64; 2],
     lipm: Lipm,
     dt_s: f64,
@@ -359,6 +359,8 @@ impl Controller {
     /// One control period.
     /// A measurement with a non-finite number is not used: the nominal CP stands in for it, the
     /// ZMP error counts as zero, and a `MeasurementRejected` event says so (once per bad spell).
+    /// A non-finite number in the body measurement alone (encoders, torso attitude) drops only
+    /// that (the ankle levelling holds its last correction), with the same event.
     pub fn tick(&mut self, request: &WalkRequest, measurement: &Measurement) -> &TickOutput {
         let mut events = Events::default();
         let finite = measurement.cp.iter().all(|v| v.is_finite())
@@ -587,11 +589,11 @@ impl Controller {
                     Rotation3::from_euler_angles(body.torso_roll_rad, body.torso_pitch_rad, 0.0);
                 let leg = self.body.model().leg(side);
                 let levelled = leg.levelled_ankle_pitch(&commanded, &expected, &assumed, &measured);
-                self.levelling_offset[side.index()] = *w * (levelled - commanded[4]);
+                self.levelling_offset[side.index()] = levelled - commanded[4];
             }
             let (lower, upper) = self.body.model().joint_limits(ids[4]);
             let ankle = &mut self.output.joints[ids[4]];
-            *ankle = (*ankle + self.levelling_offset[side.index()]).clamp(lower, upper);
+            *ankle = (*ankle + *w * self.levelling_offset[side.index()]).clamp(lower, upper);
         }
     }
 

@@ -747,6 +747,66 @@ fn walking_controller(config: &Config) -> (Controller, WalkRequest) {
     (controller, walk)
 }
 
+/// Swing ankle levelling in the controller: with the swing hip and knee lagging their goals (as
+/// the encoders say), the swing ankle's goal changes so that the sole, once the ankle gets there,
+/// has the slope of the sole the controller would command without the lag.
+#[test]
+fn a_lagging_swing_hip_moves_the_swing_ankle_to_keep_the_sole_level() {
+    let config = config();
+    let (mut plain, walk) = walking_controller(&config);
+    let (mut lagging, _) = walking_controller(&config);
+    // Into a single support, past the levelling's 0.1 s fade-in.
+    let swing = loop {
+        let m = plain.ideal_measurement();
+        let a = plain.tick(&walk, &m).clone();
+        let b = lagging.tick(&walk, &m).clone();
+        assert_eq!(a.joints, b.joints, "no body measurement, no levelling");
+        if let Some(side) = a.swing
+            && a.phase_elapsed_s > 0.15
+            && a.step >= 2
+        {
+            break side;
+        }
+        assert!(a.t_s < 10.0, "no single support");
+    };
+    let m = plain.ideal_measurement();
+    let previous = lagging.output().joints;
+    let [_, _, hip, knee, ankle, _] = capwalk::model::JointId::leg(swing);
+    let mut measured = previous;
+    measured[hip] += 0.2;
+    measured[knee] -= 0.1;
+    let with_body = capwalk::controller::Measurement {
+        body: Some(capwalk::controller::BodyMeasurement {
+            joints: measured,
+            torso_roll_rad: 0.0,
+            torso_pitch_rad: config.posture.torso_pitch,
+        }),
+        ..m
+    };
+    let a = plain.tick(&walk, &m).joints;
+    let b = lagging.tick(&walk, &with_body).joints;
+    assert!((b[ankle] - a[ankle]).abs() > 0.02, "the ankle did not move");
+    // The sole's x axis in the torso frame: commanded, and with the lag and the levelled ankle.
+    let model = capwalk::model::RobotModel::darwin_op().unwrap();
+    let slope = |q: &capwalk::model::Joints<f64>| {
+        let mut poses = model.link_poses();
+        model.forward_kinematics(&nalgebra::Isometry3::identity(), q, &mut poses);
+        (model.sole_pose(swing, &poses).rotation * nalgebra::Vector3::x()).z
+    };
+    let mut reached = b;
+    reached[hip] = a[hip] + 0.2;
+    reached[knee] = a[knee] - 0.1;
+    assert!(
+        (slope(&reached) - slope(&a)).abs() < 1e-9,
+        "sole slope {} against {}",
+        slope(&reached),
+        slope(&a)
+    );
+    let mut unlevelled = reached;
+    unlevelled[ankle] = a[ankle];
+    assert!((slope(&unlevelled) - slope(&a)).abs() > 0.02);
+}
+
 #[test]
 fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     let config = config();
