@@ -225,8 +225,10 @@ fn goals_never_leave_the_joint_limits() {
     let before = emu.with_emulator(|e| e.goal_ticks());
     robot.step(&Joints::splat(f64::NAN)).unwrap();
     assert_eq!(emu.with_emulator(|e| e.goal_ticks()), before);
-    // The encoder estimate is the goal sent.
+    // The encoder estimate is the goal sent, and the backend says it is no measurement (the
+    // swing ankle levelling must not take it for one).
     assert_eq!(robot.sensors().encoders, before);
+    assert!(!robot.encoders_measured());
 }
 
 /// A missing leg servo refuses the connection by joint name; a missing arm servo is a warning and

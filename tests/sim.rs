@@ -176,6 +176,10 @@ fn the_arms_and_head_follow_their_servos() {
 #[test]
 fn a_physics_blow_up_is_an_error_that_names_it() {
     let (controller, mut sim) = standing();
+    assert!(
+        capwalk::backend::Backend::encoders_measured(&sim),
+        "the simulator's encoders measure the joints"
+    );
     sim.push([2000.0, 0.0]);
     let err = sim.step_period(&controller.output().joints).unwrap_err();
     let text = err.to_string();

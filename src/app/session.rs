@@ -272,10 +272,14 @@ impl Session {
         }
         let estimate = self.estimate;
         let truth = self.backend.truth().map(|t| truth_in_plan(&t, &estimate));
-        let measurement = match (&truth, self.use_truth) {
+        let mut measurement = match (&truth, self.use_truth) {
             (Some(truth), true) => true_measurement(truth, self.controller.lipm().tc(), &estimate),
             _ => estimate.measurement(),
         };
+        if !self.backend.encoders_measured() {
+            // The goals sent are no measurement of where the joints are.
+            measurement.body = None;
+        }
         let before = self.controller.output().desired;
         let tc = self.controller.lipm().tc();
         let out = self.controller.tick(&intent.request, &measurement);

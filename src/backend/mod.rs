@@ -74,6 +74,14 @@ pub trait Backend {
     /// The sensors at the end of the last period, raw units.
     fn sensors(&self) -> SensorFrame;
 
+    /// Whether the encoders of [`Backend::sensors`] are measured angles. `false` for the real
+    /// robot, whose bus reports the goals sent (there is no time to read 20 present positions
+    /// every 5 ms): then nothing that needs a measured joint angle (the swing ankle levelling)
+    /// may use them.
+    fn encoders_measured(&self) -> bool {
+        true
+    }
+
     /// What really happened (simulator only), for the viewer and tests, never for control.
     fn truth(&self) -> Option<GroundTruth> {
         None

@@ -800,6 +800,10 @@ impl<P: BusPort> Backend for Robot<P> {
         Some(self.stats)
     }
 
+    fn encoders_measured(&self) -> bool {
+        false
+    }
+
     fn name(&self) -> &str {
         "robot"
     }
