@@ -551,23 +551,18 @@ fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::run::RunSumma
     assert!((report.cp_error_rms_m - s.cp_error_rms_m).abs() < 1e-9);
     assert!((report.cp_error_max_m - s.cp_error_max_m).abs() < 1e-9);
     assert_eq!(report.single_support_ticks as u32, s.single_support_ticks);
-    // The region is stored in f32: a ZMP within a µm of its edge may count differently.
-    let ticks = (report.zmp_in_region_share - s.zmp_in_region_share).abs()
-        * f64::from(s.single_support_ticks);
-    assert!(
-        ticks <= 1.0 + 1e-9,
-        "{} vs {}",
-        report.zmp_in_region_share,
-        s.zmp_in_region_share
-    );
-    let ticks = (report.zmp_in_robot_region_share - s.zmp_in_robot_region_share).abs()
-        * f64::from(s.single_support_ticks);
-    assert!(
-        ticks <= 1.0 + 1e-9,
-        "robot region {} vs {}",
-        report.zmp_in_robot_region_share,
-        s.zmp_in_robot_region_share
-    );
+    // The regions are stored in f32: a ZMP within a µm of an edge may count differently.
+    for (what, read, ran) in [
+        ("region", report.zmp_in_region_share, s.zmp_in_region_share),
+        (
+            "robot region",
+            report.zmp_in_robot_region_share,
+            s.zmp_in_robot_region_share,
+        ),
+    ] {
+        let ticks = (read - ran).abs() * f64::from(s.single_support_ticks);
+        assert!(ticks <= 1.0 + 1e-9, "ZMP in the {what}: {read} vs {ran}");
+    }
     assert_eq!(report.command_changes, s.command_changes);
     let texts: Vec<&str> = report
         .modifications

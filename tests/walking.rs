@@ -807,6 +807,27 @@ fn a_lagging_swing_hip_moves_the_swing_ankle_to_keep_the_sole_level() {
     assert!((slope(&unlevelled) - slope(&a)).abs() > 0.02);
 }
 
+/// Ten ticks on `m`: every output finite; the `MeasurementRejected` events counted.
+fn rejections(
+    controller: &mut Controller,
+    walk: &WalkRequest,
+    m: &capwalk::controller::Measurement,
+) -> usize {
+    let mut rejected = 0;
+    for _ in 0..10 {
+        let out = controller.tick(walk, m);
+        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
+        assert!(out.target_com.iter().all(|v| v.is_finite()));
+        assert!(out.joints.0.iter().all(|v| v.is_finite()));
+        assert!(
+            out.sole_tilt
+                .iter()
+                .all(|t| t.roll.is_finite() && t.pitch.is_finite())
+        );
+    }
+    rejected
+}
+
 #[test]
 fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
     let config = config();
@@ -821,14 +842,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         feet: [None; 2],
         body: None,
     };
-    let mut rejected = 0;
-    for _ in 0..10 {
-        let out = controller.tick(&walk, &nan);
-        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
-        assert!(out.target_com.iter().all(|v| v.is_finite()));
-        assert!(out.joints.0.iter().all(|v| v.is_finite()));
-    }
-    assert_eq!(rejected, 1);
+    assert_eq!(rejections(&mut controller, &walk, &nan), 1);
     // A finite CP and ZMP with a non-finite foot CoP is rejected too (a new spell: one event),
     // and the sole targets stay finite.
     let good = controller.ideal_measurement();
@@ -846,18 +860,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         ],
         ..good
     };
-    let mut rejected = 0;
-    for _ in 0..10 {
-        let out = controller.tick(&walk, &bad_foot);
-        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
-        assert!(out.joints.0.iter().all(|v| v.is_finite()));
-        assert!(
-            out.sole_tilt
-                .iter()
-                .all(|t| t.roll.is_finite() && t.pitch.is_finite())
-        );
-    }
-    assert_eq!(rejected, 1);
+    assert_eq!(rejections(&mut controller, &walk, &bad_foot), 1);
     // A non-finite encoder angle or torso attitude too (they feed the swing ankle levelling).
     controller.tick(&walk, &good);
     let mut joints = capwalk::model::Joints::splat(0.1);
@@ -870,13 +873,7 @@ fn bad_measurements_and_bad_commands_are_rejected_once_and_lose_nothing() {
         }),
         ..good
     };
-    let mut rejected = 0;
-    for _ in 0..10 {
-        let out = controller.tick(&walk, &bad_body);
-        rejected += count(out, |e| matches!(e, WalkEvent::MeasurementRejected { .. }));
-        assert!(out.joints.0.iter().all(|v| v.is_finite()));
-    }
-    assert_eq!(rejected, 1);
+    assert_eq!(rejections(&mut controller, &walk, &bad_body), 1);
     // A bad command: reported once; a stop sent with it still stops.
     let mut bad = config.initial_command();
     bad.timing.single_support[0] = f64::NAN;
