@@ -504,7 +504,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             1e3 * summary.cp_error_rms_m,
             1e3 * summary.cp_error_max_m,
             100.0 * summary.zmp_in_region_share,
-            if summary.zmp_in_region_share == summary.zmp_in_robot_region_share {
+            if summary.region_is_the_robots {
                 String::new()
             } else {
                 format!(

@@ -563,6 +563,7 @@ fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::run::RunSumma
         let ticks = (read - ran).abs() * f64::from(s.single_support_ticks);
         assert!(ticks <= 1.0 + 1e-9, "ZMP in the {what}: {read} vs {ran}");
     }
+    assert_eq!(report.region_is_the_robots, s.region_is_the_robots);
     assert_eq!(report.command_changes, s.command_changes);
     let texts: Vec<&str> = report
         .modifications

@@ -59,6 +59,8 @@ pub struct InspectReport {
     /// The same in the robot's allowable region (`world/zmp/robot_region`, logged where the
     /// scenario plans in another region; else the scenario's).
     pub zmp_in_robot_region_share: f64,
+    /// No `world/zmp/robot_region` was logged: the scenario planned in the robot's own region.
+    pub region_is_the_robots: bool,
     pub command_changes: u32,
     pub modifications: Vec<Modification>,
     /// Other warnings of the event log (clipping, IK clamps, faults, e-stop, pushes).
@@ -218,6 +220,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         cp_error_max_m: max,
         walking_ticks: walking,
         single_support_ticks: ss,
+        region_is_the_robots: c.robot_regions.is_empty(),
         zmp_in_robot_region_share: if ss > 0 {
             inside_robot as f64 / ss as f64
         } else {
@@ -298,7 +301,7 @@ impl InspectReport {
             1e3 * self.cp_error_max_m,
             100.0 * self.zmp_in_region_share
         );
-        if self.zmp_in_robot_region_share != self.zmp_in_region_share {
+        if !self.region_is_the_robots {
             let _ = writeln!(
                 s,
                 "  ZMP in the robot's allowable region {:.1} % of single support",

@@ -86,6 +86,8 @@ pub struct RunSummary {
     /// The same in the robot's allowable region (config `[region]`, the paper's DARwIn-OP
     /// values): the region the sole can carry, whatever region the scenario plans in.
     pub zmp_in_robot_region_share: f64,
+    /// Whether the scenario planned in the robot's own region (then the two shares are one).
+    pub region_is_the_robots: bool,
     /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
     /// (the planning constraint of SPEC §3.5).
     pub nominal_zmp_in_region_share: f64,

@@ -40,6 +40,8 @@ struct Stats {
     ss: u32,
     ss_in_region: u32,
     ss_in_robot_region: u32,
+    /// A single support planned in a region other than the robot's was seen.
+    other_region: bool,
     ss_nominal_in_region: u32,
     unloaded: u32,
     touchdown: u32,
@@ -340,6 +342,7 @@ impl Session {
                 stats.ss_nominal_in_region += 1;
             }
             let support = swing.other();
+            stats.other_region |= out.region != out.robot_region;
             let robot_region = ConvexPolygon::hull(&out.robot_region);
             if measured.zmp.is_some_and(|z| robot_region.contains(z)) {
                 stats.ss_in_robot_region += 1;
@@ -475,6 +478,7 @@ impl Session {
             cp_error_max_m: s.cp_max,
             zmp_in_region_share: share(s.ss_in_region),
             zmp_in_robot_region_share: share(s.ss_in_robot_region),
+            region_is_the_robots: !s.other_region,
             nominal_zmp_in_region_share: share(s.ss_nominal_in_region),
             support_unloaded_ticks: s.unloaded,
             touchdown_ticks: s.touchdown,
