@@ -555,9 +555,7 @@ impl Estimator {
         };
         &self.estimate
     }
-}
 
-impl Estimator {
     /// The LIPM's COM acceleration `(x − p)/Tc²` from the last estimate's COM and ZMP
     /// (horizontal, m/s²), weighted by the trust [`EstimatorParams::prediction_load_band`] gives it
     /// at that estimate's load; zero without a ZMP.
