@@ -92,6 +92,10 @@ fn simulator_and_model_agree_on_the_kinematics() {
     let config = Config::default_config().unwrap();
     let model = RobotModel::darwin_op().unwrap();
     let mut sim = Simulator::new(&model, SimParams::default(), config.control.dt).unwrap();
+    assert!(
+        capwalk::backend::Backend::encoders_measured(&sim),
+        "the simulator's encoders measure the joints (the swing ankle levelling uses them)"
+    );
     let mut q = Joints::default();
     q[JointId::LKnee] = -0.4;
     q[JointId::LHipPitch] = 0.2;
@@ -157,7 +161,6 @@ fn the_arms_and_head_follow_their_servos() {
     let truth = sim.truth();
     for (id, q) in goals {
         let e = truth.joints[id] - q;
-        println!("{id:?}: {:.4} rad off its goal", e);
         let bound = if id == JointId::RShoulderPitch {
             0.05
         } else {
@@ -176,10 +179,6 @@ fn the_arms_and_head_follow_their_servos() {
 #[test]
 fn a_physics_blow_up_is_an_error_that_names_it() {
     let (controller, mut sim) = standing();
-    assert!(
-        capwalk::backend::Backend::encoders_measured(&sim),
-        "the simulator's encoders measure the joints"
-    );
     sim.push([2000.0, 0.0]);
     let err = sim.step_period(&controller.output().joints).unwrap_err();
     let text = err.to_string();
@@ -592,7 +591,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
-    // "Simulator" has the figures (CP RMS 9.2 mm).
+    // "Simulator" has the figures (CP RMS 8.7 mm).
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
     assert_no_tipping(&s);
     assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);
