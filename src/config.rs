@@ -306,8 +306,22 @@ impl Config {
 }
 
 impl CommandLimits {
+    /// The config key that bounds field `i` of [`Command::to_array`] (the maximum's, or the
+    /// range's two keys).
+    #[must_use]
+    pub fn key_of(i: usize) -> &'static str {
+        match i {
+            0 | 1 => "limits.min_single_support / max_single_support",
+            2 | 3 => "limits.min_double_support / max_double_support",
+            4 | 5 => "limits.max_forward",
+            6 | 7 => "limits.min_side / max_side",
+            _ => "limits.max_turn",
+        }
+    }
+
     /// `(min, max)` of field `i` of [`Command::to_array`], SI.
-    fn bounds(&self, i: usize) -> (f64, f64) {
+    #[must_use]
+    pub fn bounds(&self, i: usize) -> (f64, f64) {
         match i {
             0 | 1 => (self.min_single_support, self.max_single_support),
             2 | 3 => (self.min_double_support, self.max_double_support),

@@ -20,6 +20,7 @@ pub mod controller;
 pub mod estimation;
 pub mod input;
 pub mod model;
+pub mod rng;
 pub mod scenario;
 pub mod sensors;
 pub mod side;

@@ -122,6 +122,68 @@ struct RunArgs {
     json: bool,
 }
 
+#[derive(clap::Args)]
+struct StressArgs {
+    /// Number of drives.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..))]
+    drives: u32,
+    /// Seed of the first drive; drive i has seed S + i (run one alone with `--drives 1 --seed
+    /// S+i`).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Length of each drive, s of simulated time.
+    #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
+    duration: f64,
+    /// Drives run at once (threads); default: the number of cores.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
+    jobs: Option<u32>,
+    /// Run each drive that fell again with a recording, and save DIR/drive-SEED.rrd and the
+    /// scenario that replays it, DIR/drive-SEED.toml.
+    #[arg(long, value_name = "DIR")]
+    save_failures: Option<PathBuf>,
+    /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
+    #[arg(long, value_enum, default_value = "cp")]
+    stabilizer: StabilizerKind,
+    /// Reference CP; the configuration's if not given.
+    #[arg(long, value_enum)]
+    reference: Option<Reference>,
+    /// Physics of the simulator (see `run --help`).
+    #[arg(long, value_enum, default_value = "standard")]
+    physics: PhysicsKind,
+    /// Print the report as one JSON object (every drive's figures included).
+    #[arg(long)]
+    json: bool,
+}
+
+/// A positive, finite number of seconds (clap value parser).
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("must be a positive number of seconds, not {s}"))
+    }
+}
+
+impl PhysicsKind {
+    fn params(self) -> capwalk::backend::sim::SimParams {
+        match self {
+            PhysicsKind::Standard => capwalk::backend::sim::SimParams::default(),
+            PhysicsKind::Accurate => capwalk::backend::sim::SimParams::accurate(),
+            PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
+        }
+    }
+}
+
+impl From<StabilizerKind> for capwalk::controller::Stabilizer {
+    fn from(s: StabilizerKind) -> Self {
+        match s {
+            StabilizerKind::Cp => capwalk::controller::Stabilizer::Cp,
+            StabilizerKind::None => capwalk::controller::Stabilizer::None,
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PhysicsKind {
     Standard,
@@ -175,6 +237,9 @@ enum Commands {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Run many randomized, gamepad-like drives on the simulator (headless, in parallel) and
+    /// print a robustness report; exits non-zero if a drive fell.
+    Stress(StressArgs),
     /// Time the controller tick (steady walking, and Algorithm 1 at full N).
     Bench {
         /// Print one JSON object.
@@ -210,6 +275,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             reference,
         } => {
             let scenario = Scenario::from_file(&scenario)?;
+            scenario.check_limits(&config.limits)?;
             let reference = reference.map_or(config.gait.reference, ReferenceMode::from);
             let (report, lines) = capwalk::app::plan::plan(&config, &scenario, reference)?;
             if json {
@@ -233,6 +299,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Commands::Run(args) => run_command(&config, args)?,
         Commands::Emulate { sim, faults, seed } => emulate_command(&config, sim, &faults, seed)?,
+        Commands::Stress(args) => stress_command(&config, &args)?,
         Commands::Inspect { file, json } => {
             let report = capwalk::app::inspect::inspect(&file)?;
             if json {
@@ -352,11 +419,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             args.port
         );
     }
-    let defaults = match args.physics {
-        PhysicsKind::Standard => capwalk::backend::sim::SimParams::default(),
-        PhysicsKind::Accurate => capwalk::backend::sim::SimParams::accurate(),
-        PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
-    };
+    let defaults = args.physics.params();
     let sim = capwalk::backend::sim::SimParams {
         friction: args.friction.unwrap_or(defaults.friction),
         mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
@@ -383,7 +446,11 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         }
     };
     let scenario = match (&args.scenario, kind) {
-        (Some(path), InputKind::Script) => Some(Scenario::from_file(path)?),
+        (Some(path), InputKind::Script) => {
+            let s = Scenario::from_file(path)?;
+            s.check_limits(&config.limits)?;
+            Some(s)
+        }
         (None, InputKind::Script) => Some(Scenario::from_toml_str(
             include_str!("../assets/scenarios/paper-1.toml"),
             std::path::Path::new("assets/scenarios/paper-1.toml"),
@@ -434,10 +501,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         reference: args
             .reference
             .map_or(config.gait.reference, ReferenceMode::from),
-        stabilizer: match args.stabilizer {
-            StabilizerKind::Cp => capwalk::controller::Stabilizer::Cp,
-            StabilizerKind::None => capwalk::controller::Stabilizer::None,
-        },
+        stabilizer: args.stabilizer.into(),
         ..setup
     };
     let save = match (&args.save, args.no_save) {
@@ -555,6 +619,67 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     }
     if kind == InputKind::Script && live.ended != "finished" && live.ended != "interrupted" {
         anyhow::bail!("the scenario did not end within its max_duration");
+    }
+    Ok(())
+}
+
+fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
+    use std::io::{IsTerminal as _, Write as _};
+    let params = capwalk::input::random_drive::DriveParams {
+        duration_s: args.duration,
+        ..Default::default()
+    };
+    params.validate().map_err(anyhow::Error::msg)?;
+    let jobs = args.jobs.map_or_else(
+        || std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
+        |j| j as usize,
+    );
+    let setup = capwalk::controller::Setup {
+        reference: args
+            .reference
+            .map_or(config.gait.reference, ReferenceMode::from),
+        stabilizer: args.stabilizer.into(),
+        ..capwalk::controller::Setup::from_config(config)
+    };
+    let options = capwalk::app::stress::StressOptions {
+        drives: args.drives,
+        seed: args.seed,
+        params,
+        jobs,
+        setup,
+        sim: args.physics.params(),
+        save_failures: args.save_failures.clone(),
+    };
+    let stop = capwalk::app::live::interrupt_flag()?;
+    let show = std::io::stderr().is_terminal();
+    let start = std::time::Instant::now();
+    let report = capwalk::app::stress::stress(config, &options, &stop, |done, total, falls| {
+        if show {
+            let width = 30;
+            let filled = (width * done as usize) / total.max(1) as usize;
+            eprint!(
+                "\r  [{}{}] {done}/{total} drives, {falls} fell, {:.0} s ",
+                "#".repeat(filled),
+                ".".repeat(width - filled),
+                start.elapsed().as_secs_f64()
+            );
+            let _ = std::io::stderr().flush();
+        }
+    })?;
+    if show {
+        eprintln!();
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).context("writing JSON")?
+        );
+    } else {
+        print!("{}", report.to_text());
+    }
+    let failed = report.falls + report.errors;
+    if failed > 0 {
+        anyhow::bail!("{failed} of {} drives fell or failed", report.completed);
     }
     Ok(())
 }

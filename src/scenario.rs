@@ -26,14 +26,25 @@
 //! step = 4                   # same triggers as commands
 //! into_single_support = 0.1
 //! impulse = [0.0, 0.5]
+//!
+//! [[stand]]                  # the start/stop button: finish the step and stand (same triggers)
+//! time = 12.0
+//!
+//! [[walk]]                   # and walk again with the command in force
+//! time = 14.0
 //! ```
-//! A malformed file fails with its path, line and reason.
+//! A malformed file fails with its path, line and reason; a command outside the configured
+//! `[limits]` fails with the line of its `c =` and the field's name ([`Scenario::check_limits`]).
+//!
+//! A scenario starts walking at once. It is over once the robot stands again after walking while
+//! the script asks to stand and no `[[walk]]` entry is left to fire.
 
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use crate::Side;
+use crate::config::CommandLimits;
 use crate::walking::command::Command;
 use crate::walking::feasibility::ZmpRegion;
 
@@ -83,15 +94,41 @@ pub struct ScriptedPush {
     pub line: usize,
 }
 
+/// A scripted press of the start/stop button: stand (`walk: false`) or walk again.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptedWalk {
+    pub trigger: Trigger,
+    /// Walk (`[[walk]]`) or stand (`[[stand]]`).
+    pub walk: bool,
+    pub line: usize,
+}
+
+/// The units a scenario file writes its commands in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Units {
+    /// cm, degrees, s (the paper's).
+    Paper,
+    /// m, rad, s.
+    Si,
+}
+
 /// A whole scenario, SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     pub name: String,
+    /// The file it came from (for messages).
+    pub path: PathBuf,
+    /// The units the file is written in (for messages).
+    pub units: Units,
     pub first_swing: Side,
     pub region: ZmpRegion,
     pub initial: Command,
     pub commands: Vec<ScriptedCommand>,
     pub pushes: Vec<ScriptedPush>,
+    /// `[[stand]]` and `[[walk]]` entries, in file order.
+    pub walking: Vec<ScriptedWalk>,
+    /// Line of `initial` in the file.
+    pub initial_line: usize,
     /// Request standing once this step has landed.
     pub stop_after_step: Option<u32>,
     /// Longest the run may last, s (a safety net for scripted runs).
@@ -114,6 +151,10 @@ struct RawScenario {
     command: Vec<toml::Spanned<RawEntry>>,
     #[serde(default)]
     push: Vec<toml::Spanned<RawEntry>>,
+    #[serde(default)]
+    stand: Vec<toml::Spanned<RawEntry>>,
+    #[serde(default)]
+    walk: Vec<toml::Spanned<RawEntry>>,
 }
 
 fn default_max_duration() -> f64 {
@@ -141,7 +182,7 @@ struct RawEntry {
     time: Option<f64>,
     /// The command (`[[command]]`).
     #[serde(default)]
-    c: Option<[f64; 10]>,
+    c: Option<toml::Spanned<[f64; 10]>>,
     /// The impulse, N·s (`[[push]]`).
     #[serde(default)]
     impulse: Option<[f64; 2]>,
@@ -194,9 +235,10 @@ impl Scenario {
             invalid(line, e.message().to_owned())
         })?;
         let units_line = line_of(text, raw.units.span().start);
-        let to_si: fn([f64; 10]) -> Command = match raw.units.get_ref().as_str() {
-            "paper" => Command::from_paper_units,
-            "si" => Command::from_array,
+        let (units, to_si): (Units, fn([f64; 10]) -> Command) = match raw.units.get_ref().as_str()
+        {
+            "paper" => (Units::Paper, Command::from_paper_units),
+            "si" => (Units::Si, Command::from_array),
             other => {
                 return Err(invalid(
                     units_line,
@@ -255,7 +297,9 @@ impl Scenario {
                     "a command needs `c = [...]` (and no `impulse`)".into(),
                 ));
             };
-            let command = to_si(values);
+            // Messages about the values point at the `c =` line, not the table's header.
+            let line = line_of(text, values.span().start);
+            let command = to_si(values.into_inner());
             check_command(&command).map_err(|r| invalid(line, r))?;
             commands.push(ScriptedCommand {
                 trigger,
@@ -288,9 +332,34 @@ impl Scenario {
                 line,
             });
         }
+        let mut walking = Vec::with_capacity(raw.stand.len() + raw.walk.len());
+        for (entries, walk) in [(raw.stand, false), (raw.walk, true)] {
+            let what = if walk { "a [[walk]]" } else { "a [[stand]]" };
+            for entry in entries {
+                let line = line_of(text, entry.span().start);
+                let e = entry.into_inner();
+                let trigger = e.trigger().map_err(|r| invalid(line, format!("{what} {r}")))?;
+                if e.c.is_some() || e.impulse.is_some() {
+                    return Err(invalid(
+                        line,
+                        format!("{what} entry takes a trigger only (no `c`, no `impulse`)"),
+                    ));
+                }
+                walking.push(ScriptedWalk {
+                    trigger,
+                    walk,
+                    line,
+                });
+            }
+        }
+        walking.sort_by_key(|w| w.line);
         Ok(Scenario {
             name: raw.name,
+            path: path.to_owned(),
+            units,
             pushes,
+            walking,
+            initial_line,
             first_swing: raw.first_swing,
             region,
             initial,
@@ -299,6 +368,59 @@ impl Scenario {
             max_duration: raw.max_duration,
         })
     }
+}
+
+impl Scenario {
+    /// Checks every command (and `initial`) against the configured limits: the error gives the
+    /// line of its `c =` (or `initial =`), the field (`F_l`, …) and the limit's config key, in
+    /// the file's units.
+    pub fn check_limits(&self, limits: &CommandLimits) -> Result<(), ScenarioError> {
+        let entries = std::iter::once((&self.initial, self.initial_line))
+            .chain(self.commands.iter().map(|c| (&c.command, c.line)));
+        for (command, line) in entries {
+            if let Err(reason) = self.outside_limits(limits, command) {
+                return Err(ScenarioError::Invalid {
+                    path: self.path.clone(),
+                    line,
+                    reason,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn outside_limits(&self, limits: &CommandLimits, c: &Command) -> Result<(), String> {
+        const NAMES: [&str; 10] = [
+            "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
+        ];
+        for (i, v) in c.to_array().into_iter().enumerate() {
+            let (lo, hi) = limits.bounds(i);
+            if v >= lo - 1e-12 && v <= hi + 1e-12 {
+                continue;
+            }
+            let (scale, unit) = match (self.units, i) {
+                (_, 0..=3) => (1.0, "s"),
+                (Units::Paper, 4..=7) => (100.0, "cm"),
+                (Units::Si, 4..=7) => (1.0, "m"),
+                (Units::Paper, _) => (180.0 / std::f64::consts::PI, "°"),
+                (Units::Si, _) => (1.0, "rad"),
+            };
+            return Err(format!(
+                "{} = {} {unit} is outside the limits [{}, {}] {unit} (config `{}`)",
+                NAMES[i],
+                round6(v * scale),
+                round6(lo * scale),
+                round6(hi * scale),
+                CommandLimits::key_of(i)
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// `v` rounded to 6 decimals (no 0.30000000000000004 in messages).
+fn round6(v: f64) -> f64 {
+    (v * 1e6).round() / 1e6
 }
 
 /// Basic sanity of a scripted command (the configured limits are checked where they are known).
@@ -325,7 +447,10 @@ fn check_command(c: &Command) -> Result<(), String> {
 pub struct ScriptPlayer {
     fired: Vec<bool>,
     pushes_fired: Vec<bool>,
+    walking_fired: Vec<bool>,
     current: Command,
+    /// What the `[[stand]]` / `[[walk]]` entries ask now (a scenario starts walking).
+    walk: bool,
 }
 
 /// Where the walk is, as the script needs to know it.
@@ -346,8 +471,34 @@ impl ScriptPlayer {
         Self {
             fired: vec![false; scenario.commands.len()],
             pushes_fired: vec![false; scenario.pushes.len()],
+            walking_fired: vec![false; scenario.walking.len()],
             current: scenario.initial,
+            walk: true,
         }
+    }
+
+    /// Whether the script asks to walk at `progress`: its `[[stand]]` and `[[walk]]` entries that
+    /// have come due (in file order), and `stop_after_step`, which is final.
+    pub fn walk_at(&mut self, scenario: &Scenario, progress: &Progress) -> bool {
+        for (entry, fired) in scenario.walking.iter().zip(self.walking_fired.iter_mut()) {
+            if *fired || !due(&entry.trigger, progress) {
+                continue;
+            }
+            *fired = true;
+            self.walk = entry.walk;
+        }
+        self.walk && !Self::wants_stop(scenario, progress)
+    }
+
+    /// Whether a `[[walk]]` entry has yet to fire (a scenario standing with one to come is not
+    /// over).
+    #[must_use]
+    pub fn walk_pending(&self, scenario: &Scenario) -> bool {
+        scenario
+            .walking
+            .iter()
+            .zip(&self.walking_fired)
+            .any(|(e, fired)| e.walk && !fired)
     }
 
     /// The command in force at `progress`, firing every trigger that has come due (in file order).
@@ -397,5 +548,78 @@ fn due(trigger: &Trigger, p: &Progress) -> bool {
             None => p.landed >= step,
         },
         Trigger::Time(t) => p.t_s + SLACK_S >= t,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    const BASE: &str = "name = \"t\"\nunits = \"paper\"\nfirst_swing = \"right\"\nregion = \
+                        \"paper\"\ninitial = [0.4, 0.4, 0.4, 0.4, 2, 2, 7.4, 7.4, 0, 0]\n";
+
+    fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_str(text, Path::new("s.toml"))
+    }
+
+    fn at(t_s: f64, landed: u32) -> Progress {
+        Progress {
+            t_s,
+            landed,
+            single_support: None,
+        }
+    }
+
+    #[test]
+    fn stand_and_walk_entries_press_the_start_button_in_file_order() {
+        let s = parse(&format!(
+            "{BASE}\n[[walk]]\ntime = 3.0\n\n[[stand]]\ntime = 1.0\n\n[[stand]]\nafter_step = 9\n"
+        ))
+        .expect("parses");
+        assert_eq!(s.walking.len(), 3);
+        assert!(s.walking.windows(2).all(|w| w[0].line < w[1].line));
+        let mut player = ScriptPlayer::new(&s);
+        assert!(player.walk_at(&s, &at(0.5, 0)));
+        assert!(player.walk_pending(&s));
+        assert!(!player.walk_at(&s, &at(1.0, 2)));
+        assert!(player.walk_at(&s, &at(3.0, 2)));
+        assert!(!player.walk_pending(&s));
+        assert!(!player.walk_at(&s, &at(4.0, 9)));
+    }
+
+    #[test]
+    fn stand_and_walk_entries_take_a_trigger_only() {
+        for bad in [
+            "\n[[stand]]\ntime = 1.0\nc = [0.4, 0.4, 0.4, 0.4, 2, 2, 7.4, 7.4, 0, 0]\n",
+            "\n[[walk]]\ntime = 1.0\nimpulse = [0.1, 0.0]\n",
+            "\n[[walk]]\n",
+        ] {
+            match parse(&format!("{BASE}{bad}")) {
+                Err(ScenarioError::Invalid { line, reason, .. }) => {
+                    assert_eq!(line, 7, "{reason}");
+                }
+                other => panic!("{bad:?} gave {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_command_outside_the_limits_names_its_field_key_and_line() {
+        let limits = Config::default_config().expect("config").limits;
+        let s = parse(&format!(
+            "{BASE}\n[[command]]\ntime = 1.0\n# too far\nc = [0.4, 0.4, 0.4, 0.4, 12, 2, 7.4, 7.4, 0, \
+             0]\n"
+        ))
+        .expect("parses: the limits are the config's");
+        let err = s.check_limits(&limits).expect_err("12 cm is beyond 10 cm");
+        let text = err.to_string();
+        assert!(text.starts_with("s.toml:10: F_l = 12 cm"), "{text}");
+        assert!(text.contains("limits.max_forward"), "{text}");
+        let s = parse(&BASE.replace("0.4, 0.4, 0.4, 0.4, 2", "0.1, 0.4, 0.4, 0.4, 2"))
+            .expect("parses");
+        let text = s.check_limits(&limits).expect_err("0.1 s").to_string();
+        assert!(text.starts_with("s.toml:5: T_lss = 0.1 s"), "{text}");
+        assert!(parse(BASE).expect("parses").check_limits(&limits).is_ok());
     }
 }

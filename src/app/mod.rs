@@ -10,3 +10,4 @@ pub mod plan;
 pub mod run;
 pub mod script;
 pub mod session;
+pub mod stress;

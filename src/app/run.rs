@@ -15,6 +15,7 @@ use crate::input::script::ScriptInput;
 use crate::model::ModelError;
 use crate::scenario::Scenario;
 use crate::viz::VizError;
+use crate::walking::events::Outcome;
 use crate::walking::reference_cp::ReferenceMode;
 
 /// Torso tilt beyond which the robot has fallen, rad.
@@ -64,6 +65,38 @@ pub struct LandingError {
     pub drift_m: f64,
 }
 
+/// How often Algorithm 1 (SPEC §3.6) decided each way over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct OutcomeCounts {
+    pub as_commanded: u32,
+    pub modified: u32,
+    pub kept_previous: u32,
+    pub previous_outside_region: u32,
+    pub no_solution: u32,
+}
+
+impl OutcomeCounts {
+    /// Counts one decision.
+    pub fn add(&mut self, outcome: Outcome) {
+        *match outcome {
+            Outcome::AsCommanded => &mut self.as_commanded,
+            Outcome::Modified => &mut self.modified,
+            Outcome::KeptPrevious => &mut self.kept_previous,
+            Outcome::PreviousOutsideRegion => &mut self.previous_outside_region,
+            Outcome::NoSolution => &mut self.no_solution,
+        } += 1;
+    }
+
+    /// Adds another run's counts.
+    pub fn merge(&mut self, other: &OutcomeCounts) {
+        self.as_commanded += other.as_commanded;
+        self.modified += other.modified;
+        self.kept_previous += other.kept_previous;
+        self.previous_outside_region += other.previous_outside_region;
+        self.no_solution += other.no_solution;
+    }
+}
+
 /// What a run did (the test criteria of the simulator issue).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
@@ -107,6 +140,14 @@ pub struct RunSummary {
     pub command_changes: u32,
     /// Every manipulation Algorithm 1 did not apply as commanded, as the event log says it.
     pub modifications: Vec<String>,
+    /// Every manipulation's outcome, counted.
+    pub outcomes: OutcomeCounts,
+    /// Times the IK clamped a leg target (beyond reach or a joint at its limit; each episode once).
+    pub ik_clamps: u32,
+    /// Times the desired ZMP left the support polygon and was clipped (each episode once).
+    pub zmp_clips: u32,
+    /// Largest torso tilt from upright over the run (the estimate's), rad.
+    pub torso_tilt_max_rad: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
     /// Logging work per tick (recording on), µs.

@@ -12,6 +12,10 @@ pub struct ScriptedRun {
     player: ScriptPlayer,
     landed: u32,
     walked: bool,
+    /// The last request asked to stand.
+    asks_to_stand: bool,
+    /// A `[[walk]]` entry has yet to fire.
+    walk_pending: bool,
 }
 
 impl ScriptedRun {
@@ -22,6 +26,8 @@ impl ScriptedRun {
             player: ScriptPlayer::new(scenario),
             landed: 0,
             walked: false,
+            asks_to_stand: false,
+            walk_pending: false,
         }
     }
 
@@ -40,14 +46,14 @@ impl ScriptedRun {
     pub fn request(&mut self, scenario: &Scenario, last: &TickOutput) -> WalkRequest {
         let progress = self.progress(last);
         let command = self.player.command_at(scenario, &progress);
-        WalkRequest {
-            walk: !ScriptPlayer::wants_stop(scenario, &progress),
-            command,
-        }
+        let walk = self.player.walk_at(scenario, &progress);
+        self.asks_to_stand = !walk;
+        self.walk_pending = self.player.walk_pending(scenario);
+        WalkRequest { walk, command }
     }
 
     /// Takes note of a tick's output. Returns `true` once the scenario is over: the robot stands
-    /// again after having walked.
+    /// again after having walked, the script asks to stand, and no `[[walk]]` is left to come.
     pub fn observe(&mut self, out: &TickOutput) -> bool {
         for e in out.events.iter() {
             if matches!(e, WalkEvent::Landing { .. }) {
@@ -57,7 +63,7 @@ impl ScriptedRun {
         if out.phase != PhaseKind::Standing {
             self.walked = true;
         }
-        self.walked && out.phase == PhaseKind::Standing
+        self.walked && out.phase == PhaseKind::Standing && self.asks_to_stand && !self.walk_pending
     }
 }
 
@@ -131,4 +137,43 @@ pub fn run_ideal(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::controller::Setup;
+
+    /// A scenario that stands in the middle (the start/stop button) and walks again: the robot
+    /// comes to rest, starts again, and the scenario ends only at its final stand.
+    #[test]
+    fn a_scripted_stand_and_walk_stops_and_starts_the_robot() {
+        let config = Config::default_config().expect("config");
+        let scenario = Scenario::from_toml_str(
+            "name = \"stand-walk\"\nunits = \"paper\"\nfirst_swing = \"right\"\nregion = \
+             \"paper\"\ninitial = [0.4, 0.4, 0.4, 0.4, 3, 3, 7.4, 7.4, 0, 0]\nmax_duration = \
+             30\n\n[[stand]]\ntime = 3.0\n\n[[walk]]\ntime = 7.0\n\n[[stand]]\ntime = 10.0\n",
+            std::path::Path::new("stand-walk.toml"),
+        )
+        .expect("parses");
+        let mut controller = Controller::new(&config, &Setup::from_config(&config)).expect("ok");
+        let (mut starts, mut stops, mut standing_between) = (0, 0, false);
+        let ticks = run_ideal(&mut controller, &scenario, |out| {
+            for e in out.events.iter() {
+                match e {
+                    WalkEvent::Started { .. } => starts += 1,
+                    WalkEvent::Stopped { .. } => stops += 1,
+                    _ => {}
+                }
+            }
+            if (6.0..7.0).contains(&out.t_s) {
+                standing_between |= out.phase == PhaseKind::Standing;
+            }
+        })
+        .expect("the scenario ends");
+        assert_eq!((starts, stops), (2, 2));
+        assert!(standing_between, "standing before the [[walk]]");
+        assert!(ticks as f64 * controller.dt_s() > 10.0);
+    }
 }

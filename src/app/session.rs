@@ -6,7 +6,9 @@
 
 use nalgebra::Vector2;
 
-use super::run::{FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, RunError, RunSummary};
+use super::run::{
+    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, OutcomeCounts, RunError, RunSummary,
+};
 use crate::Side;
 use crate::backend::{Backend, GroundTruth, Severity};
 use crate::config::Config;
@@ -53,6 +55,10 @@ struct Stats {
     last_t: f64,
     command_changes: u32,
     modifications: Vec<String>,
+    outcomes: OutcomeCounts,
+    ik_clamps: u32,
+    zmp_clips: u32,
+    tilt_max: f64,
 }
 
 /// A closed loop on a backend.
@@ -313,12 +319,19 @@ impl Session {
             stats.command_changes += 1;
         }
         for e in out.events.iter() {
-            if let WalkEvent::Manipulation(m) = e
-                && m.outcome != Outcome::AsCommanded
-            {
-                stats.modifications.push(m.to_string());
+            match e {
+                WalkEvent::Manipulation(m) => {
+                    stats.outcomes.add(m.outcome);
+                    if m.outcome != Outcome::AsCommanded {
+                        stats.modifications.push(m.to_string());
+                    }
+                }
+                WalkEvent::IkClamped { .. } => stats.ik_clamps += 1,
+                WalkEvent::ZmpClipped { .. } => stats.zmp_clips += 1,
+                _ => {}
             }
         }
+        stats.tilt_max = stats.tilt_max.max(self.estimate.torso_tilt_rad);
         if out.phase != PhaseKind::Standing {
             let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(measured.cp);
             stats.cp_sq += e.norm_squared();
@@ -487,6 +500,10 @@ impl Session {
             com_estimate_error_rms_m: rms(s.com_sq, s.com_n),
             command_changes: s.command_changes,
             modifications: s.modifications.clone(),
+            outcomes: s.outcomes,
+            ik_clamps: s.ik_clamps,
+            zmp_clips: s.zmp_clips,
+            torso_tilt_max_rad: s.tilt_max,
             real_time_factor: self.ticks as f64 * self.controller.dt_s()
                 / self.wall.elapsed().as_secs_f64().max(1e-9),
             logging_us: LoggingStats::of(self.recorder.log_ns()),

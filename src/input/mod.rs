@@ -5,6 +5,7 @@
 
 pub mod gamepad;
 pub mod keyboard;
+pub mod random_drive;
 pub mod script;
 pub mod teleop;
 

@@ -25,7 +25,6 @@
 pub mod device;
 pub mod faults;
 pub mod pty;
-pub mod rng;
 
 #[cfg(test)]
 mod tests;
@@ -45,7 +44,7 @@ use self::device::Device;
 pub fn starts_tick(code: u8) -> bool {
     code == super::protocol::instruction::SYNC_WRITE
 }
-use self::rng::XorShift64;
+use crate::rng::XorShift64;
 use super::decoder::DecodeError;
 use super::protocol::{BROADCAST_ID, ErrorBits, Frame, Instruction, StatusPacket};
 use super::table::{Cm730Block, FsrBlock, cm730, fsr, mx28, slot};

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use proptest::prelude::*;
 use serialport::{SerialPort, TTYPort};
 
-use super::rng::XorShift64;
+use crate::rng::XorShift64;
 use super::*;
 use crate::bus::cycle::{ServoCommand, dxl_power, goal_sync_write, sensor_bulk_read};
 use crate::bus::decoder::Decoder;

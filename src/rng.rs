@@ -1,6 +1,7 @@
-//! A tiny deterministic random source for fault injection: xorshift64 (Marsaglia 2003) seeded
-//! through one splitmix64 step, so that small or zero seeds start well mixed. Not for anything
-//! statistical.
+//! A tiny deterministic random source for the bus emulator's faults and the randomized drives:
+//! xorshift64 (Marsaglia 2003) seeded through one splitmix64 step, so that small or zero seeds
+//! start well mixed. Good enough to vary test inputs reproducibly; not for statistics that need a
+//! strong generator.
 
 /// The generator.
 #[derive(Debug, Clone)]
@@ -35,6 +36,11 @@ impl XorShift64 {
     /// Uniform in `[0, 1)`.
     pub fn next_f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next_f64()
     }
 
     /// `true` with probability `p` (never for `p ≤ 0`, always for `p ≥ 1`).

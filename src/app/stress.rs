@@ -1,0 +1,496 @@
+//! `capwalk stress`: many randomized, gamepad-like drives ([`RandomDrive`]) on the simulator,
+//! headless and unpaced, in parallel threads, and a robustness report: falls (with the seed, the
+//! time and the change before it), the distribution of CP error RMS and max, the share of the
+//! measured ZMP in the allowable region, support-foot tipping, landing errors, Algorithm 1's
+//! outcomes and IK clamps. Drive `i` of a run with `--seed S` has the seed `S + i`, so any drive
+//! can be run alone again (`--drives 1 --seed S+i`) and saved as a recording and a scenario file
+//! (`--save-failures DIR`).
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::mpsc;
+
+use serde::Serialize;
+
+use super::backends::BackendChoice;
+use super::live::{LiveOptions, run_live};
+use super::run::{OutcomeCounts, RunError, RunSummary};
+use crate::backend::sim::SimParams;
+use crate::config::Config;
+use crate::controller::Setup;
+use crate::input::random_drive::{DriveParams, RandomDrive};
+use crate::viz::Sinks;
+
+/// How a stress run is made.
+#[derive(Debug, Clone)]
+pub struct StressOptions {
+    /// Number of drives.
+    pub drives: u32,
+    /// Seed of the first drive; drive `i` has `seed + i`.
+    pub seed: u64,
+    pub params: DriveParams,
+    /// Drives run at once (threads).
+    pub jobs: usize,
+    /// Reference, stabilizer, region, first swing.
+    pub setup: Setup,
+    pub sim: SimParams,
+    /// Run every drive that fell (or failed) again with a recording, and save it and its scenario
+    /// file here.
+    pub save_failures: Option<PathBuf>,
+}
+
+/// How one drive ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DriveEnd {
+    /// Ran its whole duration.
+    Finished,
+    /// Fell.
+    Fell {
+        t_s: f64,
+        reason: String,
+        /// The last change of the command or the walk before the fall (time, what).
+        last_change: Option<(f64, String)>,
+    },
+    /// The run failed (the simulator refused or blew up): why.
+    Error(String),
+}
+
+/// One drive's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DriveReport {
+    pub seed: u64,
+    pub end: DriveEnd,
+    pub duration_s: f64,
+    pub steps: u32,
+    pub cp_error_rms_m: f64,
+    pub cp_error_max_m: f64,
+    /// Share of single-support ticks with the measured ZMP in the allowable region.
+    pub zmp_in_region_share: f64,
+    /// Support-foot FSR at 0 in single support, but for touchdowns.
+    pub support_unloaded_ticks: u32,
+    /// Worst landing error, m.
+    pub landing_error_max_m: f64,
+    pub outcomes: OutcomeCounts,
+    pub ik_clamps: u32,
+    pub zmp_clips: u32,
+    pub torso_tilt_max_rad: f64,
+    pub command_changes: u32,
+}
+
+impl DriveReport {
+    fn new(seed: u64, end: DriveEnd, s: &RunSummary) -> Self {
+        Self {
+            seed,
+            end,
+            duration_s: s.duration_s,
+            steps: s.steps,
+            cp_error_rms_m: s.cp_error_rms_m,
+            cp_error_max_m: s.cp_error_max_m,
+            zmp_in_region_share: s.zmp_in_region_share,
+            support_unloaded_ticks: s.support_unloaded_ticks,
+            landing_error_max_m: s.landings.iter().map(|l| l.error_m).fold(0.0, f64::max),
+            outcomes: s.outcomes,
+            ik_clamps: s.ik_clamps,
+            zmp_clips: s.zmp_clips,
+            torso_tilt_max_rad: s.torso_tilt_max_rad,
+            command_changes: s.command_changes,
+        }
+    }
+
+    /// Whether the drive fell or failed.
+    #[must_use]
+    pub fn failed(&self) -> bool {
+        self.end != DriveEnd::Finished
+    }
+}
+
+/// Median, 90th percentile and largest of one figure over the drives, and which drive had the
+/// largest (smallest, for shares).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Spread {
+    pub median: f64,
+    pub p90: f64,
+    /// The worst value (largest, or smallest for [`Spread::of_share`]).
+    pub worst: f64,
+    pub worst_seed: u64,
+}
+
+impl Spread {
+    /// Of a figure where larger is worse.
+    fn of(values: &[(u64, f64)]) -> Self {
+        Self::with(values, false)
+    }
+
+    /// Of a share where smaller is worse (p90 is then the 10th percentile).
+    fn of_share(values: &[(u64, f64)]) -> Self {
+        Self::with(values, true)
+    }
+
+    fn with(values: &[(u64, f64)], smaller_is_worse: bool) -> Self {
+        if values.is_empty() {
+            return Self::default();
+        }
+        let mut v: Vec<(u64, f64)> = values.to_vec();
+        v.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if smaller_is_worse {
+            v.reverse();
+        }
+        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
+        let worst = at(1.0);
+        Self {
+            median: at(0.5).1,
+            p90: at(0.9).1,
+            worst: worst.1,
+            worst_seed: worst.0,
+        }
+    }
+}
+
+/// What a stress run found.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StressReport {
+    /// Drives asked for.
+    pub drives: u32,
+    /// Drives that ran to their end (a fall or an error counts; interrupted ones do not).
+    pub completed: u32,
+    pub interrupted: bool,
+    pub first_seed: u64,
+    pub drive_duration_s: f64,
+    pub reference: String,
+    pub stabilizer: String,
+    pub falls: u32,
+    pub errors: u32,
+    pub cp_error_rms_m: Spread,
+    pub cp_error_max_m: Spread,
+    pub zmp_in_region_share: Spread,
+    /// Drives with a support-foot FSR at 0 outside touchdowns, and those ticks in all.
+    pub tipping_drives: u32,
+    pub tipping_ticks: u32,
+    pub landing_error_max_m: Spread,
+    pub torso_tilt_max_rad: Spread,
+    pub outcomes: OutcomeCounts,
+    pub ik_clamps: u32,
+    pub ik_clamp_drives: u32,
+    pub zmp_clips: u32,
+    /// Simulated seconds per wall-clock second, all drives together.
+    pub real_time_factor: f64,
+    /// Every drive, by seed.
+    pub per_drive: Vec<DriveReport>,
+    /// Where the failing drives were saved (`--save-failures`).
+    pub saved: Vec<String>,
+}
+
+/// Runs one drive headless, as fast as it goes. `save` records it.
+fn run_drive(
+    config: &Config,
+    options: &StressOptions,
+    seed: u64,
+    save: Option<PathBuf>,
+    stop: &AtomicBool,
+) -> Option<(DriveReport, RandomDrive)> {
+    let live = LiveOptions {
+        backend: BackendChoice::Sim(options.sim),
+        use_truth: false,
+        setup: options.setup,
+        sinks: Sinks {
+            save,
+            ..Sinks::default()
+        },
+        paced: false,
+        max_duration_s: Some(options.params.duration_s + 1.0),
+        status: false,
+    };
+    let mut drive = RandomDrive::new(config, options.params, seed);
+    let name = format!("drive-{seed}");
+    let result = run_live(config, &live, &name, &mut drive, stop);
+    let report = match result {
+        Ok(l) if l.ended == "interrupted" => return None,
+        Ok(l) => {
+            let end = match &l.run.fall {
+                Some((t, reason)) => DriveEnd::Fell {
+                    t_s: *t,
+                    reason: reason.clone(),
+                    last_change: drive.last_change_before(*t),
+                },
+                None => DriveEnd::Finished,
+            };
+            DriveReport::new(seed, end, &l.run)
+        }
+        Err(e) => DriveReport {
+            seed,
+            end: DriveEnd::Error(e.to_string()),
+            duration_s: 0.0,
+            steps: 0,
+            cp_error_rms_m: 0.0,
+            cp_error_max_m: 0.0,
+            zmp_in_region_share: 0.0,
+            support_unloaded_ticks: 0,
+            landing_error_max_m: 0.0,
+            outcomes: OutcomeCounts::default(),
+            ik_clamps: 0,
+            zmp_clips: 0,
+            torso_tilt_max_rad: 0.0,
+            command_changes: 0,
+        },
+    };
+    Some((report, drive))
+}
+
+/// Runs the drives (up to `options.jobs` at once), calling `progress(done, total, falls)` as each
+/// ends. `stop` (Ctrl-C) ends the run early: the drives in progress are dropped and the report
+/// covers those that finished.
+///
+/// # Errors
+/// If `--save-failures`' folder cannot be written.
+pub fn stress(
+    config: &Config,
+    options: &StressOptions,
+    stop: &AtomicBool,
+    mut progress: impl FnMut(u32, u32, u32),
+) -> Result<StressReport, RunError> {
+    let next = AtomicU32::new(0);
+    let (tx, rx) = mpsc::channel::<DriveReport>();
+    let wall = std::time::Instant::now();
+    let mut per_drive = Vec::with_capacity(options.drives as usize);
+    std::thread::scope(|scope| {
+        for _ in 0..options.jobs.max(1) {
+            let tx = tx.clone();
+            let next = &next;
+            scope.spawn(move || {
+                loop {
+                    if stop.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    if i >= options.drives {
+                        return;
+                    }
+                    let seed = options.seed.wrapping_add(u64::from(i));
+                    match run_drive(config, options, seed, None, stop) {
+                        Some((report, _)) => {
+                            if tx.send(report).is_err() {
+                                return;
+                            }
+                        }
+                        None => return,
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut falls = 0;
+        for report in rx {
+            falls += u32::from(report.failed());
+            per_drive.push(report);
+            progress(per_drive.len() as u32, options.drives, falls);
+        }
+    });
+    let wall_s = wall.elapsed().as_secs_f64();
+    per_drive.sort_by_key(|d| d.seed);
+    let mut saved = Vec::new();
+    if let Some(dir) = &options.save_failures {
+        for d in per_drive.iter().filter(|d| d.failed()) {
+            if stop.load(Ordering::SeqCst) {
+                break;
+            }
+            saved.extend(save_failure(config, options, dir, d.seed, stop)?);
+        }
+    }
+    Ok(report(options, per_drive, stop.load(Ordering::SeqCst), wall_s, saved))
+}
+
+/// Runs drive `seed` again with a recording; writes `drive-SEED.rrd` and `drive-SEED.toml` (the
+/// scenario that replays it) into `dir`. Returns the paths written.
+fn save_failure(
+    config: &Config,
+    options: &StressOptions,
+    dir: &Path,
+    seed: u64,
+    stop: &AtomicBool,
+) -> Result<Vec<String>, RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::viz::VizError::Open {
+        path: dir.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let rrd = dir.join(format!("drive-{seed}.rrd"));
+    let toml = dir.join(format!("drive-{seed}.toml"));
+    let Some((_, drive)) = run_drive(config, options, seed, Some(rrd.clone()), stop) else {
+        return Ok(Vec::new());
+    };
+    std::fs::write(&toml, drive.scenario_toml()).map_err(|e| crate::viz::VizError::Open {
+        path: toml.display().to_string(),
+        message: e.to_string(),
+    })?;
+    Ok(vec![rrd.display().to_string(), toml.display().to_string()])
+}
+
+fn report(
+    options: &StressOptions,
+    per_drive: Vec<DriveReport>,
+    interrupted: bool,
+    wall_s: f64,
+    saved: Vec<String>,
+) -> StressReport {
+    let ran: Vec<&DriveReport> = per_drive
+        .iter()
+        .filter(|d| !matches!(d.end, DriveEnd::Error(_)))
+        .collect();
+    let figure = |f: fn(&DriveReport) -> f64| -> Vec<(u64, f64)> {
+        ran.iter().map(|d| (d.seed, f(d))).collect()
+    };
+    let mut outcomes = OutcomeCounts::default();
+    for d in &ran {
+        outcomes.merge(&d.outcomes);
+    }
+    let simulated: f64 = ran.iter().map(|d| d.duration_s).sum();
+    StressReport {
+        drives: options.drives,
+        completed: per_drive.len() as u32,
+        interrupted,
+        first_seed: options.seed,
+        drive_duration_s: options.params.duration_s,
+        reference: format!("{:?}", options.setup.reference).to_lowercase(),
+        stabilizer: format!("{:?}", options.setup.stabilizer).to_lowercase(),
+        falls: per_drive
+            .iter()
+            .filter(|d| matches!(d.end, DriveEnd::Fell { .. }))
+            .count() as u32,
+        errors: per_drive
+            .iter()
+            .filter(|d| matches!(d.end, DriveEnd::Error(_)))
+            .count() as u32,
+        cp_error_rms_m: Spread::of(&figure(|d| d.cp_error_rms_m)),
+        cp_error_max_m: Spread::of(&figure(|d| d.cp_error_max_m)),
+        zmp_in_region_share: Spread::of_share(&figure(|d| d.zmp_in_region_share)),
+        tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
+        tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
+        landing_error_max_m: Spread::of(&figure(|d| d.landing_error_max_m)),
+        torso_tilt_max_rad: Spread::of(&figure(|d| d.torso_tilt_max_rad)),
+        outcomes,
+        ik_clamps: ran.iter().map(|d| d.ik_clamps).sum(),
+        ik_clamp_drives: ran.iter().filter(|d| d.ik_clamps > 0).count() as u32,
+        zmp_clips: ran.iter().map(|d| d.zmp_clips).sum(),
+        real_time_factor: simulated / wall_s.max(1e-9),
+        per_drive,
+        saved,
+    }
+}
+
+impl StressReport {
+    /// The report for people (mm, %, degrees), at most 80 columns wide.
+    #[must_use]
+    pub fn to_text(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let last = self.first_seed + u64::from(self.drives.max(1)) - 1;
+        let _ = writeln!(
+            s,
+            "capwalk stress: {} of {} drives of {:.0} s (seeds {}–{}){}",
+            self.completed,
+            self.drives,
+            self.drive_duration_s,
+            self.first_seed,
+            last,
+            if self.interrupted {
+                ", interrupted"
+            } else {
+                ""
+            }
+        );
+        let _ = writeln!(
+            s,
+            "  reference {}, stabilizer {}; {:.1}× real time in all",
+            self.reference, self.stabilizer, self.real_time_factor
+        );
+        let _ = writeln!(
+            s,
+            "  falls: {}{}",
+            self.falls,
+            if self.errors > 0 {
+                format!(", runs that failed: {}", self.errors)
+            } else {
+                String::new()
+            }
+        );
+        let mm = |x: &Spread| {
+            format!(
+                "median {:.1}, p90 {:.1}, max {:.1} mm (seed {})",
+                1e3 * x.median,
+                1e3 * x.p90,
+                1e3 * x.worst,
+                x.worst_seed
+            )
+        };
+        let _ = writeln!(s, "  CP error RMS  {}", mm(&self.cp_error_rms_m));
+        let _ = writeln!(s, "  CP error max  {}", mm(&self.cp_error_max_m));
+        let z = &self.zmp_in_region_share;
+        let _ = writeln!(
+            s,
+            "  ZMP in the region (single support): median {:.1} %, p10 {:.1} %,\n    min {:.1} % \
+             (seed {})",
+            100.0 * z.median,
+            100.0 * z.p90,
+            100.0 * z.worst,
+            z.worst_seed
+        );
+        let _ = writeln!(
+            s,
+            "  support foot tipping (FSR at 0 but touchdowns): {} ticks in {} drives",
+            self.tipping_ticks, self.tipping_drives
+        );
+        let _ = writeln!(
+            s,
+            "  worst landing error per drive {}",
+            mm(&self.landing_error_max_m)
+        );
+        let t = &self.torso_tilt_max_rad;
+        let _ = writeln!(
+            s,
+            "  torso tilt max per drive: median {:.1}°, max {:.1}° (seed {})",
+            t.median.to_degrees(),
+            t.worst.to_degrees(),
+            t.worst_seed
+        );
+        let o = &self.outcomes;
+        let _ = writeln!(
+            s,
+            "  Algorithm 1: {} as commanded, {} modified, {} kept previous,\n    {} previous \
+             outside the region, {} without solution",
+            o.as_commanded, o.modified, o.kept_previous, o.previous_outside_region, o.no_solution
+        );
+        let _ = writeln!(
+            s,
+            "  IK clamps: {} in {} drives; desired ZMP clipped {} times",
+            self.ik_clamps, self.ik_clamp_drives, self.zmp_clips
+        );
+        for d in self.per_drive.iter().filter(|d| d.failed()) {
+            match &d.end {
+                DriveEnd::Fell {
+                    t_s,
+                    reason,
+                    last_change,
+                } => {
+                    let _ = writeln!(s, "  seed {}: fell at {t_s:.2} s: {reason}", d.seed);
+                    if let Some((t, what)) = last_change {
+                        let _ = writeln!(s, "    after the change at {t:.2} s: {what}");
+                    }
+                }
+                DriveEnd::Error(e) => {
+                    let _ = writeln!(s, "  seed {}: the run failed: {e}", d.seed);
+                }
+                DriveEnd::Finished => {}
+            }
+        }
+        for p in &self.saved {
+            let _ = writeln!(s, "  saved {p}");
+        }
+        if self.per_drive.iter().any(DriveReport::failed) && self.saved.is_empty() {
+            let _ = writeln!(
+                s,
+                "  (run one alone: capwalk stress --drives 1 --seed SEED --save-failures DIR)"
+            );
+        }
+        s
+    }
+}
