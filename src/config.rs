@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::Side;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
-use crate::walking::feasibility::ZmpRegion;
+use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, ZmpRegion};
 use crate::walking::reference_cp::ReferenceMode;
 
 /// The shipped default configuration.
@@ -51,9 +51,26 @@ pub struct PostureConfig {
     pub stance_width: f64,
     /// Forward lean of the torso, rad.
     pub torso_pitch: f64,
-    /// COM height Zc of this posture, m, as the model computes it. Stated so that people see it;
-    /// checked against the model when the controller is built (must agree to 1 mm).
+    /// COM height Zc of the pendulum (SPEC §2, Tc = sqrt(Zc/g)), m. With `zc_source = "model"`
+    /// it is the model's COM height in this posture, stated so that people see it and checked
+    /// against the model when the controller is built (must agree to 1 mm); with `"setting"` it
+    /// is used as stated.
     pub zc: f64,
+    /// Where the pendulum's Zc comes from.
+    pub zc_source: ZcSource,
+}
+
+/// Where the pendulum's Zc comes from (`posture.zc_source`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ZcSource {
+    /// The model's COM height in the walking posture; `posture.zc` must agree with it to 1 mm.
+    #[default]
+    Model,
+    /// `posture.zc` as stated (a calibrated or published value). Only the pendulum (Tc, the ZMP
+    /// controller's m·g/Zc) uses it; the body keeps its posture (the IK's COM target stays at
+    /// the model's height).
+    Setting,
 }
 
 /// Feasibility limits (SPEC §3.5–3.6).
@@ -66,6 +83,12 @@ pub struct FeasibilityConfig {
     pub t_max: f64,
     /// Bisection iterations N of Algorithm 1.
     pub bisection_iterations: u32,
+    /// Which ZMP values of a plan must lie in the region: `"safe"` (P, Q and −Q) or `"paper"`
+    /// (P and Q, the paper's test).
+    pub rule: FeasibilityRule,
+    /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force) or
+    /// `"same_leg"` (the command of the swinging leg's last step).
+    pub previous: PreviousCommand,
 }
 
 /// Gait shape.
@@ -220,6 +243,12 @@ impl Config {
         positive("posture.torso_height", self.posture.torso_height)?;
         positive("posture.stance_width", self.posture.stance_width)?;
         positive("posture.zc", self.posture.zc)?;
+        if self.posture.zc > 0.5 {
+            return Err((
+                "posture.zc",
+                "must be at most 0.5 m (the robot is 0.45 m tall)".into(),
+            ));
+        }
         if !self.posture.torso_pitch.is_finite() || self.posture.torso_pitch.abs() > 0.5 {
             return Err(("posture.torso_pitch", "must be within ±0.5 rad".into()));
         }

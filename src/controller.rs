@@ -17,7 +17,7 @@
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::config::{AnkleLevellingConfig, Config};
+use crate::config::{AnkleLevellingConfig, Config, ZcSource};
 use crate::model::leg_ik::Reach;
 use crate::model::{
     BodyTarget, JointId, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver,
@@ -44,7 +44,8 @@ pub enum ControllerError {
     Model(#[from] ModelError),
     #[error(
         "config `posture.zc` = {stated:.4} m, but the model's COM in that posture is {derived:.4} m \
-         high (torso_height {torso_height} m): set posture.zc = {derived:.4}"
+         high (torso_height {torso_height} m): set posture.zc = {derived:.4} (or posture.zc_source = \
+         \"setting\" to use a Zc the model does not give)"
     )]
     ZcMismatch {
         stated: f64,
@@ -174,7 +175,8 @@ pub struct TickOutput {
     pub correction: Correction,
     /// Tilt of each commanded sole `[left, right]` by the ankle damping control, rad.
     pub sole_tilt: [SoleTilt; 2],
-    /// Target COM (nominal + correction, at Zc), m.
+    /// Target COM (nominal + correction, at the posture's COM height: Zc unless a stated Zc
+    /// differs from the model's), m.
     pub target_com: [f64; 3],
     /// Allowable ZMP region of the support foot (the frame foot in double support), world: the
     /// one the walk plans in (the scenario's).
@@ -212,6 +214,9 @@ pub struct Controller {
     /// is no body measurement.
     levelling_offset: [f64; 2],
     lipm: Lipm,
+    /// The model's COM height in the walking posture, m: the height of the IK's COM target (equal
+    /// to the pendulum's Zc unless `posture.zc_source = "setting"` states another).
+    com_height_m: f64,
     dt_s: f64,
     torso_pitch: f64,
     region: ZmpRegion,
@@ -231,8 +236,9 @@ impl Controller {
         Self::with_model(RobotModel::darwin_op()?, config, setup)
     }
 
-    /// A controller for `model`. Derives Zc from the model in the walking posture and checks it
-    /// against `posture.zc`.
+    /// A controller for `model`. Derives the COM height of the walking posture from the model and,
+    /// with `posture.zc_source = "model"`, checks `posture.zc` against it; with `"setting"` the
+    /// pendulum uses `posture.zc` as stated.
     pub fn with_model(
         model: RobotModel,
         config: &Config,
@@ -257,14 +263,18 @@ impl Controller {
             return Err(ControllerError::PostureUnreachable);
         }
         let derived = posture.com_height_m;
-        if (derived - config.posture.zc).abs() > 1e-3 {
-            return Err(ControllerError::ZcMismatch {
-                stated: config.posture.zc,
-                derived,
-                torso_height: config.posture.torso_height,
-            });
-        }
-        let lipm = Lipm::new(derived).ok_or(ControllerError::PostureUnreachable)?;
+        let zc = match config.posture.zc_source {
+            ZcSource::Model if (derived - config.posture.zc).abs() > 1e-3 => {
+                return Err(ControllerError::ZcMismatch {
+                    stated: config.posture.zc,
+                    derived,
+                    torso_height: config.posture.torso_height,
+                });
+            }
+            ZcSource::Model => derived,
+            ZcSource::Setting => config.posture.zc,
+        };
+        let lipm = Lipm::new(zc).ok_or(ControllerError::PostureUnreachable)?;
         let params = WalkerParams {
             lipm,
             limits: Limits {
@@ -272,6 +282,8 @@ impl Controller {
                 t_min_s: config.feasibility.t_min,
                 t_max_s: config.feasibility.t_max,
                 bisection_iterations: config.feasibility.bisection_iterations,
+                rule: config.feasibility.rule,
+                previous: config.feasibility.previous,
             },
             stance_width_m: config.posture.stance_width,
             start_duration_s: config.gait.start_duration,
@@ -285,7 +297,7 @@ impl Controller {
         let torso_guess = posture.solution.world_from_torso.translation.vector;
         let mut controller = Self {
             walker,
-            zmp_control: ZmpController::new(config.zmp_control, mass, derived),
+            zmp_control: ZmpController::new(config.zmp_control, mass, zc),
             ankle: AnkleDamping::new(config.ankle_damping),
             fsr_rect,
             body,
@@ -294,6 +306,7 @@ impl Controller {
             levelling_weight: [0.0; 2],
             levelling_offset: [0.0; 2],
             lipm,
+            com_height_m: derived,
             dt_s: config.control.dt,
             torso_pitch: config.posture.torso_pitch,
             region: setup.region,
@@ -313,7 +326,7 @@ impl Controller {
         Ok(controller)
     }
 
-    /// The LIPM in use (Zc from the model).
+    /// The LIPM in use (Zc from the model, or as stated: `posture.zc_source`).
     #[must_use]
     pub fn lipm(&self) -> &Lipm {
         &self.lipm
@@ -516,7 +529,7 @@ impl Controller {
         let mut reference_curve = [[0.0; 2]; REFERENCE_CURVE_SAMPLES];
         w.reference_curve(&mut reference_curve);
         let (lambda, outcome) = w.decision();
-        let zc = self.lipm.zc();
+        let zc = self.com_height_m;
         TickOutput {
             tick,
             t_s: w.time_s(),

@@ -100,6 +100,8 @@ fn limits(region: ZmpRegion) -> Limits {
         t_min_s: c.feasibility.t_min,
         t_max_s: c.feasibility.t_max,
         bisection_iterations: c.feasibility.bisection_iterations,
+        rule: c.feasibility.rule,
+        previous: c.feasibility.previous,
     }
 }
 
@@ -241,7 +243,7 @@ proptest! {
             Decision::Modified { command, lambda, plan } => {
                 prop_assert!(lambda > 0.0 && lambda < 1.0);
                 prop_assert_eq!(command, blend(lambda));
-                prop_assert!(limits.region.contains_plan(Side::Left, &plan));
+                prop_assert!(limits.region.contains_plan(Side::Left, &plan, limits.rule));
                 prop_assert!(feasible_plan(&lipm, &limits, &situation, &command).is_some());
                 let further = lambda + 0.5f64.powi(n as i32);
                 prop_assert!(feasible_plan(&lipm, &limits, &situation, &blend(further)).is_none());

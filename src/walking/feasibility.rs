@@ -50,14 +50,20 @@ impl ZmpRegion {
             && outward <= self.q_max + REGION_TOLERANCE_M
     }
 
-    /// Whether every ZMP value a plan uses (P, Q and −Q, and −P for a sagittal step function)
-    /// lies in the region. The region is a rectangle, so the axes are checked apart.
+    /// Whether the ZMP values a plan uses lie in the region, as `rule` counts them (SPEC §3.5):
+    /// [`FeasibilityRule::Safe`] checks every value used (P, Q and −Q, and −P for a sagittal step
+    /// function); [`FeasibilityRule::Paper`] only the value each axis uses first (P and Q). The
+    /// region is a rectangle, so the axes are checked apart.
     #[must_use]
-    pub fn contains_plan(&self, support: Side, plan: &ZmpPlan) -> bool {
+    pub fn contains_plan(&self, support: Side, plan: &ZmpPlan, rule: FeasibilityRule) -> bool {
         let used = |f: StepFunction| {
             let first = (f.switch_s > 0.0).then_some(f.centre + f.amplitude);
             let second = (f.switch_s < f.duration_s).then_some(f.centre - f.amplitude);
-            [first, second].into_iter().flatten()
+            let values = [first, second].into_iter().flatten();
+            values.take(match rule {
+                FeasibilityRule::Safe => 2,
+                FeasibilityRule::Paper => 1,
+            })
         };
         used(plan.sagittal()).all(|p| self.contains(support, p, 0.0))
             && used(plan.lateral()).all(|q| self.contains(support, 0.0, q))
@@ -102,15 +108,46 @@ impl ZmpRegion {
     }
 }
 
+/// Which ZMP values of a plan the feasibility test holds to the region (SPEC §3.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FeasibilityRule {
+    /// Every value the rest of the single support uses: P, Q and −Q (and −P of a sagittal step
+    /// function). −Q is a ZMP the robot is really asked for, so it must lie in the region too;
+    /// with the paper's asymmetric region this means |Q| ≤ |Q_min| and Q_max never binds.
+    #[default]
+    Safe,
+    /// The paper's test: only the value each axis uses first, P and Q (−Q if the lateral switch
+    /// is at the manipulation instant, so that a value that is used is checked).
+    Paper,
+}
+
+/// Which command c_pre Algorithm 1 blends from (SPEC §3.6): where its line f_pre → f_d starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PreviousCommand {
+    /// The command in force (the last applied one).
+    #[default]
+    Applied,
+    /// The command the swinging leg's last step was applied with (in place before its first).
+    SameLeg,
+    /// The command in force before the applied command last changed.
+    BeforeChange,
+}
+
 /// What a feasibility check needs besides the command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
     pub region: ZmpRegion,
+    /// Which ZMP values of a plan must lie in `region`.
+    pub rule: FeasibilityRule,
     /// Bounds on the remaining single-support time a manipulation may produce, s.
     pub t_min_s: f64,
     pub t_max_s: f64,
     /// Bisection iterations N of Algorithm 1.
     pub bisection_iterations: u32,
+    /// Which command Algorithm 1 blends from.
+    pub previous: PreviousCommand,
 }
 
 /// Where a manipulation starts: the nominal state now, which leg swings, and how long it has.
@@ -145,8 +182,9 @@ pub fn plan_for(lipm: &Lipm, situation: &Situation, command: &Command) -> Option
     )
 }
 
-/// The plan for `command` if it is feasible (SPEC §3.5): parameters exist, P, Q and −Q lie in
-/// the region, and T lies in `[t_min, t_max]`.
+/// The plan for `command` if it is feasible (SPEC §3.5): parameters exist, the ZMP values that
+/// `limits.rule` counts (P, Q and −Q; or P and Q) lie in the region, and T lies in
+/// `[t_min, t_max]`.
 #[must_use]
 pub fn feasible_plan(
     lipm: &Lipm,
@@ -157,7 +195,9 @@ pub fn feasible_plan(
     plan_for(lipm, situation, command).filter(|plan| {
         plan.duration_s >= limits.t_min_s
             && plan.duration_s <= limits.t_max_s
-            && limits.region.contains_plan(situation.support(), plan)
+            && limits
+                .region
+                .contains_plan(situation.support(), plan, limits.rule)
     })
 }
 

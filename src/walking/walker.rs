@@ -21,7 +21,9 @@
 use super::command::{Change, Command, Placement};
 use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
-use super::feasibility::{Decision, Limits, Situation, decide, feasible_plan, plan_for};
+use super::feasibility::{
+    Decision, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for,
+};
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, solve_step_function};
@@ -163,6 +165,10 @@ pub struct Walker {
     rest: PlanarState,
     /// Last feasible (applied) command, c_pre.
     applied: Command,
+    /// The command each leg's last step was applied with, `[left, right]`: Algorithm 1's c_pre
+    /// under [`PreviousCommand::SameLeg`].
+    stepped: [Command; 2],
+    before_change: Command,
     /// The desired command of the previous request (to detect changes).
     desired: Command,
     /// The last valid desired command as requested (before a stop turned it in place).
@@ -212,6 +218,8 @@ impl Walker {
             frame,
             rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
             applied,
+            stepped: [applied; 2],
+            before_change: applied,
             desired: applied,
             valid_desired: initial,
             rejected: None,
@@ -638,6 +646,8 @@ impl Walker {
         for _ in 0..START_ATTEMPTS {
             if let Some(shift) = self.shift_plan(w0, target, duration, None) {
                 self.applied = in_place;
+                self.stepped = [in_place; 2];
+                self.before_change = in_place;
                 self.phase = Phase::Starting {
                     elapsed: 0.0,
                     shift,
@@ -749,6 +759,7 @@ impl Walker {
     fn land(&mut self, swing: Side, events: &mut Events) {
         let target = self.landing_target(swing);
         self.feet[swing.index()] = target;
+        self.stepped[swing.index()] = self.applied;
         self.swing_foot = SwingFoot::at_rest(target);
         events.push(WalkEvent::Landing {
             t_s: self.time_s,
@@ -826,7 +837,14 @@ impl Walker {
         };
         let remaining_before = self.phase_remaining_s();
         let previous = self.applied;
-        let decision = decide(&lipm, &limits, &situation, &previous, &self.desired);
+        // Where Algorithm 1's line starts (SPEC §3.6, `feasibility.previous`); an infeasible
+        // command still keeps the command in force.
+        let blend_from = match limits.previous {
+            PreviousCommand::Applied => previous,
+            PreviousCommand::SameLeg => self.stepped[swing.index()],
+            PreviousCommand::BeforeChange => self.before_change,
+        };
+        let decision = decide(&lipm, &limits, &situation, &blend_from, &self.desired);
         let (command, plan, lambda, outcome) = match decision {
             Decision::AsCommanded { plan } => (self.desired, plan, 1.0, Outcome::AsCommanded),
             Decision::Modified {
@@ -841,6 +859,9 @@ impl Walker {
                 ManipulationReason::SsStart => self.fallback(&situation, &previous),
             },
         };
+        if command.placement != previous.placement {
+            self.before_change = previous;
+        }
         self.applied = command;
         self.lambda = lambda;
         self.outcome = outcome;
