@@ -10,7 +10,7 @@ use crate::Side;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
 use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, ZmpRegion};
-use crate::walking::reference_cp::ReferenceMode;
+use crate::walking::reference_cp::{ReferenceAnchor, ReferenceMode, ReferenceZmp};
 
 /// The shipped default configuration.
 pub const DEFAULT_TOML: &str = include_str!("../assets/config/default.toml");
@@ -107,6 +107,12 @@ pub struct GaitConfig {
     pub landing_speed: f64,
     /// `"paper"` or `"exact"` reference CP (SPEC §3.8).
     pub reference: ReferenceMode,
+    /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
+    /// SPEC §3.8) or `"reference"` (its own value).
+    pub reference_anchor: ReferenceAnchor,
+    /// How the paper reference's p_m is chosen: `"landing"` (it meets the nominal CP at the
+    /// landing) or `"changed"` (the paper's P, Q or −Q by what changed, SPEC §3.8).
+    pub reference_zmp: ReferenceZmp,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
     /// in s, m and rad.
     pub initial_command: [f64; 10],

@@ -290,6 +290,8 @@ impl Controller {
             stop_duration_s: config.gait.stop_duration,
             first_swing: setup.first_swing,
             reference: setup.reference,
+            reference_anchor: config.gait.reference_anchor,
+            reference_zmp: config.gait.reference_zmp,
             sole: sole_left,
             swing: config.swing_shape(),
         };

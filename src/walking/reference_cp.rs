@@ -8,9 +8,18 @@
 //!
 //! Decisions where the paper is silent (also in README):
 //! - ξ0 is the nominal CP at the start of a single support (where the double-support cubic ends
-//!   on it, so the reference is continuous); at a mid-step manipulation ξ0 is the current value of
-//!   the reference, not the nominal CP: restarting from the nominal CP would make the reference
-//!   jump by the paper approximation's error, which a tracking controller turns into a ZMP spike.
+//!   on it, so the reference is continuous). At a mid-step manipulation ξ0 is the nominal CP too
+//!   ([`ReferenceAnchor::Nominal`], SPEC §3.8's text): the reference is open loop from ξ0, so any
+//!   offset from the nominal CP at t_m grows by e^{T/Tc} over the remaining time T, 50–1000× for
+//!   the 0.55–1.0 s a mid-step change can re-plan; anchored on its own current value
+//!   ([`ReferenceAnchor::Reference`], this project's earlier choice) the reference has no jump at
+//!   t_m but carries the approximation's error of every earlier manipulation of the step into
+//!   the next, and driving with sudden changes made the robot fall (docs/stress.md).
+//! - p_m ([`ReferenceZmp::Landing`], the default): the one constant ZMP that takes ξ0 to the
+//!   nominal CP at the landing, p_m = (ξ_nom(T) − E·ξ0)/(1 − E), E = e^{T/Tc}: eq. 8's form with
+//!   p_m chosen so that the reference meets the plan where the swing foot lands. On the sagittal
+//!   axis it is P itself (the nominal ZMP is the constant P); laterally it is the constant that
+//!   has the step function Q, −Q's effect at T. The paper's choice, [`ReferenceZmp::Changed`]:
 //! - p_m = (P, ·) if a forward step, a turn or a timing changed from the previously applied
 //!   command, else 0; p_m = (·, Q) if the swinging leg's side step (or a turn or a timing) changed
 //!   — Q is the ZMP that acts first, the one that moves this step's CP — or (·, −Q) if only the
@@ -31,6 +40,45 @@ pub enum ReferenceMode {
     Paper,
     /// The CP of the nominal trajectory itself.
     Exact,
+}
+
+/// Where the paper reference restarts at a mid-step manipulation (`gait.reference_anchor`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceAnchor {
+    /// ξ0 = the nominal CP at t_m (SPEC §3.8): the reference may jump by the approximation's
+    /// error at t_m, and it never drifts from the plan by more than one manipulation's error.
+    #[default]
+    Nominal,
+    /// ξ0 = the reference's own value at t_m: continuous, but open-loop errors accumulate.
+    Reference,
+}
+
+/// How p_m is chosen (`gait.reference_zmp`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReferenceZmp {
+    /// The constant ZMP that takes ξ0 to the nominal CP at the landing.
+    #[default]
+    Landing,
+    /// The paper's: P, Q or −Q by what changed from the previous command, else 0 (SPEC §3.8).
+    /// After a change the next single supports start off the periodic gait with P, Q ≠ 0 and
+    /// p_m = 0, so the reference leaves the plan by P·(e^{T/Tc} − 1) at the landing.
+    Changed,
+}
+
+/// The p_m of [`ReferenceZmp::Landing`]: the constant ZMP that takes ξ0 to `xi_end` in `t_s`
+/// (eq. 8 solved for p_m), m. For `t_s` → 0 (no time left) it is `zmp_now`.
+#[must_use]
+pub fn landing_zmp(tc: f64, xi0: [f64; 2], xi_end: [f64; 2], t_s: f64, zmp_now: [f64; 2]) -> [f64; 2] {
+    let e = (t_s / tc).exp();
+    if e - 1.0 < 1e-9 {
+        return zmp_now;
+    }
+    [
+        (xi_end[0] - e * xi0[0]) / (1.0 - e),
+        (xi_end[1] - e * xi0[1]) / (1.0 - e),
+    ]
 }
 
 /// The modifiable ZMP p_m of SPEC §3.8 for a plan and what changed, support foot frame, m.
@@ -136,6 +184,16 @@ mod tests {
             |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
         assert!(close(p0, [0.01, -0.02]) && close(v0, [0.1, 0.3]));
         assert!(close(p1, [0.05, 0.01]) && close(v1, [-0.2, 0.05]));
+    }
+
+    #[test]
+    fn the_landing_zmp_takes_the_reference_to_the_landing_cp() {
+        let tc = 0.139;
+        let (xi0, end) = ([0.012, -0.004], [0.031, 0.019]);
+        let p_m = landing_zmp(tc, xi0, end, 0.55, [0.0; 2]);
+        let (xi, _) = ExponentialReference { xi0, p_m }.at(tc, 0.55);
+        assert!((xi[0] - end[0]).abs() < 1e-12 && (xi[1] - end[1]).abs() < 1e-12);
+        assert_eq!(landing_zmp(tc, xi0, end, 0.0, [0.5, 0.25]), [0.5, 0.25]);
     }
 
     #[test]

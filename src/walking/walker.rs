@@ -28,7 +28,10 @@ use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, solve_step_function};
 use super::polygon::ConvexPolygon;
-use super::reference_cp::{CubicReference, ExponentialReference, ReferenceMode, modifiable_zmp};
+use super::reference_cp::{
+    CubicReference, ExponentialReference, ReferenceAnchor, ReferenceMode, ReferenceZmp, landing_zmp,
+    modifiable_zmp,
+};
 use super::swing::{SwingFoot, SwingShape};
 use crate::Side;
 
@@ -53,6 +56,10 @@ pub struct WalkerParams {
     /// Which leg swings first after standing.
     pub first_swing: Side,
     pub reference: ReferenceMode,
+    /// Where the paper reference restarts at a mid-step manipulation.
+    pub reference_anchor: ReferenceAnchor,
+    /// How the paper reference's p_m is chosen.
+    pub reference_zmp: ReferenceZmp,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
     /// Swing foot height at mid-swing and speed at landing.
@@ -869,21 +876,28 @@ impl Walker {
         // the fallback's plan is new and must be used.
         let replanned = reason == ManipulationReason::SsStart || outcome != Outcome::KeptPrevious;
         if replanned {
-            let xi0 = match reason {
-                ManipulationReason::SsStart => w.cp(),
-                ManipulationReason::CommandChange => self.reference_local().0,
+            let xi0 = match (reason, self.params.reference_anchor) {
+                (ManipulationReason::SsStart, _) | (_, ReferenceAnchor::Nominal) => w.cp(),
+                (ManipulationReason::CommandChange, ReferenceAnchor::Reference) => {
+                    self.reference_local().0
+                }
             };
-            let change = Change::between(&previous, &command, swing);
+            let p_m = match self.params.reference_zmp {
+                ReferenceZmp::Changed => {
+                    modifiable_zmp(&plan, &Change::between(&previous, &command, swing))
+                }
+                ReferenceZmp::Landing => {
+                    let end = plan.propagate(&lipm, w, plan.duration_s).cp();
+                    landing_zmp(lipm.tc(), xi0, end, plan.duration_s, plan.zmp_at(0.0))
+                }
+            };
             self.phase = Phase::Single {
                 swing,
                 elapsed,
                 since: elapsed,
                 w_m: w,
                 plan,
-                reference: ExponentialReference {
-                    xi0,
-                    p_m: modifiable_zmp(&plan, &change),
-                },
+                reference: ExponentialReference { xi0, p_m },
             };
         }
         events.push(WalkEvent::Manipulation(Manipulation {
