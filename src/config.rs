@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use crate::Side;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
-use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, ZmpRegion};
+use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, TimeBound, ZmpRegion};
 use crate::walking::reference_cp::{ReferenceAnchor, ReferenceMode, ReferenceZmp};
 
 /// The shipped default configuration.
@@ -31,6 +31,24 @@ pub enum ConfigError {
         key: &'static str,
         reason: String,
     },
+}
+
+/// Lays `preset` over `base`, table by table; a key `base` lacks is an error naming it.
+fn overlay(base: &mut toml::Table, preset: toml::Table, prefix: &str) -> Result<(), String> {
+    for (key, value) in preset {
+        let name = format!("{prefix}{key}");
+        match (base.get_mut(&key), value) {
+            (None, _) => return Err(format!("unknown key `{name}`")),
+            (Some(toml::Value::Table(b)), toml::Value::Table(p)) => {
+                overlay(b, p, &format!("{name}."))?;
+            }
+            (Some(toml::Value::Table(_)), _) => {
+                return Err(format!("`{name}` must be a table"));
+            }
+            (Some(slot), v) => *slot = v,
+        }
+    }
+    Ok(())
 }
 
 /// The control loop.
@@ -79,15 +97,18 @@ pub enum ZcSource {
 pub struct FeasibilityConfig {
     /// Shortest remaining single-support time a manipulation may produce, s.
     pub t_min: f64,
-    /// Longest, s.
+    /// Longest, s: of the whole single support or of its remaining time (`t_max_of`).
     pub t_max: f64,
+    /// What `t_max` bounds: `"step"` (the whole single support, elapsed + remaining) or
+    /// `"remaining"` (the time left after the manipulation).
+    pub t_max_of: TimeBound,
     /// Bisection iterations N of Algorithm 1.
     pub bisection_iterations: u32,
     /// Which ZMP values of a plan must lie in the region: `"safe"` (P, Q and −Q) or `"paper"`
     /// (P and Q, the paper's test).
     pub rule: FeasibilityRule,
-    /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force) or
-    /// `"same_leg"` (the command of the swinging leg's last step).
+    /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force),
+    /// `"same_leg"` (the command of the swinging leg's last step) or `"before_change"`.
     pub previous: PreviousCommand,
 }
 
@@ -189,11 +210,30 @@ impl Config {
     }
 
     /// Parses and validates TOML text; `path` only names it in errors.
+    ///
+    /// A file whose first key is `base = "default"` is a preset: it holds only the keys it
+    /// changes, laid over the shipped default (each must be one of the default's keys). Any other
+    /// file must hold every key.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Config, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse = |message: String| ConfigError::Parse {
             path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        if let Some(base) = table.remove("base") {
+            if base.as_str() != Some("default") {
+                return Err(parse(format!(
+                    "`base` must be \"default\" (the shipped configuration), not {base}"
+                )));
+            }
+            let mut merged: toml::Table = toml::from_str(DEFAULT_TOML)
+                .map_err(|e| parse(format!("the shipped default: {e}")))?;
+            overlay(&mut merged, table, "").map_err(parse)?;
+            table = merged;
+        }
+        let config: Config = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
         config
             .validate()
             .map_err(|(key, reason)| ConfigError::Invalid {

@@ -281,6 +281,7 @@ impl Controller {
                 region: setup.region,
                 t_min_s: config.feasibility.t_min,
                 t_max_s: config.feasibility.t_max,
+                t_max_of: config.feasibility.t_max_of,
                 bisection_iterations: config.feasibility.bisection_iterations,
                 rule: config.feasibility.rule,
                 previous: config.feasibility.previous,

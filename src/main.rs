@@ -137,8 +137,9 @@ struct StressArgs {
     /// Drives run at once (threads); default: the number of cores.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     jobs: Option<u32>,
-    /// Run each drive that fell again with a recording, and save DIR/drive-SEED.rrd and the
-    /// scenario that replays it, DIR/drive-SEED.toml.
+    /// Run each drive that fell or missed a per-drive target (CP error max, tipping) again with
+    /// a recording, and save DIR/drive-SEED.rrd and the scenario that replays it,
+    /// DIR/drive-SEED.toml.
     #[arg(long, value_name = "DIR")]
     save_failures: Option<PathBuf>,
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
@@ -291,10 +292,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 for line in lines {
                     println!("{line}");
                 }
-                println!(
-                    "{} steps, standing again at {:.3} s",
-                    report.steps, report.duration
-                );
+                if report.finished {
+                    println!(
+                        "{} steps, standing again at {:.3} s",
+                        report.steps, report.duration
+                    );
+                } else {
+                    println!(
+                        "{} steps; still walking at max_duration = {:.3} s",
+                        report.steps, report.duration
+                    );
+                }
             }
         }
         Commands::Run(args) => run_command(&config, args)?,

@@ -235,8 +235,7 @@ impl Scenario {
             invalid(line, e.message().to_owned())
         })?;
         let units_line = line_of(text, raw.units.span().start);
-        let (units, to_si): (Units, fn([f64; 10]) -> Command) = match raw.units.get_ref().as_str()
-        {
+        let (units, to_si): (Units, fn([f64; 10]) -> Command) = match raw.units.get_ref().as_str() {
             "paper" => (Units::Paper, Command::from_paper_units),
             "si" => (Units::Si, Command::from_array),
             other => {
@@ -338,7 +337,9 @@ impl Scenario {
             for entry in entries {
                 let line = line_of(text, entry.span().start);
                 let e = entry.into_inner();
-                let trigger = e.trigger().map_err(|r| invalid(line, format!("{what} {r}")))?;
+                let trigger = e
+                    .trigger()
+                    .map_err(|r| invalid(line, format!("{what} {r}")))?;
                 if e.c.is_some() || e.impulse.is_some() {
                     return Err(invalid(
                         line,
@@ -616,8 +617,8 @@ mod tests {
         let text = err.to_string();
         assert!(text.starts_with("s.toml:10: F_l = 12 cm"), "{text}");
         assert!(text.contains("limits.max_forward"), "{text}");
-        let s = parse(&BASE.replace("0.4, 0.4, 0.4, 0.4, 2", "0.1, 0.4, 0.4, 0.4, 2"))
-            .expect("parses");
+        let s =
+            parse(&BASE.replace("0.4, 0.4, 0.4, 0.4, 2", "0.1, 0.4, 0.4, 0.4, 2")).expect("parses");
         let text = s.check_limits(&limits).expect_err("0.1 s").to_string();
         assert!(text.starts_with("s.toml:5: T_lss = 0.1 s"), "{text}");
         assert!(parse(BASE).expect("parses").check_limits(&limits).is_ok());

@@ -325,8 +325,9 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 }
 
 /// Every foot landed within 1 cm of where the plan put it, relative to the real support foot.
-/// No support-foot FSR at 0 in single support, and the ticks excused as an early touchdown (a
-/// landing within two periods of the planned one) few: at most one per step.
+/// No support-foot FSR at 0 in single support, and the ticks excused as an early touchdown (the
+/// swing foot loaded in its landing before the planned one, README "Decisions") few: at most one
+/// per step.
 fn assert_no_tipping(s: &capwalk::app::run::RunSummary) {
     assert_eq!(
         s.support_unloaded_ticks, 0,
@@ -850,4 +851,60 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     let report = capwalk::app::inspect::inspect(&rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The fall mechanisms of sudden driving (issue 11), as named scenarios: a full reversal in the
+/// middle of a single support, a change that stretches a slow step to t_max, full forward with
+/// short steps from standing, and the shortest single support with 6 cm steps. Each walks to its
+/// end with no fall, no support-foot tipping, the CP within 40 mm of the reference and every
+/// landing within 1 cm of its plan.
+#[test]
+fn the_fall_mechanisms_of_sudden_driving_walk() {
+    for name in [
+        "reversal-mid-step.toml",
+        "stretch-to-t-max.toml",
+        "full-forward-from-standing.toml",
+        "fast-long-steps.toml",
+    ] {
+        let s = run(
+            &scenario_file(name),
+            capwalk::controller::Stabilizer::Cp,
+            None,
+        );
+        assert!(s.fall.is_none() && s.finished, "{name}: fell: {:?}", s.fall);
+        assert_no_tipping(&s);
+        assert!(
+            s.cp_error_max_m < 0.04,
+            "{name}: CP error max {} m at {} s",
+            s.cp_error_max_m,
+            s.cp_error_max_t_s
+        );
+        assert_landings_within_1_cm(&s);
+    }
+}
+
+/// Seeded random gamepad-like drives (`capwalk stress`'s generator: mid-step changes, reversals,
+/// period changes, stick release, stand and walk again, pushes) do not make the robot fall, and
+/// meet the stress targets drive by drive (CP error max, no tipping). A few 20 s drives; `capwalk
+/// stress --drives 200` is the full measure (README "Stress").
+#[test]
+fn seeded_random_drives_do_not_make_it_fall() {
+    use capwalk::app::stress::{StressOptions, stress};
+    let config = Config::default_config().unwrap();
+    let options = StressOptions {
+        drives: 4,
+        seed: 9000,
+        params: capwalk::input::random_drive::DriveParams {
+            duration_s: 20.0,
+            ..Default::default()
+        },
+        jobs: 2,
+        setup: Setup::from_config(&config),
+        sim: SimParams::default(),
+        save_failures: None,
+    };
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let report = stress(&config, &options, &stop, |_, _, _| {}).unwrap();
+    assert_eq!(report.completed, 4);
+    assert!(report.missed.is_empty(), "{}", report.to_text());
 }

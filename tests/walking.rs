@@ -99,6 +99,7 @@ fn limits(region: ZmpRegion) -> Limits {
         region,
         t_min_s: c.feasibility.t_min,
         t_max_s: c.feasibility.t_max,
+        t_max_of: c.feasibility.t_max_of,
         bisection_iterations: c.feasibility.bisection_iterations,
         rule: c.feasibility.rule,
         previous: c.feasibility.previous,
@@ -511,6 +512,73 @@ fn scenario_2_third_footstep_is_modified_and_the_rest_applied_as_given() {
         assert!(m.2, "step {} not applied as commanded: λ = {}", m.0, m.1);
         assert_eq!(m.3, m.4);
     }
+}
+
+/// The paper preset (assets/config/paper.toml, docs/paper-preset.md) is a partial file laid over
+/// the default, and gives the paper's own figures: scenario 2's third footstep F 2.9 cm and
+/// S_r 9.9 cm (the paper's "S −9.9"), and scenario 1's change at 2.2 s, shortening the step
+/// (paper: 0.2 → 0.09 s; here 0.11 s, the shortest Q = 2.5 cm allows).
+#[test]
+fn the_paper_preset_reproduces_the_papers_figures() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/config/paper.toml");
+    let paper = Config::from_file(&path).unwrap();
+    let default = config();
+    assert_eq!(
+        paper.control, default.control,
+        "untouched sections are the default's"
+    );
+    assert_ne!(paper.feasibility, default.feasibility);
+    let (report, _) = plan(&paper, &scenario("paper-2.toml"), ReferenceMode::Paper).unwrap();
+    let third = manipulations(&report.events)
+        .into_iter()
+        .find_map(|e| match e {
+            PlanEvent::Manipulation {
+                step: 3, applied, ..
+            } => Some(*applied),
+            _ => None,
+        })
+        .unwrap();
+    assert!((third.F_r - 0.029).abs() < 0.0005, "F {}", third.F_r);
+    assert!((third.S_r - 0.099).abs() < 0.0005, "S {}", third.S_r);
+    let (report, _) = plan(&paper, &scenario("paper-1.toml"), ReferenceMode::Paper).unwrap();
+    let (t, before, after) = manipulations(&report.events)
+        .into_iter()
+        .find_map(|e| match e {
+            PlanEvent::Manipulation {
+                t,
+                reason: "command_change",
+                remaining_before,
+                T,
+                ..
+            } => Some((*t, *remaining_before, *T)),
+            _ => None,
+        })
+        .unwrap();
+    assert!((t - 2.2).abs() < 0.003, "the change at {t} s");
+    assert!(
+        (before - 0.2).abs() < 0.006 && after < 0.12,
+        "{before} → {after} s"
+    );
+}
+
+/// A partial configuration without `base = "default"`, or with a key the default lacks, is an
+/// error that names what is wrong.
+#[test]
+fn a_preset_must_name_its_base_and_only_known_keys() {
+    let p = Path::new("preset.toml");
+    let missing = Config::from_toml_str("[gait]\nstart_duration = 0.4\n", p).unwrap_err();
+    assert!(missing.to_string().contains("missing field"), "{missing}");
+    let unknown = Config::from_toml_str("base = \"default\"\n[gait]\nstart_durations = 0.4\n", p)
+        .unwrap_err();
+    assert!(
+        unknown.to_string().contains("gait.start_durations"),
+        "{unknown}"
+    );
+    let base = Config::from_toml_str("base = \"paper\"\n", p).unwrap_err();
+    assert!(base.to_string().contains("`base`"), "{base}");
+    let bad =
+        Config::from_toml_str("base = \"default\"\n[gait]\nstart_duration = -1\n", p).unwrap_err();
+    assert!(bad.to_string().contains("start_duration"), "{bad}");
 }
 
 // ---------------------------------------------------------------------------------------------

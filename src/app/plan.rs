@@ -17,8 +17,6 @@ use crate::walking::reference_cp::ReferenceMode;
 pub enum PlanError {
     #[error(transparent)]
     Controller(#[from] ControllerError),
-    #[error("scenario {name:?} did not end within max_duration = {max_duration} s")]
-    DidNotEnd { name: String, max_duration: f64 },
 }
 
 /// A placement with the field names of SPEC §3.2, SI.
@@ -99,8 +97,11 @@ pub struct PlanReport {
     pub region: ZmpRegion,
     /// Steps landed.
     pub steps: u32,
-    /// Time until standing again, s.
+    /// Time until standing again (or until `max_duration`), s.
     pub duration: f64,
+    /// Whether the scenario ended standing within its `max_duration` (a random drive's scenario
+    /// may end walking: its plan is shown up to `max_duration`).
+    pub finished: bool,
     pub events: Vec<PlanEvent>,
 }
 
@@ -187,12 +188,6 @@ pub fn plan(
         }
         end = out.t_s;
     });
-    if finished.is_none() {
-        return Err(PlanError::DidNotEnd {
-            name: scenario.name.clone(),
-            max_duration: scenario.max_duration,
-        });
-    }
     let lipm = controller.lipm();
     Ok((
         PlanReport {
@@ -205,6 +200,7 @@ pub fn plan(
             region: scenario.region,
             steps,
             duration: end,
+            finished: finished.is_some(),
             events,
         },
         lines,

@@ -97,6 +97,15 @@ impl OutcomeCounts {
     }
 }
 
+/// A support foot tipping: consecutive single-support ticks with one of its FSRs at 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TippingEpisode {
+    /// The first tick, s.
+    pub t_s: f64,
+    pub step: u32,
+    pub ticks: u32,
+}
+
 /// What a run did (the test criteria of the simulator issue).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunSummary {
@@ -113,6 +122,8 @@ pub struct RunSummary {
     /// ‖ξ_ref − ξ_c‖ over the walk, m.
     pub cp_error_rms_m: f64,
     pub cp_error_max_m: f64,
+    /// When it was largest, s.
+    pub cp_error_max_t_s: f64,
     /// Share of single-support ticks with the measured ZMP inside the allowable region (the
     /// scenario's: the reduced one in scenario 2).
     pub zmp_in_region_share: f64,
@@ -127,6 +138,8 @@ pub struct RunSummary {
     /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
     /// tipping), but for the touchdown ticks.
     pub support_unloaded_ticks: u32,
+    /// Those ticks as episodes (runs of consecutive ticks), the first 32.
+    pub tipping: Vec<TippingEpisode>,
     /// Single-support ticks (by the plan) within two periods of the planned landing on which the
     /// swing foot, after lifting off, had touched down again and borne load (the estimator's
     /// contact): the real single support had ended, and a support FSR at 0 there is not counted.

@@ -8,6 +8,7 @@ use nalgebra::Vector2;
 
 use super::run::{
     FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, OutcomeCounts, RunError, RunSummary,
+    TippingEpisode,
 };
 use crate::Side;
 use crate::backend::{Backend, GroundTruth, Severity};
@@ -34,10 +35,18 @@ pub enum End {
     Quit,
 }
 
+/// A swing foot that bears load in its descent below this planned sole height is landing, m.
+const TOUCHDOWN_HEIGHT_M: f64 = 0.01;
+
+/// At most this many tipping episodes are kept (the count goes on).
+const MAX_TIPPING_EPISODES: usize = 32;
+
 #[derive(Default)]
 struct Stats {
     cp_sq: f64,
     cp_max: f64,
+    /// When the CP error was largest, s.
+    cp_max_t: f64,
     cp_n: u32,
     ss: u32,
     ss_in_region: u32,
@@ -46,6 +55,12 @@ struct Stats {
     other_region: bool,
     ss_nominal_in_region: u32,
     unloaded: u32,
+    /// Tipping episodes: runs of consecutive single-support ticks with a support FSR at 0.
+    tipping: Vec<TippingEpisode>,
+    /// Episodes seen (`tipping` keeps the first few).
+    tipping_episodes: usize,
+    /// Whether the last single-support tick was a tipping one.
+    tipping_now: bool,
     touchdown: u32,
     /// The step whose swing foot has been seen off the ground (FSR load below contact).
     lifted_step: Option<u32>,
@@ -335,7 +350,10 @@ impl Session {
         if out.phase != PhaseKind::Standing {
             let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(measured.cp);
             stats.cp_sq += e.norm_squared();
-            stats.cp_max = stats.cp_max.max(e.norm());
+            if e.norm() > stats.cp_max {
+                stats.cp_max = e.norm();
+                stats.cp_max_t = out.t_s;
+            }
             stats.cp_n += 1;
             // The estimate is anchored on the planned feet, the truth stands on the real ones:
             // `truth_in_plan` compares the COM relative to the loaded feet in each.
@@ -345,6 +363,7 @@ impl Session {
                 stats.com_n += 1;
             }
         }
+        let mut tipping = false;
         if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
             stats.ss += 1;
             let region = ConvexPolygon::hull(&out.region);
@@ -360,21 +379,48 @@ impl Session {
             if measured.zmp.is_some_and(|z| robot_region.contains(z)) {
                 stats.ss_in_robot_region += 1;
             }
-            // A support FSR at 0 is a tipping foot, unless the swing foot, after it had lifted
-            // off, has touched down again and taken load within the last two periods of the
-            // plan's single support (a landing a tick or two early): then it is the load moving
-            // over. A swing foot that touches down earlier is a stumble, and counts.
+            // A support FSR at 0 is a tipping foot, unless the swing foot is still on the ground
+            // at lift-off (below), or, after it had lifted off, has touched down again and taken
+            // load in its landing: within the last two
+            // periods of the plan's single support, or in the second half of the swing with its
+            // planned sole height under TOUCHDOWN_HEIGHT_M (a landing a few ticks early, the
+            // robot a little lower or tilted towards it): then it is the load moving over. A
+            // swing foot that touches down anywhere else is a stumble, and counts.
             let swing_loaded = self.estimate.loaded[swing.index()];
             if !swing_loaded {
                 stats.lifted_step = Some(out.step);
             }
-            let landing = out.phase_remaining_s <= 2.0 * dt + 1e-9;
-            if swing_loaded && landing && stats.lifted_step == Some(out.step) {
+            let descending = out.phase_elapsed_s > out.phase_remaining_s;
+            let landing = out.phase_remaining_s <= 2.0 * dt + 1e-9
+                || (descending && out.feet[swing.index()].1 <= TOUCHDOWN_HEIGHT_M);
+            let lifted = stats.lifted_step == Some(out.step);
+            // The mirror image at lift-off: within the first two periods the swing foot has not
+            // yet left the ground and still bears load (the double support's weight transfer is
+            // finishing).
+            let lifting_off = !lifted && out.phase_elapsed_s <= 2.0 * dt + 1e-9;
+            if swing_loaded && ((landing && lifted) || lifting_off) {
                 stats.touchdown += 1;
             } else if frame.fsr[support.index()].contains(&0) {
                 stats.unloaded += 1;
+                if !stats.tipping_now {
+                    stats.tipping_episodes += 1;
+                    if stats.tipping.len() < MAX_TIPPING_EPISODES {
+                        stats.tipping.push(TippingEpisode {
+                            t_s: out.t_s,
+                            step: out.step,
+                            ticks: 0,
+                        });
+                    }
+                }
+                if stats.tipping.len() == stats.tipping_episodes
+                    && let Some(last) = stats.tipping.last_mut()
+                {
+                    last.ticks += 1;
+                }
+                tipping = true;
             }
         }
+        self.stats.tipping_now = tipping;
         for e in out.events.iter() {
             if let WalkEvent::Landing {
                 step, foot, pose, ..
@@ -489,11 +535,13 @@ impl Session {
             finished,
             cp_error_rms_m: rms(s.cp_sq, s.cp_n),
             cp_error_max_m: s.cp_max,
+            cp_error_max_t_s: s.cp_max_t,
             zmp_in_region_share: share(s.ss_in_region),
             zmp_in_robot_region_share: share(s.ss_in_robot_region),
             region_is_the_robots: !s.other_region,
             nominal_zmp_in_region_share: share(s.ss_nominal_in_region),
             support_unloaded_ticks: s.unloaded,
+            tipping: s.tipping.clone(),
             touchdown_ticks: s.touchdown,
             single_support_ticks: s.ss,
             landings: self.landings.clone(),

@@ -34,8 +34,8 @@ pub struct StressOptions {
     /// Reference, stabilizer, region, first swing.
     pub setup: Setup,
     pub sim: SimParams,
-    /// Run every drive that fell (or failed) again with a recording, and save it and its scenario
-    /// file here.
+    /// Run every drive that fell, failed or missed a per-drive target ([`DriveReport::missed`])
+    /// again with a recording, and save it and its scenario file here.
     pub save_failures: Option<PathBuf>,
 }
 
@@ -65,10 +65,14 @@ pub struct DriveReport {
     pub steps: u32,
     pub cp_error_rms_m: f64,
     pub cp_error_max_m: f64,
+    /// When it was largest, s.
+    pub cp_error_max_t_s: f64,
     /// Share of single-support ticks with the measured ZMP in the allowable region.
     pub zmp_in_region_share: f64,
     /// Support-foot FSR at 0 in single support, but for touchdowns.
     pub support_unloaded_ticks: u32,
+    /// When the support foot first tipped, s.
+    pub first_tipping_s: Option<f64>,
     /// Worst landing error, m.
     pub landing_error_max_m: f64,
     pub outcomes: OutcomeCounts,
@@ -87,8 +91,10 @@ impl DriveReport {
             steps: s.steps,
             cp_error_rms_m: s.cp_error_rms_m,
             cp_error_max_m: s.cp_error_max_m,
+            cp_error_max_t_s: s.cp_error_max_t_s,
             zmp_in_region_share: s.zmp_in_region_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
+            first_tipping_s: s.tipping.first().map(|e| e.t_s),
             landing_error_max_m: s.landings.iter().map(|l| l.error_m).fold(0.0, f64::max),
             outcomes: s.outcomes,
             ik_clamps: s.ik_clamps,
@@ -103,7 +109,50 @@ impl DriveReport {
     pub fn failed(&self) -> bool {
         self.end != DriveEnd::Finished
     }
+
+    /// The per-drive targets ([`TARGETS`]) this drive missed, for people; empty if it met them.
+    #[must_use]
+    pub fn missed(&self) -> Vec<String> {
+        let mut missed = Vec::new();
+        match &self.end {
+            DriveEnd::Finished => {}
+            DriveEnd::Fell { t_s, .. } => missed.push(format!("fell at {t_s:.2} s")),
+            DriveEnd::Error(e) => missed.push(format!("failed: {e}")),
+        }
+        if self.cp_error_max_m > TARGETS.cp_error_max_m {
+            missed.push(format!(
+                "CP error max {:.1} mm at {:.2} s",
+                1e3 * self.cp_error_max_m,
+                self.cp_error_max_t_s
+            ));
+        }
+        if self.support_unloaded_ticks > 0 {
+            missed.push(format!(
+                "support foot tipping in {} ticks, first at {:.2} s",
+                self.support_unloaded_ticks,
+                self.first_tipping_s.unwrap_or(0.0)
+            ));
+        }
+        missed
+    }
 }
+
+/// What a stress run must show (issue 11): no fall, CP error RMS median and each drive's CP
+/// error max, the median share of single support with the measured ZMP in the region, and no
+/// support-foot tipping outside touchdowns.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Targets {
+    pub cp_error_rms_median_m: f64,
+    pub cp_error_max_m: f64,
+    pub zmp_in_region_median: f64,
+}
+
+/// The targets of `capwalk stress` (README "Stress").
+pub const TARGETS: Targets = Targets {
+    cp_error_rms_median_m: 0.010,
+    cp_error_max_m: 0.040,
+    zmp_in_region_median: 0.95,
+};
 
 /// Median, 90th percentile and largest of one figure over the drives, and which drive had the
 /// largest (smallest, for shares).
@@ -175,6 +224,10 @@ pub struct StressReport {
     pub zmp_clips: u32,
     /// Simulated seconds per wall-clock second, all drives together.
     pub real_time_factor: f64,
+    /// Whether the run met [`TARGETS`]: every one of them.
+    pub targets_met: bool,
+    /// Drives that missed a per-drive target (fell, CP max, tipping), by seed.
+    pub missed: Vec<(u64, Vec<String>)>,
     /// Every drive, by seed.
     pub per_drive: Vec<DriveReport>,
     /// Where the failing drives were saved (`--save-failures`).
@@ -224,8 +277,10 @@ fn run_drive(
             steps: 0,
             cp_error_rms_m: 0.0,
             cp_error_max_m: 0.0,
+            cp_error_max_t_s: 0.0,
             zmp_in_region_share: 0.0,
             support_unloaded_ticks: 0,
+            first_tipping_s: None,
             landing_error_max_m: 0.0,
             outcomes: OutcomeCounts::default(),
             ik_clamps: 0,
@@ -290,14 +345,20 @@ pub fn stress(
     per_drive.sort_by_key(|d| d.seed);
     let mut saved = Vec::new();
     if let Some(dir) = &options.save_failures {
-        for d in per_drive.iter().filter(|d| d.failed()) {
+        for d in per_drive.iter().filter(|d| !d.missed().is_empty()) {
             if stop.load(Ordering::SeqCst) {
                 break;
             }
             saved.extend(save_failure(config, options, dir, d.seed, stop)?);
         }
     }
-    Ok(report(options, per_drive, stop.load(Ordering::SeqCst), wall_s, saved))
+    Ok(report(
+        options,
+        per_drive,
+        stop.load(Ordering::SeqCst),
+        wall_s,
+        saved,
+    ))
 }
 
 /// Runs drive `seed` again with a recording; writes `drive-SEED.rrd` and `drive-SEED.toml` (the
@@ -344,6 +405,17 @@ fn report(
         outcomes.merge(&d.outcomes);
     }
     let simulated: f64 = ran.iter().map(|d| d.duration_s).sum();
+    let missed: Vec<(u64, Vec<String>)> = per_drive
+        .iter()
+        .map(|d| (d.seed, d.missed()))
+        .filter(|(_, m)| !m.is_empty())
+        .collect();
+    let cp_error_rms_m = Spread::of(&figure(|d| d.cp_error_rms_m));
+    let zmp_in_region_share = Spread::of_share(&figure(|d| d.zmp_in_region_share));
+    let targets_met = missed.is_empty()
+        && !per_drive.is_empty()
+        && cp_error_rms_m.median <= TARGETS.cp_error_rms_median_m
+        && zmp_in_region_share.median >= TARGETS.zmp_in_region_median;
     StressReport {
         drives: options.drives,
         completed: per_drive.len() as u32,
@@ -360,9 +432,9 @@ fn report(
             .iter()
             .filter(|d| matches!(d.end, DriveEnd::Error(_)))
             .count() as u32,
-        cp_error_rms_m: Spread::of(&figure(|d| d.cp_error_rms_m)),
+        cp_error_rms_m,
         cp_error_max_m: Spread::of(&figure(|d| d.cp_error_max_m)),
-        zmp_in_region_share: Spread::of_share(&figure(|d| d.zmp_in_region_share)),
+        zmp_in_region_share,
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
         tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
         landing_error_max_m: Spread::of(&figure(|d| d.landing_error_max_m)),
@@ -372,6 +444,8 @@ fn report(
         ik_clamp_drives: ran.iter().filter(|d| d.ik_clamps > 0).count() as u32,
         zmp_clips: ran.iter().map(|d| d.zmp_clips).sum(),
         real_time_factor: simulated / wall_s.max(1e-9),
+        targets_met,
+        missed,
         per_drive,
         saved,
     }
@@ -464,6 +538,19 @@ impl StressReport {
             "  IK clamps: {} in {} drives; desired ZMP clipped {} times",
             self.ik_clamps, self.ik_clamp_drives, self.zmp_clips
         );
+        let t = &TARGETS;
+        let _ = writeln!(
+            s,
+            "  targets (no fall, CP RMS median ≤ {:.0} mm, each drive's CP max ≤ {:.0} mm,\n    \
+             ZMP in the region median ≥ {:.0} %, no tipping): {}",
+            1e3 * t.cp_error_rms_median_m,
+            1e3 * t.cp_error_max_m,
+            100.0 * t.zmp_in_region_median,
+            if self.targets_met { "met" } else { "missed" }
+        );
+        for (seed, missed) in &self.missed {
+            let _ = writeln!(s, "    seed {seed}: {}", missed.join(", "));
+        }
         for d in self.per_drive.iter().filter(|d| d.failed()) {
             match &d.end {
                 DriveEnd::Fell {
@@ -485,7 +572,7 @@ impl StressReport {
         for p in &self.saved {
             let _ = writeln!(s, "  saved {p}");
         }
-        if self.per_drive.iter().any(DriveReport::failed) && self.saved.is_empty() {
+        if !self.missed.is_empty() && self.saved.is_empty() {
             let _ = writeln!(
                 s,
                 "  (run one alone: capwalk stress --drives 1 --seed SEED --save-failures DIR)"

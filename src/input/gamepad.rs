@@ -193,6 +193,10 @@ pub struct GamepadMapping {
     previous: PadState,
     /// The drive in force.
     pub state: TeleopState,
+    /// A button pressed (or a stick held) past a limit since the last [`GamepadMapping::take_notice`].
+    notice: Option<String>,
+    /// The limit the drive is held at now, if any.
+    held: Option<String>,
 }
 
 impl GamepadMapping {
@@ -204,7 +208,14 @@ impl GamepadMapping {
             config: *config,
             previous: PadState::default(),
             state: TeleopState::new(config),
+            notice: None,
+            held: None,
         }
+    }
+
+    /// What was held back at a limit since the last call (for the status line).
+    pub fn take_notice(&mut self) -> Option<String> {
+        self.notice.take()
     }
 
     /// Where the sticks ask the drive to be (before the rate limit): forward, side, turn.
@@ -251,6 +262,12 @@ impl GamepadMapping {
                 d.single_support_s += t.period_increment;
             }
         }
+        // Said once per limit reached (a stick held there would say it every period).
+        let held = d.limit_notice(t, &self.config.limits);
+        if held.is_some() && held != self.held {
+            self.notice.clone_from(&held);
+        }
+        self.held = held;
         *d = d.clamped(t, &self.config.limits);
         self.previous = *s;
         actions
@@ -405,7 +422,7 @@ impl Input for GamepadInput {
         Intent {
             request: self.mapping.request(),
             actions,
-            notice,
+            notice: notice.or_else(|| self.mapping.take_notice()),
         }
     }
 

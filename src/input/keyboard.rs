@@ -128,6 +128,8 @@ pub struct KeyboardInput<S: KeySource> {
     keys: S,
     config: Config,
     state: TeleopState,
+    /// A key pressed past a limit since the last poll: what was held back.
+    notice: Option<String>,
 }
 
 impl<S: KeySource> KeyboardInput<S> {
@@ -137,6 +139,7 @@ impl<S: KeySource> KeyboardInput<S> {
             keys,
             config: *config,
             state: TeleopState::new(config),
+            notice: None,
         }
     }
 
@@ -173,7 +176,10 @@ impl<S: KeySource> KeyboardInput<S> {
             KeyCode::Char('p') => return Some(Action::Push(c.push_impulse)),
             _ => {}
         }
-        // Keep the drive where the command will be: pressing past a limit does nothing.
+        // Keep the drive where the command will be: pressing past a limit does nothing but say so.
+        if let Some(notice) = t.limit_notice(c, &self.config.limits) {
+            self.notice = Some(notice);
+        }
         *t = t.clamped(c, &self.config.limits);
         None
     }
@@ -199,7 +205,7 @@ impl<S: KeySource> Input for KeyboardInput<S> {
                 command: self.state.teleop.command(&self.config),
             },
             actions,
-            notice: None,
+            notice: self.notice.take(),
         }
     }
 

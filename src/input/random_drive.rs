@@ -255,9 +255,8 @@ impl RandomDrive {
             self.teleop.side_m = 0.0;
             self.teleop.turn_rad = 0.0;
         } else if r < 0.9 {
-            self.teleop.single_support_s = self
-                .rng
-                .uniform(l.min_single_support, l.max_single_support);
+            self.teleop.single_support_s =
+                self.rng.uniform(l.min_single_support, l.max_single_support);
         } else {
             self.walk = !self.walk;
             return Entry::Walk(self.walk);
@@ -292,12 +291,16 @@ impl RandomDrive {
         for (t, e) in &self.log {
             let _ = match e {
                 Entry::Command(c) => {
-                    writeln!(s, "\n[[command]]\ntime = {t}\nc = {}", array(c))
+                    writeln!(s, "\n[[command]]\ntime = {t:.3}\nc = {}", array(c))
                 }
-                Entry::Walk(true) => writeln!(s, "\n[[walk]]\ntime = {t}"),
-                Entry::Walk(false) => writeln!(s, "\n[[stand]]\ntime = {t}"),
+                Entry::Walk(true) => writeln!(s, "\n[[walk]]\ntime = {t:.3}"),
+                Entry::Walk(false) => writeln!(s, "\n[[stand]]\ntime = {t:.3}"),
                 Entry::Push(p) => {
-                    writeln!(s, "\n[[push]]\ntime = {t}\nimpulse = [{}, {}]", p[0], p[1])
+                    writeln!(
+                        s,
+                        "\n[[push]]\ntime = {t:.3}\nimpulse = [{}, {}]",
+                        p[0], p[1]
+                    )
                 }
             };
         }

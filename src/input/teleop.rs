@@ -116,6 +116,26 @@ impl Teleop {
         }
     }
 
+    /// What [`Teleop::clamped`] held back, for the status line: `None` if `self` was within the
+    /// limits, else e.g. "forward step held at its limit, 6.0 cm" (cm and degrees, the user's
+    /// units).
+    #[must_use]
+    pub fn limit_notice(&self, teleop: &TeleopConfig, limits: &CommandLimits) -> Option<String> {
+        let c = self.clamped(teleop, limits);
+        let held = |what: &str, value: String| Some(format!("{what} held at its limit, {value}"));
+        if c.forward_m != self.forward_m {
+            held("forward step", format!("{:.1} cm", 100.0 * c.forward_m))
+        } else if c.side_m != self.side_m {
+            held("side step", format!("{:.1} cm", 100.0 * c.side_m))
+        } else if c.turn_rad != self.turn_rad {
+            held("turn", format!("{:.0}°", c.turn_rad.to_degrees()))
+        } else if c.single_support_s != self.single_support_s {
+            held("single support", format!("{:.2} s", c.single_support_s))
+        } else {
+            None
+        }
+    }
+
     /// The command c (SPEC §3.2) of this drive:
     /// - F_l = F_r = F, θ_l = θ_r = θ (every step moves and turns the same);
     /// - a side step s > 0 (left) widens the left leg's step, S_l = w + s, S_r = w; s < 0 widens

@@ -247,3 +247,44 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
     let from_script = script.poll(&ctx);
     assert_eq!(from_script.request, last.request);
 }
+
+/// Driving past a limit holds the drive there and says so on the status line (once per press on
+/// the keyboard, once per limit reached on the pad), never silently.
+#[test]
+fn driving_past_a_limit_is_held_with_a_notice() {
+    let c = config();
+    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let ctx = PollContext {
+        dt_s: DT,
+        last: controller.output(),
+    };
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 6]), &c);
+    assert_eq!(keys.poll(&ctx).notice, None, "6 cm is within the limit");
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 7]), &c);
+    let intent = keys.poll(&ctx);
+    assert_eq!(
+        intent.notice.as_deref(),
+        Some("forward step held at its limit, 6.0 cm")
+    );
+    assert!((intent.request.command.placement.forward[0] - 0.06).abs() < 1e-12);
+    assert_eq!(keys.poll(&ctx).notice, None, "said once");
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Char('['); 6]), &c);
+    assert_eq!(
+        keys.poll(&ctx).notice.as_deref(),
+        Some("single support held at its limit, 0.15 s"),
+        "0.4 s − 6 × 0.05 s is below the 0.15 s minimum"
+    );
+    let mut m = GamepadMapping::new(&c);
+    let down = PadState::default().with_button(c.gamepad.period_down, 1.0);
+    for _ in 0..5 {
+        m.update(&down, DT);
+        assert_eq!(m.take_notice(), None);
+        m.update(&PadState::default(), DT);
+    }
+    m.update(&down, DT);
+    assert!(
+        m.take_notice()
+            .is_some_and(|n| n.starts_with("single support held"))
+    );
+    assert!((m.state.teleop.single_support_s - c.limits.min_single_support).abs() < 1e-12);
+}

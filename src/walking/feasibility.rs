@@ -135,15 +135,47 @@ pub enum PreviousCommand {
     BeforeChange,
 }
 
+/// A plan may exceed t_max by this much (rounding of the closed forms: a command whose single
+/// support is t_max itself must stay feasible), s.
+const T_MAX_TOLERANCE_S: f64 = 1e-6;
+
+/// What `feasibility.t_max` bounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeBound {
+    /// The whole single support: time spent plus time remaining after the manipulation. A
+    /// mid-step change cannot make a step last longer than t_max: the longer the robot stands on
+    /// one foot, the more a CP error grows (e^{t/Tc}) against a ZMP that can only reach the
+    /// sole's edge; under random driving, stretched steps of 1.2–1.5 s were where the support
+    /// foot tipped (docs/stress.md).
+    #[default]
+    Step,
+    /// The time remaining after the manipulation (the paper's T bound).
+    Remaining,
+}
+
+impl Limits {
+    /// The longest remaining time a manipulation at `elapsed_s` into the step may produce, s.
+    #[must_use]
+    pub fn t_max_remaining(&self, elapsed_s: f64) -> f64 {
+        match self.t_max_of {
+            TimeBound::Step => self.t_max_s - elapsed_s + T_MAX_TOLERANCE_S,
+            TimeBound::Remaining => self.t_max_s + T_MAX_TOLERANCE_S,
+        }
+    }
+}
+
 /// What a feasibility check needs besides the command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
     pub region: ZmpRegion,
     /// Which ZMP values of a plan must lie in `region`.
     pub rule: FeasibilityRule,
-    /// Bounds on the remaining single-support time a manipulation may produce, s.
+    /// Bounds on the single-support time a manipulation may produce, s: `t_min_s` on the time
+    /// remaining, `t_max_s` on what `t_max_of` says.
     pub t_min_s: f64,
     pub t_max_s: f64,
+    pub t_max_of: TimeBound,
     /// Bisection iterations N of Algorithm 1.
     pub bisection_iterations: u32,
     /// Which command Algorithm 1 blends from.
@@ -194,7 +226,7 @@ pub fn feasible_plan(
 ) -> Option<ZmpPlan> {
     plan_for(lipm, situation, command).filter(|plan| {
         plan.duration_s >= limits.t_min_s
-            && plan.duration_s <= limits.t_max_s
+            && plan.duration_s <= limits.t_max_remaining(situation.elapsed_s)
             && limits
                 .region
                 .contains_plan(situation.support(), plan, limits.rule)

@@ -70,7 +70,13 @@ pub enum ReferenceZmp {
 /// The p_m of [`ReferenceZmp::Landing`]: the constant ZMP that takes ξ0 to `xi_end` in `t_s`
 /// (eq. 8 solved for p_m), m. For `t_s` → 0 (no time left) it is `zmp_now`.
 #[must_use]
-pub fn landing_zmp(tc: f64, xi0: [f64; 2], xi_end: [f64; 2], t_s: f64, zmp_now: [f64; 2]) -> [f64; 2] {
+pub fn landing_zmp(
+    tc: f64,
+    xi0: [f64; 2],
+    xi_end: [f64; 2],
+    t_s: f64,
+    zmp_now: [f64; 2],
+) -> [f64; 2] {
     let e = (t_s / tc).exp();
     if e - 1.0 < 1e-9 {
         return zmp_now;

@@ -29,8 +29,8 @@ use super::lipm::{AxisState, Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, solve_step_function};
 use super::polygon::ConvexPolygon;
 use super::reference_cp::{
-    CubicReference, ExponentialReference, ReferenceAnchor, ReferenceMode, ReferenceZmp, landing_zmp,
-    modifiable_zmp,
+    CubicReference, ExponentialReference, ReferenceAnchor, ReferenceMode, ReferenceZmp,
+    landing_zmp, modifiable_zmp,
 };
 use super::swing::{SwingFoot, SwingShape};
 use crate::Side;

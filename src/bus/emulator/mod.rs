@@ -44,12 +44,12 @@ use self::device::Device;
 pub fn starts_tick(code: u8) -> bool {
     code == super::protocol::instruction::SYNC_WRITE
 }
-use crate::rng::XorShift64;
 use super::decoder::DecodeError;
 use super::protocol::{BROADCAST_ID, ErrorBits, Frame, Instruction, StatusPacket};
 use super::table::{Cm730Block, FsrBlock, cm730, fsr, mx28, slot};
 use crate::Side;
 use crate::model::{JointId, Joints};
+use crate::rng::XorShift64;
 use crate::sensors::SensorFrame;
 
 /// How present positions move.

@@ -7,12 +7,12 @@ use std::time::{Duration, Instant};
 use proptest::prelude::*;
 use serialport::{SerialPort, TTYPort};
 
-use crate::rng::XorShift64;
 use super::*;
 use crate::bus::cycle::{ServoCommand, dxl_power, goal_sync_write, sensor_bulk_read};
 use crate::bus::decoder::Decoder;
 use crate::bus::protocol::{SyncWrite, instruction};
 use crate::bus::table::Cm730Block;
+use crate::rng::XorShift64;
 
 fn status(reply: &Reply) -> StatusPacket {
     let mut d = Decoder::new();
