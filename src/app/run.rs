@@ -144,6 +144,10 @@ pub struct RunSummary {
     /// swing foot, after lifting off, had touched down again and borne load (the estimator's
     /// contact): the real single support had ended, and a support FSR at 0 there is not counted.
     pub touchdown_ticks: u32,
+    /// Single-support ticks in the first two periods on which the swing foot had not yet left
+    /// the ground (still the double support's weight transfer): a support FSR at 0 there is not
+    /// counted either.
+    pub lift_off_ticks: u32,
     pub single_support_ticks: u32,
     pub landings: Vec<LandingError>,
     /// ‖estimated − true COM‖ (horizontal) over the walk, each relative to the more loaded foot

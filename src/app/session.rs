@@ -62,6 +62,7 @@ struct Stats {
     /// Whether the last single-support tick was a tipping one.
     tipping_now: bool,
     touchdown: u32,
+    lift_off: u32,
     /// The step whose swing foot has been seen off the ground (FSR load below contact).
     lifted_step: Option<u32>,
     com_sq: f64,
@@ -398,7 +399,9 @@ impl Session {
             // yet left the ground and still bears load (the double support's weight transfer is
             // finishing).
             let lifting_off = !lifted && out.phase_elapsed_s <= 2.0 * dt + 1e-9;
-            if swing_loaded && ((landing && lifted) || lifting_off) {
+            if swing_loaded && lifting_off {
+                stats.lift_off += 1;
+            } else if swing_loaded && landing && lifted {
                 stats.touchdown += 1;
             } else if frame.fsr[support.index()].contains(&0) {
                 stats.unloaded += 1;
@@ -543,6 +546,7 @@ impl Session {
             support_unloaded_ticks: s.unloaded,
             tipping: s.tipping.clone(),
             touchdown_ticks: s.touchdown,
+            lift_off_ticks: s.lift_off,
             single_support_ticks: s.ss,
             landings: self.landings.clone(),
             com_estimate_error_rms_m: rms(s.com_sq, s.com_n),

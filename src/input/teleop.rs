@@ -123,13 +123,16 @@ impl Teleop {
     pub fn limit_notice(&self, teleop: &TeleopConfig, limits: &CommandLimits) -> Option<String> {
         let c = self.clamped(teleop, limits);
         let held = |what: &str, value: String| Some(format!("{what} held at its limit, {value}"));
-        if c.forward_m != self.forward_m {
+        // Increments that add up to a limit land on it within rounding: that is not past it.
+        // (A non-finite drive is reset by `clamped`: that counts as held back.)
+        let past = |a: f64, b: f64| (a - b).abs() > 1e-9 || !b.is_finite();
+        if past(c.forward_m, self.forward_m) {
             held("forward step", format!("{:.1} cm", 100.0 * c.forward_m))
-        } else if c.side_m != self.side_m {
+        } else if past(c.side_m, self.side_m) {
             held("side step", format!("{:.1} cm", 100.0 * c.side_m))
-        } else if c.turn_rad != self.turn_rad {
+        } else if past(c.turn_rad, self.turn_rad) {
             held("turn", format!("{:.0}°", c.turn_rad.to_degrees()))
-        } else if c.single_support_s != self.single_support_s {
+        } else if past(c.single_support_s, self.single_support_s) {
             held("single support", format!("{:.2} s", c.single_support_s))
         } else {
             None
