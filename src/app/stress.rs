@@ -548,8 +548,9 @@ impl StressReport {
             100.0 * t.zmp_in_region_median,
             if self.targets_met { "met" } else { "missed" }
         );
+        // One missed target per line, to stay within 80 columns.
         for (seed, missed) in &self.missed {
-            let _ = writeln!(s, "    seed {seed}: {}", missed.join(", "));
+            let _ = writeln!(s, "    seed {seed}: {}", missed.join(",\n      "));
         }
         for d in self.per_drive.iter().filter(|d| d.failed()) {
             match &d.end {
@@ -579,5 +580,94 @@ impl StressReport {
             );
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn drive(seed: u64, cp_max_m: f64, tipping: u32) -> DriveReport {
+        DriveReport {
+            seed,
+            end: DriveEnd::Finished,
+            duration_s: 30.0,
+            steps: 30,
+            cp_error_rms_m: 0.008,
+            cp_error_max_m: cp_max_m,
+            cp_error_max_t_s: 12.345,
+            zmp_in_region_share: 0.97,
+            support_unloaded_ticks: tipping,
+            first_tipping_s: (tipping > 0).then_some(3.21),
+            landing_error_max_m: 0.006,
+            outcomes: OutcomeCounts::default(),
+            ik_clamps: 0,
+            zmp_clips: 0,
+            torso_tilt_max_rad: 0.1,
+            command_changes: 20,
+        }
+    }
+
+    fn options() -> StressOptions {
+        let config = Config::default_config().unwrap();
+        StressOptions {
+            drives: 3,
+            seed: 1,
+            params: DriveParams::default(),
+            jobs: 1,
+            setup: Setup::from_config(&config),
+            sim: SimParams::default(),
+            save_failures: None,
+        }
+    }
+
+    /// The targets are met only when every drive meets its own and the medians theirs; each
+    /// drive that misses one is named with what it missed and when, within 80 columns.
+    #[test]
+    fn the_report_names_each_missed_target_and_fits_80_columns() {
+        let good = report(
+            &options(),
+            vec![drive(1, 0.02, 0), drive(2, 0.03, 0)],
+            false,
+            1.0,
+            vec![],
+        );
+        assert!(good.targets_met && good.missed.is_empty());
+        let mut fell = drive(3, 0.09, 7);
+        fell.end = DriveEnd::Fell {
+            t_s: 4.5,
+            reason: "torso tilted".into(),
+            last_change: Some((4.0, "F -6.0 cm".into())),
+        };
+        let bad = report(
+            &options(),
+            vec![drive(1, 0.02, 0), drive(2, 0.045, 0), fell],
+            false,
+            1.0,
+            vec![],
+        );
+        assert!(!bad.targets_met);
+        assert_eq!(bad.falls, 1);
+        assert_eq!(bad.missed.len(), 2);
+        assert_eq!(bad.missed[0].0, 2);
+        assert_eq!(
+            bad.missed[0].1,
+            vec!["CP error max 45.0 mm at 12.35 s".to_owned()]
+        );
+        assert_eq!(bad.missed[1].1.len(), 3, "{:?}", bad.missed[1]);
+        let text = bad.to_text();
+        assert!(text.contains("seed 3: fell at 4.50 s"), "{text}");
+        assert!(
+            text.contains("support foot tipping in 7 ticks, first at 3.21 s"),
+            "{text}"
+        );
+        for line in text.lines() {
+            assert!(
+                line.chars().count() <= 80,
+                "{} columns: {line}",
+                line.chars().count()
+            );
+        }
     }
 }
