@@ -14,7 +14,8 @@
 //!   the 0.55–1.0 s a mid-step change can re-plan; anchored on its own current value
 //!   ([`ReferenceAnchor::Reference`], this project's earlier choice) the reference has no jump at
 //!   t_m but carries the approximation's error of every earlier manipulation of the step into
-//!   the next, and driving with sudden changes made the robot fall (docs/stress.md).
+//!   the next, and with the paper's p_m driving with sudden changes made the robot fall
+//!   (docs/stress.md; with the landing p_m below both anchors measure the same).
 //! - p_m ([`ReferenceZmp::Landing`], the default): the one constant ZMP that takes ξ0 to the
 //!   nominal CP at the landing, p_m = (ξ_nom(T) − E·ξ0)/(1 − E), E = e^{T/Tc}: eq. 8's form with
 //!   p_m chosen so that the reference meets the plan where the swing foot lands. On the sagittal
@@ -50,7 +51,9 @@ pub enum ReferenceAnchor {
     /// error at t_m, and it never drifts from the plan by more than one manipulation's error.
     #[default]
     Nominal,
-    /// ξ0 = the reference's own value at t_m: continuous, but open-loop errors accumulate.
+    /// ξ0 = the reference's own value at t_m: continuous. With the paper's p_m the open-loop
+    /// errors of every manipulation accumulate; with [`ReferenceZmp::Landing`] the start error
+    /// decays to 0 by the landing, as (e^{t/Tc} − E)/(1 − E).
     Reference,
 }
 
