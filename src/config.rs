@@ -211,7 +211,7 @@ impl Config {
 
     /// Parses and validates TOML text; `path` only names it in errors.
     ///
-    /// A file whose first key is `base = "default"` is a preset: it holds only the keys it
+    /// A file with the top-level key `base = "default"` is a preset: it holds only the keys it
     /// changes, laid over the shipped default (each must be one of the default's keys). Any other
     /// file must hold every key.
     pub fn from_toml_str(text: &str, path: &Path) -> Result<Config, ConfigError> {
@@ -406,21 +406,33 @@ impl CommandLimits {
         }
     }
 
+    /// The names of the fields of [`Command::to_array`] (SPEC §3.2).
+    pub const FIELD_NAMES: [&'static str; 10] = [
+        "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
+    ];
+
+    /// The first field of `c` outside the limits (a non-finite one is): its index in
+    /// [`Command::to_array`] and its value, SI.
+    #[must_use]
+    pub fn first_outside(&self, c: &Command) -> Option<(usize, f64)> {
+        c.to_array().into_iter().enumerate().find(|&(i, v)| {
+            let (lo, hi) = self.bounds(i);
+            !(v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12)
+        })
+    }
+
     /// Whether a command respects the limits; the reason names the field.
     pub fn check(&self, c: &Command) -> Result<(), String> {
-        const NAMES: [&str; 10] = [
-            "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
-        ];
-        for (i, v) in c.to_array().into_iter().enumerate() {
-            let (lo, hi) = self.bounds(i);
-            if !(v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12) {
-                return Err(format!(
+        match self.first_outside(c) {
+            Some((i, v)) => {
+                let (lo, hi) = self.bounds(i);
+                Err(format!(
                     "{} = {v} is outside [{lo}, {hi}] (SI units)",
-                    NAMES[i]
-                ));
+                    Self::FIELD_NAMES[i]
+                ))
             }
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// The nearest command within the limits (a non-finite field becomes its minimum).

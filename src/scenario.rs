@@ -391,31 +391,25 @@ impl Scenario {
     }
 
     fn outside_limits(&self, limits: &CommandLimits, c: &Command) -> Result<(), String> {
-        const NAMES: [&str; 10] = [
-            "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
-        ];
-        for (i, v) in c.to_array().into_iter().enumerate() {
-            let (lo, hi) = limits.bounds(i);
-            if v >= lo - 1e-12 && v <= hi + 1e-12 {
-                continue;
-            }
-            let (scale, unit) = match (self.units, i) {
-                (_, 0..=3) => (1.0, "s"),
-                (Units::Paper, 4..=7) => (100.0, "cm"),
-                (Units::Si, 4..=7) => (1.0, "m"),
-                (Units::Paper, _) => (180.0 / std::f64::consts::PI, "°"),
-                (Units::Si, _) => (1.0, "rad"),
-            };
-            return Err(format!(
-                "{} = {} {unit} is outside the limits [{}, {}] {unit} (config `{}`)",
-                NAMES[i],
-                round6(v * scale),
-                round6(lo * scale),
-                round6(hi * scale),
-                CommandLimits::key_of(i)
-            ));
-        }
-        Ok(())
+        let Some((i, v)) = limits.first_outside(c) else {
+            return Ok(());
+        };
+        let (lo, hi) = limits.bounds(i);
+        let (scale, unit) = match (self.units, i) {
+            (_, 0..=3) => (1.0, "s"),
+            (Units::Paper, 4..=7) => (100.0, "cm"),
+            (Units::Si, 4..=7) => (1.0, "m"),
+            (Units::Paper, _) => (180.0 / std::f64::consts::PI, "°"),
+            (Units::Si, _) => (1.0, "rad"),
+        };
+        Err(format!(
+            "{} = {} {unit} is outside the limits [{}, {}] {unit} (config `{}`)",
+            CommandLimits::FIELD_NAMES[i],
+            round6(v * scale),
+            round6(lo * scale),
+            round6(hi * scale),
+            CommandLimits::key_of(i)
+        ))
     }
 }
 

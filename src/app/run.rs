@@ -138,11 +138,12 @@ pub struct RunSummary {
     /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
     /// tipping), but for the touchdown ticks.
     pub support_unloaded_ticks: u32,
-    /// Those ticks as episodes (runs of consecutive ticks), the first 32.
+    /// Those ticks as episodes (runs of consecutive ticks), the first 32 of them.
     pub tipping: Vec<TippingEpisode>,
-    /// Single-support ticks (by the plan) within two periods of the planned landing on which the
-    /// swing foot, after lifting off, had touched down again and borne load (the estimator's
-    /// contact): the real single support had ended, and a support FSR at 0 there is not counted.
+    /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
+    /// down again and borne load (the estimator's contact) in its landing: within two periods of
+    /// the planned landing, or descending with its planned sole height under 1 cm (README
+    /// "Decisions"). The real single support had ended; a support FSR at 0 there is not counted.
     pub touchdown_ticks: u32,
     /// Single-support ticks in the first two periods on which the swing foot had not yet left
     /// the ground (still the double support's weight transfer): a support FSR at 0 there is not

@@ -38,7 +38,7 @@ pub enum End {
 /// A swing foot that bears load in its descent below this planned sole height is landing, m.
 const TOUCHDOWN_HEIGHT_M: f64 = 0.01;
 
-/// At most this many tipping episodes are kept (the count goes on).
+/// At most this many tipping episodes are reported (the tick count covers them all).
 const MAX_TIPPING_EPISODES: usize = 32;
 
 #[derive(Default)]
@@ -57,8 +57,6 @@ struct Stats {
     unloaded: u32,
     /// Tipping episodes: runs of consecutive single-support ticks with a support FSR at 0.
     tipping: Vec<TippingEpisode>,
-    /// Episodes seen (`tipping` keeps the first few).
-    tipping_episodes: usize,
     /// Whether the last single-support tick was a tipping one.
     tipping_now: bool,
     touchdown: u32,
@@ -382,11 +380,11 @@ impl Session {
             }
             // A support FSR at 0 is a tipping foot, unless the swing foot is still on the ground
             // at lift-off (below), or, after it had lifted off, has touched down again and taken
-            // load in its landing: within the last two
-            // periods of the plan's single support, or in the second half of the swing with its
-            // planned sole height under TOUCHDOWN_HEIGHT_M (a landing a few ticks early, the
-            // robot a little lower or tilted towards it): then it is the load moving over. A
-            // swing foot that touches down anywhere else is a stumble, and counts.
+            // load in its landing: within the last two periods of the plan's single support, or
+            // in the second half of the swing with its planned sole height under
+            // TOUCHDOWN_HEIGHT_M (a landing a few ticks early, the robot a little lower or tilted
+            // towards it): then it is the load moving over. A swing foot that touches down
+            // anywhere else is a stumble, and counts.
             let swing_loaded = self.estimate.loaded[swing.index()];
             if !swing_loaded {
                 stats.lifted_step = Some(out.step);
@@ -406,18 +404,13 @@ impl Session {
             } else if frame.fsr[support.index()].contains(&0) {
                 stats.unloaded += 1;
                 if !stats.tipping_now {
-                    stats.tipping_episodes += 1;
-                    if stats.tipping.len() < MAX_TIPPING_EPISODES {
-                        stats.tipping.push(TippingEpisode {
-                            t_s: out.t_s,
-                            step: out.step,
-                            ticks: 0,
-                        });
-                    }
+                    stats.tipping.push(TippingEpisode {
+                        t_s: out.t_s,
+                        step: out.step,
+                        ticks: 0,
+                    });
                 }
-                if stats.tipping.len() == stats.tipping_episodes
-                    && let Some(last) = stats.tipping.last_mut()
-                {
+                if let Some(last) = stats.tipping.last_mut() {
                     last.ticks += 1;
                 }
                 tipping = true;
@@ -544,7 +537,12 @@ impl Session {
             region_is_the_robots: !s.other_region,
             nominal_zmp_in_region_share: share(s.ss_nominal_in_region),
             support_unloaded_ticks: s.unloaded,
-            tipping: s.tipping.clone(),
+            tipping: s
+                .tipping
+                .iter()
+                .take(MAX_TIPPING_EPISODES)
+                .copied()
+                .collect(),
             touchdown_ticks: s.touchdown,
             lift_off_ticks: s.lift_off,
             single_support_ticks: s.ss,

@@ -40,10 +40,11 @@ pub struct StressOptions {
 }
 
 /// How one drive ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DriveEnd {
     /// Ran its whole duration.
+    #[default]
     Finished,
     /// Fell.
     Fell {
@@ -57,7 +58,7 @@ pub enum DriveEnd {
 }
 
 /// One drive's figures.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct DriveReport {
     pub seed: u64,
     pub end: DriveEnd,
@@ -273,20 +274,7 @@ fn run_drive(
         Err(e) => DriveReport {
             seed,
             end: DriveEnd::Error(e.to_string()),
-            duration_s: 0.0,
-            steps: 0,
-            cp_error_rms_m: 0.0,
-            cp_error_max_m: 0.0,
-            cp_error_max_t_s: 0.0,
-            zmp_in_region_share: 0.0,
-            support_unloaded_ticks: 0,
-            first_tipping_s: None,
-            landing_error_max_m: 0.0,
-            outcomes: OutcomeCounts::default(),
-            ik_clamps: 0,
-            zmp_clips: 0,
-            torso_tilt_max_rad: 0.0,
-            command_changes: 0,
+            ..DriveReport::default()
         },
     };
     Some((report, drive))

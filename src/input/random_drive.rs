@@ -117,8 +117,6 @@ pub struct RandomDrive {
     pushes: Vec<(f64, [f64; 2])>,
     /// What the drive did, with the time of the tick it asked on.
     log: Vec<(f64, Entry)>,
-    /// The time of the last output seen, s.
-    t_s: f64,
 }
 
 impl RandomDrive {
@@ -152,16 +150,9 @@ impl RandomDrive {
             },
             pushes,
             log: Vec::new(),
-            t_s: 0.0,
         };
         drive.next = drive.draw_pending(0.0);
         drive
-    }
-
-    /// The seed.
-    #[must_use]
-    pub fn seed(&self) -> u64 {
-        self.seed
     }
 
     /// The command the drive asks for now (SPEC §3.2, SI).
@@ -362,7 +353,6 @@ impl Input for RandomDrive {
     }
 
     fn observe(&mut self, out: &TickOutput) -> bool {
-        self.t_s = out.t_s;
         out.t_s + 1e-9 >= self.params.duration_s
     }
 
