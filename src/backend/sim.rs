@@ -254,6 +254,8 @@ pub struct Simulator {
     sole_from_ankle_z: f64,
     /// A push to apply at the next physics step, N·s.
     pending_push: [f64; 2],
+    /// Servo torques averaged over the last control period, N·m.
+    servo_torque: Joints<f64>,
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
@@ -433,6 +435,7 @@ impl Simulator {
             t_s: 0.0,
             sole_from_ankle_z,
             pending_push: [0.0; 2],
+            servo_torque: Joints::default(),
         };
         for id in JointId::ALL {
             sim.set_motor(id, 0.0);
@@ -499,6 +502,38 @@ impl Simulator {
         }
     }
 
+    /// Present joint velocity, rad/s.
+    fn joint_velocity(&self, id: JointId) -> f64 {
+        match self.joints[id] {
+            ServoJoint::Multibody(h) => self
+                .world
+                .multibody_joints
+                .get(h)
+                .and_then(|(mb, link)| mb.link(link).map(|l| mb.joint_velocity(l)))
+                .map_or(0.0, |v| v.get(0).copied().map_or(0.0, f64::from)),
+            // The child's angular velocity relative to the parent, about the joint's x axis.
+            ServoJoint::Impulse(h) => self.world.impulse_joints.get(h).map_or(0.0, |j| {
+                let b1 = &self.world.bodies[j.body1()];
+                let b2 = &self.world.bodies[j.body2()];
+                let axis = b1.position().rotation * j.data.local_frame1.rotation * Vector::X;
+                f64::from((b2.angvel() - b1.angvel()).dot(axis))
+            }),
+        }
+    }
+
+    /// Every joint's velocity now, rad/s.
+    #[must_use]
+    pub fn joint_velocities(&self) -> Joints<f64> {
+        Joints::from_fn(|id| self.joint_velocity(id))
+    }
+
+    /// The torque each servo applied to its joint, averaged over the last control period, N·m
+    /// (positive along the joint axis): what the MX-28's Present Load reports.
+    #[must_use]
+    pub fn servo_torques(&self) -> Joints<f64> {
+        self.servo_torque
+    }
+
     /// Simulated time, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {
@@ -525,6 +560,7 @@ impl Simulator {
         self.fsr_impulse = [[0.0; 4]; 2];
         self.unsensed_impulse = 0.0;
         let v_before = self.torso_linvel();
+        let mut torque_sum = Joints::<f64>::default();
         for _ in 0..steps {
             for id in JointId::ALL {
                 let servo = self.servo_of(id);
@@ -552,6 +588,12 @@ impl Simulator {
                 self.world.bodies[self.torso].add_force(f, true);
             }
             self.world.step();
+            for id in JointId::ALL {
+                let s = self.servo_of(id);
+                let pd = s.stiffness * (self.goals[id] - self.joint_angle(id))
+                    - s.damping * self.joint_velocity(id);
+                torque_sum[id] += pd.clamp(-s.max_torque, s.max_torque);
+            }
             if pushing {
                 self.world.bodies[self.torso].reset_forces(true);
             }
@@ -559,6 +601,7 @@ impl Simulator {
             self.accumulate_fsr();
         }
         let v_after = self.torso_linvel();
+        self.servo_torque = torque_sum.map(|t| t / steps as f64);
         self.check_sane()?;
         let accel = (v_after - v_before) / self.period_s;
         let rot = self.torso_pose().rotation;
