@@ -51,6 +51,38 @@ fn overlay(base: &mut toml::Table, preset: toml::Table, prefix: &str) -> Result<
     Ok(())
 }
 
+/// Which robot the configuration is for (`model.robot`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum RobotName {
+    #[default]
+    #[serde(rename = "darwin-op")]
+    DarwinOp,
+}
+
+/// The controller's robot model and its calibration (`[model]`; `capwalk calibrate` writes it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// The robot (only `"darwin-op"` is known).
+    pub robot: RobotName,
+    /// Added to the model's torso centre of mass, torso frame (x forward, y left, z up), m.
+    pub torso_com_offset: [f64; 3],
+}
+
+/// The largest torso COM offset a configuration may state per axis, m: the published models
+/// differ by 30 mm along x and 41 mm along z (darwin-op.md §2.10); more is not a calibration.
+pub const MAX_TORSO_COM_OFFSET_M: f64 = 0.06;
+
+impl ModelConfig {
+    /// The controller's robot model: the shipped one with this calibration.
+    ///
+    /// # Errors
+    /// Only if the shipped description is broken.
+    pub fn robot_model(&self) -> Result<crate::model::RobotModel, crate::model::ModelError> {
+        Ok(crate::model::RobotModel::darwin_op()?.with_torso_com_offset(self.torso_com_offset))
+    }
+}
+
 /// The control loop.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -190,7 +222,11 @@ pub struct Config {
     pub teleop: crate::input::TeleopConfig,
     /// Gamepad bindings.
     pub gamepad: crate::input::gamepad::GamepadConfig,
-    /// The real robot's bus: ramp, gains, timeouts, retries, fault thresholds.
+    /// The robot model and its calibration.
+    pub model: ModelConfig,
+    /// The servos' gains and supply: written to the robot's MX-28s, run by the simulated ones.
+    pub servo: crate::backend::mx28::ServoConfig,
+    /// The real robot's bus: ramp, timeouts, retries, fault thresholds.
     pub robot: crate::backend::robot::RobotConfig,
 }
 
@@ -375,6 +411,20 @@ impl Config {
         }
         self.teleop.validate()?;
         self.gamepad.validate()?;
+        let offset = self.model.torso_com_offset;
+        if !offset
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_TORSO_COM_OFFSET_M)
+        {
+            return Err((
+                "model.torso_com_offset",
+                format!(
+                    "must be within ±{MAX_TORSO_COM_OFFSET_M} m per axis (a calibration, not \
+                     another robot), is {offset:?}"
+                ),
+            ));
+        }
+        self.servo.validate()?;
         self.robot.validate()?;
         Ok(())
     }

@@ -231,9 +231,10 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// A controller for the shipped DARwIn-OP model.
+    /// A controller for the shipped DARwIn-OP model with the configuration's calibration
+    /// (`[model]`).
     pub fn new(config: &Config, setup: &Setup) -> Result<Self, ControllerError> {
-        Self::with_model(RobotModel::darwin_op()?, config, setup)
+        Self::with_model(config.model.robot_model()?, config, setup)
     }
 
     /// A controller for `model`. Derives the COM height of the walking posture from the model and,

@@ -117,6 +117,16 @@ struct RunArgs {
     /// tracking) or `fast` (5 ms, 3 iterations, about 1.8× faster, worse on long steps).
     #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
+    /// The simulated robot: `realistic` (MX-28 servos running the `[servo]` gains, imperfect
+    /// sensors, the bus's goal delay) or `ideal` (stiff ideal servos, exact sensors, no delay:
+    /// the older simulator, for comparison).
+    #[arg(long, value_enum, default_value = "realistic")]
+    sim_model: SimModelKind,
+    /// Displace the simulated torso's centre of mass from the model's by X,Y,Z cm (torso frame:
+    /// x forward, y left, z up), e.g. `2,0,0`: a robot the model does not know exactly
+    /// (`capwalk calibrate` measures it).
+    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
+    torso_com_offset: Option<[f64; 3]>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -151,9 +161,59 @@ struct StressArgs {
     /// Physics of the simulator (see `run --help`).
     #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
+    /// The simulated robot (see `run --help`).
+    #[arg(long, value_enum, default_value = "realistic")]
+    sim_model: SimModelKind,
+    /// Displace the simulated torso's COM by X,Y,Z cm (see `run --help`).
+    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
+    torso_com_offset: Option<[f64; 3]>,
     /// Print the report as one JSON object (every drive's figures included).
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::Args)]
+struct CalibrateArgs {
+    /// The robot: `sim` (rapier3d) or `robot` (the real one on `--port`).
+    #[arg(long, value_enum, default_value = "sim")]
+    backend: BackendKind,
+    /// The CM-730's serial port for `--backend robot` (`capwalk emulate --sim` prints one).
+    #[arg(long, default_value = "/dev/ttyUSB0")]
+    port: String,
+    /// The configuration to write: the one in use (`--config`, or a preset over the shipped
+    /// default) with the measured `[model] torso_com_offset`.
+    #[arg(long, default_value = "calibration.toml")]
+    output: PathBuf,
+    /// Replace `--output` if it exists.
+    #[arg(long)]
+    force: bool,
+    /// How long the robot is measured standing still, s (after 1 s of settling).
+    #[arg(long, default_value_t = 2.0, value_parser = positive_seconds)]
+    duration: f64,
+    /// The simulated robot (see `run --help`).
+    #[arg(long, value_enum, default_value = "realistic")]
+    sim_model: SimModelKind,
+    /// Displace the simulated torso's COM by X,Y,Z cm (see `run --help`).
+    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
+    torso_com_offset: Option<[f64; 3]>,
+    /// Print the result as one JSON object (SI units).
+    #[arg(long)]
+    json: bool,
+}
+
+/// `X,Y,Z` in cm → m (clap value parser).
+fn cm_triple(s: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [x, y, z] = parts[..] else {
+        return Err(format!("expected X,Y,Z in cm, e.g. 2,0,0; got {s:?}"));
+    };
+    let cm = |v: &str| {
+        v.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{v:?} is not a number of cm"))
+    };
+    Ok([cm(x)? / 100.0, cm(y)? / 100.0, cm(z)? / 100.0])
 }
 
 /// A positive, finite number of seconds (clap value parser).
@@ -167,11 +227,16 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
 }
 
 impl PhysicsKind {
-    fn params(self) -> capwalk::backend::sim::SimParams {
-        match self {
+    /// The physics preset with the robot `model`.
+    fn params(self, model: SimModelKind) -> capwalk::backend::sim::SimParams {
+        let params = match self {
             PhysicsKind::Standard => capwalk::backend::sim::SimParams::default(),
             PhysicsKind::Accurate => capwalk::backend::sim::SimParams::accurate(),
             PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
+        };
+        match model {
+            SimModelKind::Realistic => params,
+            SimModelKind::Ideal => params.ideal(),
         }
     }
 }
@@ -183,6 +248,12 @@ impl From<StabilizerKind> for capwalk::controller::Stabilizer {
             StabilizerKind::None => capwalk::controller::Stabilizer::None,
         }
     }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SimModelKind {
+    Realistic,
+    Ideal,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -241,6 +312,10 @@ enum Commands {
     /// Run many randomized, gamepad-like drives on the simulator (headless, in parallel) and
     /// print a robustness report; exits non-zero if a drive fell.
     Stress(StressArgs),
+    /// Stand the robot still, measure where its centre of mass is against the model (FSR centre
+    /// of pressure), and write the model's torso COM offset into a configuration for `run
+    /// --config`.
+    Calibrate(CalibrateArgs),
     /// Time the controller tick (steady walking, and Algorithm 1 at full N).
     Bench {
         /// Print one JSON object.
@@ -308,6 +383,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Commands::Run(args) => run_command(&config, args)?,
         Commands::Emulate { sim, faults, seed } => emulate_command(&config, sim, &faults, seed)?,
         Commands::Stress(args) => stress_command(&config, &args)?,
+        Commands::Calibrate(args) => calibrate_command(&config, cli.config.as_deref(), &args)?,
         Commands::Inspect { file, json } => {
             let report = capwalk::app::inspect::inspect(&file)?;
             if json {
@@ -427,7 +503,10 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             args.port
         );
     }
-    let defaults = args.physics.params();
+    let mut defaults = args.physics.params(args.sim_model);
+    if let Some(offset) = args.torso_com_offset {
+        defaults.mismatch.torso_com_offset_m = offset;
+    }
     let sim = capwalk::backend::sim::SimParams {
         friction: args.friction.unwrap_or(defaults.friction),
         mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
@@ -655,7 +734,13 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
         params,
         jobs,
         setup,
-        sim: args.physics.params(),
+        sim: {
+            let mut sim = args.physics.params(args.sim_model);
+            if let Some(offset) = args.torso_com_offset {
+                sim.mismatch.torso_com_offset_m = offset;
+            }
+            sim
+        },
         save_failures: args.save_failures.clone(),
     };
     let stop = capwalk::app::live::interrupt_flag()?;
@@ -742,4 +827,56 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn calibrate_command(
+    config: &Config,
+    config_path: Option<&std::path::Path>,
+    args: &CalibrateArgs,
+) -> anyhow::Result<()> {
+    use capwalk::app::backends::{BackendChoice, RobotPort};
+    let backend = match args.backend {
+        BackendKind::Sim => {
+            let mut sim = PhysicsKind::Standard.params(args.sim_model);
+            if let Some(offset) = args.torso_com_offset {
+                sim.mismatch.torso_com_offset_m = offset;
+            }
+            BackendChoice::Sim(sim)
+        }
+        BackendKind::Robot => BackendChoice::Robot(RobotPort {
+            path: args.port.clone(),
+            pace: true,
+        }),
+    };
+    let c = capwalk::app::calibrate::calibrate(config, &backend, args.duration)?;
+    let mm = |v: f64| v * 1e3;
+    let note = format!(
+        "# Written by `capwalk calibrate` ({} backend): standing still for {:.1} s, the FSRs' centre \
+         of pressure was\n# ({:.1}, {:.1}) mm from the model's COM ({:.1} N on the feet of {:.1} N), so \
+         the torso COM offset is\n# ({:.1}, {:.1}, {:.1}) mm (it was ({:.1}, {:.1}, {:.1}) mm). Use it with \
+         `capwalk run --config <this file>`.\n",
+        match args.backend {
+            BackendKind::Sim => "sim",
+            BackendKind::Robot => "robot",
+        },
+        args.duration,
+        mm(c.com_error_m[0]),
+        mm(c.com_error_m[1]),
+        c.load_n,
+        c.weight_n,
+        mm(c.offset_m[0]),
+        mm(c.offset_m[1]),
+        mm(c.offset_m[2]),
+        mm(c.previous_offset_m[0]),
+        mm(c.previous_offset_m[1]),
+        mm(c.previous_offset_m[2]),
+    );
+    capwalk::app::calibrate::write(&c, config_path, &args.output, args.force, &note)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&c)?);
+    } else {
+        print!("{}", note.replace("# ", "").replace("\n#", "\n"));
+        println!("wrote {}", args.output.display());
+    }
+    Ok(())
 }

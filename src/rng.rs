@@ -43,6 +43,18 @@ impl XorShift64 {
         lo + (hi - lo) * self.next_f64()
     }
 
+    /// Normally distributed with mean 0 and standard deviation `sigma` (Box–Muller; 0 for
+    /// `sigma` ≤ 0 without drawing).
+    pub fn gaussian(&mut self, sigma: f64) -> f64 {
+        if sigma.is_nan() || sigma <= 0.0 {
+            return 0.0;
+        }
+        // 1 − u is in (0, 1]: the logarithm is finite.
+        let u = 1.0 - self.next_f64();
+        let v = self.next_f64();
+        sigma * (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
     /// `true` with probability `p` (never for `p ≤ 0`, always for `p ≥ 1`).
     pub fn chance(&mut self, p: f64) -> bool {
         p > 0.0 && self.next_f64() < p

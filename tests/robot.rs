@@ -125,7 +125,15 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", true);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     assert!(JointId::ALL.iter().all(|&j| robot.present()[j]));
     let s = scenario();
     let rrd = temp("walk.rrd");
@@ -212,7 +220,15 @@ fn goals_never_leave_the_joint_limits() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     for wild in [10.0, -10.0] {
         robot.step(&Joints::splat(wild)).unwrap();
         let goals = emu.with_emulator(|e| e.goal_ticks());
@@ -241,7 +257,14 @@ fn missing_devices_are_named() {
         let emu = emulator(faults, false);
         let port = open_port(emu.path().unwrap()).unwrap();
         (
-            Robot::connect(port, &config.robot, &model, config.control.dt, false),
+            Robot::connect(
+                port,
+                &config.robot,
+                config.servo,
+                &model,
+                config.control.dt,
+                false,
+            ),
             emu,
         )
     };
@@ -427,7 +450,15 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     robot.step(&Joints::splat(0.2)).unwrap();
     drop(robot);
     std::thread::sleep(std::time::Duration::from_millis(20));
@@ -439,7 +470,15 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     }
     // The emulator serves a named pty: the port can be opened again (it was released).
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     robot.torque_off().unwrap();
     robot.step(&Joints::splat(-0.2)).unwrap();
     for j in JointId::ALL {
@@ -482,7 +521,15 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("overload@13:3.3", true);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     let s = scenario();
     let mut session = Session::new(
         &config,

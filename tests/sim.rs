@@ -3,7 +3,8 @@
 #![allow(clippy::unwrap_used)]
 
 use capwalk::Side;
-use capwalk::backend::sim::{SimParams, Simulator};
+use capwalk::backend::mx28::ServoConfig;
+use capwalk::backend::sim::{ModelMismatch, SimParams, Simulator};
 use capwalk::config::Config;
 use capwalk::controller::{Controller, Setup};
 use capwalk::model::{JointId, Joints, RobotModel};
@@ -15,7 +16,13 @@ fn standing() -> (Controller, Simulator) {
     let config = Config::default_config().unwrap();
     let controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
     let model = RobotModel::darwin_op().unwrap();
-    let mut sim = Simulator::new(&model, SimParams::default(), config.control.dt).unwrap();
+    let mut sim = Simulator::new(
+        &model,
+        SimParams::default(),
+        ServoConfig::default(),
+        config.control.dt,
+    )
+    .unwrap();
     sim.ramp_to(&controller.output().joints, 1.5, 1.0).unwrap();
     (controller, sim)
 }
@@ -91,7 +98,13 @@ fn the_robot_stands_on_its_fsrs() {
 fn simulator_and_model_agree_on_the_kinematics() {
     let config = Config::default_config().unwrap();
     let model = RobotModel::darwin_op().unwrap();
-    let mut sim = Simulator::new(&model, SimParams::default(), config.control.dt).unwrap();
+    let mut sim = Simulator::new(
+        &model,
+        SimParams::default(),
+        ServoConfig::default(),
+        config.control.dt,
+    )
+    .unwrap();
     assert!(
         capwalk::backend::Backend::encoders_measured(&sim),
         "the simulator's encoders measure the joints (the swing ankle levelling uses them)"
@@ -204,13 +217,15 @@ fn bad_parameters_are_named() {
         physics_dt: 0.003,
         ..SimParams::default()
     };
-    let err = Simulator::new(&model, params, 0.005).err().unwrap();
+    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
+        .err()
+        .unwrap();
     assert!(err.to_string().contains("physics_dt"), "{err}");
     let params = SimParams {
         mass_scale: 1.2,
         ..SimParams::default()
     };
-    let mut heavy = Simulator::new(&model, params, 0.005).unwrap();
+    let mut heavy = Simulator::new(&model, params, ServoConfig::default(), 0.005).unwrap();
     heavy.step_period(&Joints::default()).unwrap(); // rapier computes masses on the first step
     assert!(
         (heavy.mass() - 1.2 * model.total_mass()).abs() < 1e-3,
@@ -219,11 +234,13 @@ fn bad_parameters_are_named() {
     );
     let mut frozen = SimParams::default();
     frozen.legs.max_speed = 0.0;
-    let err = Simulator::new(&model, frozen, 0.005).err().unwrap();
+    let err = Simulator::new(&model, frozen, ServoConfig::default(), 0.005)
+        .err()
+        .unwrap();
     assert!(err.to_string().contains("legs"), "{err}");
     // A control period that is not whole physics steps is refused.
     for bad in [0.0, 0.0043, f64::NAN] {
-        let err = Simulator::new(&model, SimParams::default(), bad)
+        let err = Simulator::new(&model, SimParams::default(), ServoConfig::default(), bad)
             .err()
             .unwrap();
         assert!(
@@ -235,8 +252,73 @@ fn bad_parameters_are_named() {
         friction: -1.0,
         ..SimParams::default()
     };
-    let err = Simulator::new(&model, params, 0.005).err().unwrap();
+    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
+        .err()
+        .unwrap();
     assert!(err.to_string().contains("friction"), "{err}");
+    let mut params = SimParams::default();
+    params.mx28.backlash_rad = f64::NAN;
+    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("backlash_rad"), "{err}");
+    let params = SimParams {
+        mismatch: ModelMismatch {
+            torso_com_offset_m: [0.5, 0.0, 0.0],
+            ..ModelMismatch::default()
+        },
+        ..SimParams::default()
+    };
+    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("torso_com_offset"), "{err}");
+    let servo = ServoConfig {
+        battery_voltage: 0.0,
+        ..ServoConfig::default()
+    };
+    let err = Simulator::new(&model, SimParams::default(), servo, 0.005)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("battery_voltage"), "{err}");
+}
+
+/// `capwalk calibrate` on the simulator finds a displaced torso COM: the offsets it finds with
+/// the torso COM moved by 2 cm forward, and by 2 cm back and 1 cm left, differ from the one it
+/// finds on the undisplaced robot (which absorbs the sensors' own static errors) by those moves
+/// to within 3 mm; on exact sensors the undisplaced robot needs under 2 mm.
+#[test]
+fn calibration_finds_a_displaced_torso_com() {
+    use capwalk::app::backends::BackendChoice;
+    use capwalk::app::calibrate::calibrate;
+    let config = Config::default_config().unwrap();
+    let cal = |offset: [f64; 3], params: SimParams| {
+        let sim = SimParams {
+            mismatch: ModelMismatch {
+                torso_com_offset_m: offset,
+                ..ModelMismatch::default()
+            },
+            ..params
+        };
+        calibrate(&config, &BackendChoice::Sim(sim), 1.0).unwrap()
+    };
+    let exact = cal([0.0; 3], SimParams::default().ideal());
+    assert!(
+        exact.offset_m[0].hypot(exact.offset_m[1]) < 0.002,
+        "{exact:?}"
+    );
+    let base = cal([0.0; 3], SimParams::default());
+    for moved in [[0.02, 0.0, 0.0], [-0.02, 0.01, 0.0]] {
+        let c = cal(moved, SimParams::default());
+        for i in 0..2 {
+            let found = c.offset_m[i] - base.offset_m[i];
+            assert!(
+                (found - moved[i]).abs() < 0.003,
+                "{moved:?}: {c:?} vs {base:?}"
+            );
+        }
+        assert_eq!(c.offset_m[2], 0.0);
+    }
 }
 
 /// Runs a scenario on the simulator, saving the recording to `save`.
@@ -417,7 +499,13 @@ fn a_commanded_zmp_shift_moves_the_measured_zmp_the_same_way() {
             config.posture.stance_width,
             &upper,
         );
-        let mut sim = Simulator::new(&model, SimParams::default(), config.control.dt).unwrap();
+        let mut sim = Simulator::new(
+            &model,
+            SimParams::default(),
+            ServoConfig::default(),
+            config.control.dt,
+        )
+        .unwrap();
         sim.ramp_to(&posture.solution.joints, 1.5, 1.0).unwrap();
         let tc = (posture.com_height_m / GRAVITY).sqrt();
         let mut estimator = Estimator::new(&model, tc, EstimatorParams::default()).unwrap();

@@ -752,6 +752,62 @@ fn bad_config_values_name_their_key() {
 }
 
 #[test]
+fn a_calibration_for_another_robot_or_with_absurd_offsets_is_refused_by_path_and_key() {
+    let other = "base = \"default\"\n[model]\nrobot = \"op3\"\n";
+    let err = Config::from_toml_str(other, Path::new("cal.toml")).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("cal.toml") && text.contains("robot"),
+        "{text}"
+    );
+    let absurd = "base = \"default\"\n[model]\ntorso_com_offset = [0.3, 0.0, 0.0]\n";
+    let err = Config::from_toml_str(absurd, Path::new("cal.toml")).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ConfigError::Invalid {
+                key: "model.torso_com_offset",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("cal.toml"), "{err}");
+    let nan = "base = \"default\"\n[model]\ntorso_com_offset = [nan, 0.0, 0.0]\n";
+    assert!(Config::from_toml_str(nan, Path::new("cal.toml")).is_err());
+    // A sound one moves the controller's model COM by the torso's share of the offset.
+    let good = "base = \"default\"\n[model]\ntorso_com_offset = [0.02, 0.0, 0.0]\n";
+    let c = Config::from_toml_str(good, Path::new("cal.toml")).unwrap();
+    let shifted = c.model.robot_model().unwrap();
+    let plain = config().model.robot_model().unwrap();
+    let torso = |m: &capwalk::model::RobotModel| m.links()[0].com.x;
+    assert!((torso(&shifted) - torso(&plain) - 0.02).abs() < 1e-12);
+}
+
+#[test]
+fn bad_servo_values_name_their_key() {
+    let text = capwalk::config::DEFAULT_TOML.replace(
+        "legs = { p = 254, i = 0, d = 0 }",
+        "legs = { p = 300, i = 0, d = 0 }",
+    );
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(err.to_string().contains("legs"), "{err}");
+    let text =
+        capwalk::config::DEFAULT_TOML.replace("battery_voltage = 11.1", "battery_voltage = 40");
+    let err = Config::from_toml_str(&text, Path::new("x.toml")).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            ConfigError::Invalid {
+                key: "servo.battery_voltage",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
 fn malformed_scenarios_fail_with_file_line_and_reason() {
     let good = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenarios/paper-1.toml"),

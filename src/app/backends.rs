@@ -34,13 +34,23 @@ pub fn open(
     config: &Config,
 ) -> Result<Box<dyn Backend>, RunError> {
     match choice {
-        BackendChoice::Sim(params) => {
-            Ok(Box::new(Simulator::new(model, *params, config.control.dt)?))
-        }
+        BackendChoice::Sim(params) => Ok(Box::new(Simulator::new(
+            model,
+            *params,
+            config.servo,
+            config.control.dt,
+        )?)),
         BackendChoice::Robot(port) => {
             let serial = open_port(&port.path).map_err(crate::backend::BackendError::from)?;
-            let robot = Robot::connect(serial, &config.robot, model, config.control.dt, port.pace)
-                .map_err(crate::backend::BackendError::from)?;
+            let robot = Robot::connect(
+                serial,
+                &config.robot,
+                config.servo,
+                model,
+                config.control.dt,
+                port.pace,
+            )
+            .map_err(crate::backend::BackendError::from)?;
             Ok(Box::new(robot))
         }
     }

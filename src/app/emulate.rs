@@ -6,6 +6,7 @@
 //! emulator's clock: one control period per SYNC_WRITE received, so a fault comes at the same
 //! moment of a run however fast the host goes.
 
+use crate::backend::mx28::ServoConfig;
 use crate::backend::sim::{SimError, SimParams, Simulator};
 use crate::bus::emulator::{
     Emulator, EmulatorOptions, EmulatorThread, Faults, Plant, ServeOptions, ServoModel,
@@ -51,10 +52,14 @@ impl SimPlant {
     ///
     /// # Errors
     /// The model or the simulator parameters are not usable.
-    pub fn new(params: SimParams, control_dt: f64) -> Result<SimPlant, EmulateError> {
+    pub fn new(
+        params: SimParams,
+        servo: ServoConfig,
+        control_dt: f64,
+    ) -> Result<SimPlant, EmulateError> {
         let model = RobotModel::darwin_op()?;
         Ok(SimPlant {
-            sim: Simulator::new(&model, params, control_dt)?,
+            sim: Simulator::new(&model, params, servo, control_dt)?,
         })
     }
 }
@@ -95,7 +100,11 @@ pub fn start(config: &Config, options: &EmulateOptions) -> Result<EmulatorThread
     let pty = open_named_pty()?;
     let emulator = Emulator::new(emulator_options(config, options));
     let plant: Option<Box<dyn Plant>> = match options.sim {
-        Some(params) => Some(Box::new(SimPlant::new(params, config.control.dt)?)),
+        Some(params) => Some(Box::new(SimPlant::new(
+            params,
+            config.servo,
+            config.control.dt,
+        )?)),
         None => None,
     };
     let serve = ServeOptions {
@@ -155,6 +164,7 @@ pub fn roundtrip_bench(config: &Config, ticks: usize) -> Result<RoundTrip, Round
     let mut robot = crate::backend::robot::Robot::connect(
         host,
         &robot_config,
+        config.servo,
         &model,
         config.control.dt,
         false,

@@ -15,7 +15,6 @@ use super::session::{End, Session};
 use crate::config::Config;
 use crate::controller::{Setup, TickOutput};
 use crate::input::Input;
-use crate::model::RobotModel;
 use crate::viz::{Recorder, RecorderParams, Sinks};
 use crate::walking::events::{Outcome, WalkEvent};
 
@@ -143,7 +142,7 @@ pub fn run_live(
     input: &mut dyn Input,
     stop: &AtomicBool,
 ) -> Result<LiveSummary, RunError> {
-    let model = RobotModel::darwin_op()?;
+    let model = config.model.robot_model()?;
     let (mut recorder, hints) =
         Recorder::open(&options.sinks, name, &model, RecorderParams::default())?;
     if matches!(options.backend, super::backends::BackendChoice::Robot(_)) {

@@ -3,6 +3,7 @@
 
 pub mod backends;
 pub mod bench;
+pub mod calibrate;
 pub mod emulate;
 pub mod inspect;
 pub mod live;

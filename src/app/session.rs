@@ -15,7 +15,7 @@ use crate::backend::{Backend, GroundTruth, Severity};
 use crate::config::Config;
 use crate::controller::{Controller, Measurement, Setup, TickOutput};
 use crate::estimation::com::ground_pose;
-use crate::estimation::{Estimate, Estimator, EstimatorParams};
+use crate::estimation::{Estimate, Estimator, EstimatorParams, GyroCalibration};
 use crate::input::{Action, Input, PollContext};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::viz::{Frame, Recorder, command_change};
@@ -102,6 +102,33 @@ pub struct Session {
     last_notice: Option<String>,
 }
 
+/// Holds the controller's posture for `ticks` periods while the estimator settles, then takes
+/// the gyro's mean over them as its zero-rate offset (the robot stands still); the last
+/// estimate.
+///
+/// # Errors
+/// The backend failed.
+pub fn stand_still(
+    backend: &mut (dyn Backend + '_),
+    controller: &Controller,
+    estimator: &mut Estimator,
+    ticks: u32,
+) -> Result<Estimate, RunError> {
+    let dt = controller.dt_s();
+    let feet = planned_feet(controller.output());
+    let mut estimate = *estimator.update(&backend.sensors(), &feet, dt);
+    let mut gyro = GyroCalibration::default();
+    for _ in 0..ticks {
+        backend.step(&controller.output().joints)?;
+        gyro.add(&backend.sensors());
+        estimate = *estimator.update(&backend.sensors(), &feet, dt);
+    }
+    if let Some(bias) = gyro.bias() {
+        estimator.set_gyro_bias(bias);
+    }
+    Ok(estimate)
+}
+
 impl Session {
     /// A robot standing in the walking posture, ready to walk: the backend brings the servos
     /// there and the estimator settles (100 periods).
@@ -114,18 +141,11 @@ impl Session {
         name: &str,
     ) -> Result<Self, RunError> {
         let controller = Controller::new(config, setup)?;
-        let model = RobotModel::darwin_op()?;
-        let dt = controller.dt_s();
+        let model = config.model.robot_model()?;
         backend.prepare(&controller.output().joints)?;
         let mut estimator =
             Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
-        let mut estimate =
-            *estimator.update(&backend.sensors(), &planned_feet(controller.output()), dt);
-        for _ in 0..100 {
-            backend.step(&controller.output().joints)?;
-            estimate =
-                *estimator.update(&backend.sensors(), &planned_feet(controller.output()), dt);
-        }
+        let estimate = stand_still(backend.as_mut(), &controller, &mut estimator, 100)?;
         Ok(Self {
             config: *config,
             controller,

@@ -5,7 +5,9 @@
 //! May use everything below the app: the model, sensors, rapier3d (simulator), the bus
 //! (robot).
 
+pub mod mx28;
 pub mod robot;
+pub mod sensor_model;
 pub mod sim;
 
 use crate::model::Joints;

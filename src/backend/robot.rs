@@ -37,6 +37,7 @@ use serde::{Deserialize, Serialize};
 use serialport::SerialPort;
 use thiserror::Error;
 
+use super::mx28::ServoConfig;
 use super::{Backend, BackendError, Notice, Severity};
 use crate::Side;
 use crate::bus::cycle::{ServoCommand, goal_sync_write, robot_bulk_items};
@@ -59,10 +60,6 @@ pub struct RobotConfig {
     pub settle_s: f64,
     /// Wait after powering the Dynamixel ports, s (the framework's 300 ms).
     pub power_on_wait_s: f64,
-    /// MX-28 P gain of the leg servos (`Kp = P/8`), 0..=254.
-    pub leg_p_gain: u8,
-    /// MX-28 P gain of the arm and head servos, 0..=254.
-    pub arm_p_gain: u8,
     /// Allowed beyond an exchange's wire time for the answers to arrive, ms (USB latency).
     pub reply_margin_ms: f64,
     /// Wait for each answer while connecting, ms beyond the wire time.
@@ -88,8 +85,6 @@ impl Default for RobotConfig {
             ramp_s: 2.0,
             settle_s: 0.5,
             power_on_wait_s: 0.3,
-            leg_p_gain: 32,
-            arm_p_gain: 8,
             reply_margin_ms: 2.0,
             connect_margin_ms: 20.0,
             connect_attempts: 3,
@@ -119,17 +114,6 @@ impl RobotConfig {
         non_negative("robot.connect_margin_ms", self.connect_margin_ms, 1000.0)?;
         non_negative("robot.tick_budget_ms", self.tick_budget_ms, 1000.0)?;
         non_negative("robot.notice_interval_s", self.notice_interval_s, 3600.0)?;
-        for (key, gain) in [
-            ("robot.leg_p_gain", self.leg_p_gain),
-            ("robot.arm_p_gain", self.arm_p_gain),
-        ] {
-            if gain > mx28::MAX_GAIN {
-                return Err((
-                    key,
-                    format!("must be at most {}, is {gain}", mx28::MAX_GAIN),
-                ));
-            }
-        }
         for (key, n) in [
             ("robot.connect_attempts", self.connect_attempts),
             ("robot.board_fault_ticks", self.board_fault_ticks),
@@ -268,6 +252,8 @@ struct Health {
 pub struct Robot<P: BusPort = Box<dyn SerialPort>> {
     host: Host<P>,
     config: RobotConfig,
+    /// The gains written to the servos every tick.
+    servo: ServoConfig,
     dt_s: f64,
     pace: bool,
     limits: Joints<(f64, f64)>,
@@ -316,6 +302,7 @@ impl<P: BusPort> Robot<P> {
     pub fn connect(
         port: P,
         config: &RobotConfig,
+        servo: ServoConfig,
         model: &RobotModel,
         dt_s: f64,
         pace: bool,
@@ -408,6 +395,7 @@ impl<P: BusPort> Robot<P> {
         let mut robot = Robot {
             host: Host::new(host.into_port(), ms(config.reply_margin_ms)),
             config: *config,
+            servo,
             dt_s,
             pace,
             limits: Joints::from_fn(|j| model.joint_limits(j)),
@@ -467,13 +455,9 @@ impl<P: BusPort> Robot<P> {
         let commands = Joints::from_fn(|j| {
             self.present[j].then(|| ServoCommand {
                 goal_ticks: self.frame.encoders[j],
-                p_gain: if j.is_leg() {
-                    self.config.leg_p_gain
-                } else {
-                    self.config.arm_p_gain
-                },
-                i_gain: 0,
-                d_gain: 0,
+                p_gain: self.servo.gains(j).p,
+                i_gain: self.servo.gains(j).i,
+                d_gain: self.servo.gains(j).d,
             })
         });
         goal_sync_write(&commands)

@@ -13,9 +13,17 @@
 //!   default, and then a robot standing still creeps on its feet under the legs' steady internal
 //!   force (26 mm and 0.16 rad of yaw in 5 s at this step, 5 mm and 0.05 rad at 1 ms; with it,
 //!   none);
-//! - servos: `MotorModel::ForceBased` PD in N·m/rad with the torque limit of the MX-28 (2.5 N·m),
-//!   and the servo's speed limit applied to the goal (the goal a servo tracks moves towards the
-//!   commanded one at ≤ `max_speed`);
+//! - servos ([`ServoKind`]): by default the MX-28 model of [`super::mx28`] running the gains of
+//!   `[servo]` (the ones the robot backend writes): firmware PID on whole encoder ticks with
+//!   backlash, the torque–speed line at the battery voltage, gearbox friction and rotor inertia,
+//!   and goals that act one control period after the sensors they were computed from, as on the
+//!   bus ([`SimParams::goal_delay_ticks`]). [`ServoKind::Ideal`] is the older ideal servo, for
+//!   comparison: `MotorModel::ForceBased` PD of [`SimParams::legs`] / [`SimParams::upper_body`]
+//!   clamped at 2.5 N·m, with the speed limit applied to the goal;
+//! - sensors: [`super::sensor_model`] (FSR offset, scale and noise; IMU bias and noise), ideal
+//!   with [`SimParams::ideal`];
+//! - the robot may differ from the controller's model ([`ModelMismatch`]: torso COM offset, joint
+//!   zero offsets; [`SimParams::mass_scale`]);
 //! - FSR: balls of 4 mm radius at the sole corners protruding 1 mm below the foot box; each is its
 //!   own contact pair with the ground (F_i = normal impulse / dt, averaged over the control
 //!   period). Four contacts under one rigid foot are statically indeterminate: the solver's split
@@ -36,11 +44,13 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 use serde::{Deserialize, Serialize};
 
+use super::mx28::{LoopState, MotorSetting, Mx28Model, ServoConfig};
+use super::sensor_model::{SensorErrors, SensorModel};
 use super::{Backend, BackendError};
 use crate::Side;
 use crate::model::{DARWIN_OP_URDF, JointId, Joints, RobotModel};
 use crate::sensors::{
-    self, SensorFrame, accel_to_counts, angle_to_ticks, force_to_fsr, fsr_positions, gyro_to_counts,
+    SensorFrame, accel_to_counts, angle_to_ticks, force_to_fsr, fsr_positions, gyro_to_counts,
 };
 
 /// Radius of an FSR ball, m.
@@ -79,6 +89,37 @@ pub struct ServoParams {
     pub max_speed: f64,
 }
 
+/// Which servo model the simulator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ServoKind {
+    /// The MX-28 model ([`super::mx28::Mx28Model`]) with the `[servo]` gains.
+    Mx28,
+    /// Ideal PD servos ([`SimParams::legs`], [`SimParams::upper_body`]).
+    Ideal,
+}
+
+/// How the simulated robot differs from the controller's model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelMismatch {
+    /// Added to the torso's centre of mass, torso frame (x forward, y left, z up), m.
+    pub torso_com_offset_m: [f64; 3],
+    /// Each joint's zero is off by a normal draw of this standard deviation, rad (the encoder
+    /// reads it, the servo holds the goal in its own reading).
+    pub joint_offset_rad: f64,
+}
+
+impl Default for ModelMismatch {
+    /// None.
+    fn default() -> ModelMismatch {
+        ModelMismatch {
+            torso_com_offset_m: [0.0; 3],
+            joint_offset_rad: 0.0,
+        }
+    }
+}
+
 /// Simulator parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -87,10 +128,25 @@ pub struct SimParams {
     pub physics_dt: f64,
     /// Solver iterations per step (each is a substep in rapier 0.36).
     pub solver_iterations: usize,
-    /// Leg servos.
+    /// The servo model.
+    pub servos: ServoKind,
+    /// The MX-28 ([`ServoKind::Mx28`]).
+    pub mx28: Mx28Model,
+    /// Ideal leg servos ([`ServoKind::Ideal`]).
     pub legs: ServoParams,
-    /// Arm and head servos.
+    /// Ideal arm and head servos ([`ServoKind::Ideal`]).
     pub upper_body: ServoParams,
+    /// How far the sensors are from the truth.
+    pub sensors: SensorModel,
+    /// Control periods between the sensors a goal was computed from and the goal acting, beyond
+    /// the one the control loop itself takes (1: the bus, where a tick's goals go out with the
+    /// next tick's SYNC_WRITE; behind the bus emulator the bus makes it, [`Simulator::step_period`]
+    /// adds none).
+    pub goal_delay_ticks: u32,
+    /// How the robot differs from the model.
+    pub mismatch: ModelMismatch,
+    /// Seed of the sensor errors and the joint offsets.
+    pub seed: u64,
     /// Friction coefficient of feet and ground.
     pub friction: f64,
     /// Contact natural frequencies relative to rapier's defaults.
@@ -100,6 +156,7 @@ pub struct SimParams {
 }
 
 impl Default for SimParams {
+    /// The realistic model: MX-28 servos, imperfect sensors, the bus's goal delay; no mismatch.
     fn default() -> Self {
         let servo = ServoParams {
             stiffness: 30.0,
@@ -110,11 +167,17 @@ impl Default for SimParams {
         Self {
             physics_dt: 0.0025,
             solver_iterations: 3,
+            servos: ServoKind::Mx28,
+            mx28: Mx28Model::default(),
             legs: servo,
             upper_body: ServoParams {
                 stiffness: 10.0,
                 ..servo
             },
+            sensors: SensorModel::default(),
+            goal_delay_ticks: 1,
+            mismatch: ModelMismatch::default(),
+            seed: 1,
             friction: 0.9,
             contact_stiffening: 3.0,
             mass_scale: 1.0,
@@ -122,14 +185,20 @@ impl Default for SimParams {
     }
 }
 
-/// The stiffness (N·m/rad) of an MX-28 position loop with P gain `p` (0–254): the servo drives
-/// full torque `max_torque` at an error of 1023·8/p ticks (PWM = error·p/8, saturating at 1023).
-#[must_use]
-pub fn stiffness_of_p_gain(p: u8, max_torque: f64) -> f64 {
-    max_torque * f64::from(p) / 8.0 / 1023.0 * sensors::TICKS_PER_RAD
-}
-
 impl SimParams {
+    /// The ideal model (`--sim-model ideal`) on the same physics steps: ideal PD servos, exact
+    /// sensors, goals acting at once: the simulator as it was before the MX-28 model, for
+    /// comparison.
+    #[must_use]
+    pub fn ideal(self) -> Self {
+        Self {
+            servos: ServoKind::Ideal,
+            sensors: SensorModel::ideal(),
+            goal_delay_ticks: 0,
+            ..self
+        }
+    }
+
     /// The accurate physics preset (`--physics accurate`): five 1 ms steps per control period
     /// with 2 solver iterations (10 substeps of 0.5 ms) instead of the default's two 2.5 ms steps
     /// with 3 (6 substeps of 0.83 ms). About half as fast; it tracks much the same (README
@@ -175,6 +244,26 @@ impl SimParams {
         }
         if !(1..=16).contains(&self.solver_iterations) {
             return bad("solver_iterations", "must be 1..=16");
+        }
+        if let Err((key, reason)) = self.mx28.validate().and(self.sensors.validate()) {
+            return Err(SimError::Parameter { key, reason });
+        }
+        if self.goal_delay_ticks > 10 {
+            return bad("goal_delay_ticks", "must be at most 10");
+        }
+        let m = self.mismatch;
+        if !m
+            .torso_com_offset_m
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= 0.1)
+        {
+            return bad(
+                "torso_com_offset",
+                "must be finite and within ±0.1 m per axis",
+            );
+        }
+        if !(m.joint_offset_rad.is_finite() && (0.0..=0.2).contains(&m.joint_offset_rad)) {
+            return bad("joint_offset", "must be between 0 and 0.2 rad");
         }
         for (key, s) in [("legs", self.legs), ("upper_body", self.upper_body)] {
             let ok = [s.stiffness, s.damping, s.max_torque, s.max_speed]
@@ -256,6 +345,19 @@ pub struct Simulator {
     pending_push: [f64; 2],
     /// Servo torques averaged over the last control period, N·m.
     servo_torque: Joints<f64>,
+    /// The gains the MX-28 servos run, and the battery voltage.
+    servo: ServoConfig,
+    /// Each MX-28's firmware state.
+    loops: Joints<LoopState>,
+    /// Each servo's motor setting in the physics step just taken (in the servo's own reading).
+    settings: Joints<MotorSetting>,
+    /// Each joint's zero offset: the encoder reads the true angle plus this, rad.
+    joint_offset: Joints<f64>,
+    sensor_errors: SensorErrors,
+    /// What the sensors read at the end of the last period.
+    frame: SensorFrame,
+    /// Goals waiting for their period ([`SimParams::goal_delay_ticks`]).
+    delayed: std::collections::VecDeque<Joints<f64>>,
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
@@ -280,8 +382,18 @@ impl Simulator {
     /// The robot standing straight-legged (all joints at 0) with its soles on the ground around the
     /// world origin, arms and head at 0, ready to be ramped to a posture with
     /// [`Simulator::ramp_to`].
-    pub fn new(model: &RobotModel, params: SimParams, control_dt: f64) -> Result<Self, SimError> {
+    ///
+    /// The MX-28 servos run `servo`'s gains at its battery voltage (the ideal ones ignore it).
+    pub fn new(
+        model: &RobotModel,
+        params: SimParams,
+        servo: ServoConfig,
+        control_dt: f64,
+    ) -> Result<Self, SimError> {
         params.validate(control_dt)?;
+        servo
+            .validate()
+            .map_err(|(key, reason)| SimError::Parameter { key, reason })?;
         let options = UrdfLoaderOptions {
             collider_blueprint: ColliderBuilder::default()
                 .density(0.0)
@@ -293,6 +405,12 @@ impl Simulator {
             urdf_rs::read_from_string(DARWIN_OP_URDF).map_err(|e| SimError::Urdf(e.to_string()))?;
         let k = params.mass_scale;
         for link in &mut raw.links {
+            if link.name == "body_link" {
+                let xyz = &mut link.inertial.origin.xyz;
+                for (v, d) in xyz.0.iter_mut().zip(params.mismatch.torso_com_offset_m) {
+                    *v += d;
+                }
+            }
             let i = &mut link.inertial;
             i.mass.value *= k;
             for v in [
@@ -436,10 +554,27 @@ impl Simulator {
             sole_from_ankle_z,
             pending_push: [0.0; 2],
             servo_torque: Joints::default(),
+            servo,
+            loops: Joints::default(),
+            settings: Joints::from_fn(|_| MotorSetting {
+                target_rad: 0.0,
+                stiffness: 0.0,
+                damping: 0.0,
+                max_torque: 0.0,
+            }),
+            joint_offset: Joints::default(),
+            sensor_errors: SensorErrors::new(params.sensors, params.seed),
+            frame: SensorFrame::default(),
+            delayed: std::collections::VecDeque::new(),
         };
+        let mut rng = crate::rng::XorShift64::new(params.seed ^ 0x0FF5_E75);
+        sim.joint_offset = Joints::from_fn(|_| rng.gaussian(params.mismatch.joint_offset_rad));
+        sim.set_joint_dynamics();
         for id in JointId::ALL {
-            sim.set_motor(id, 0.0);
+            let setting = sim.motor_setting(id, sim.goals[id]);
+            sim.apply_motor(id, setting);
         }
+        sim.frame = sim.read_sensors();
         Ok(sim)
     }
 
@@ -451,8 +586,88 @@ impl Simulator {
         }
     }
 
-    fn set_motor(&mut self, id: JointId, goal: f64) {
-        let servo = self.servo_of(id);
+    /// The joints' own dynamics: for the MX-28, the back-EMF damping, the gearbox friction and
+    /// the rotor inertia on every multibody joint's degree of freedom, and no damping on the
+    /// floating torso's (rapier's default 0.1 N·m·s/rad would brake the whole robot's rotation).
+    /// The ideal servos keep rapier's defaults.
+    fn set_joint_dynamics(&mut self) {
+        if self.params.servos != ServoKind::Mx28 {
+            return;
+        }
+        let m = self.params.mx28;
+        for id in JointId::ALL {
+            let ServoJoint::Multibody(h) = self.joints[id] else {
+                continue;
+            };
+            if let Some((mb, link)) = self.world.multibody_joints.get_mut(h) {
+                let Some(dof) = mb.link(link).map(|l| l.assembly_id()) else {
+                    continue;
+                };
+                mb.damping_mut()[dof] = m.back_emf_damping() as f32;
+                mb.frictions_mut()[dof] = m.friction_nm as f32;
+                mb.armature_mut()[dof] = m.armature_kg_m2 as f32;
+                // The root of this multibody: a free joint whose 3 angular dofs follow its 3
+                // linear ones.
+                let root_ndofs = mb.link(0).map_or(0, |l| l.joint().ndofs());
+                if root_ndofs == 6 {
+                    for i in 3..6 {
+                        mb.damping_mut()[i] = 0.0;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The motor setting of `id` for the next physics step with goal `goal` (rad, the servo's
+    /// own reading), in true joint angles.
+    fn motor_setting(&mut self, id: JointId, goal: f64) -> MotorSetting {
+        let offset = self.joint_offset[id];
+        let mut setting = match self.params.servos {
+            ServoKind::Ideal => {
+                let s = self.servo_of(id);
+                MotorSetting {
+                    target_rad: goal,
+                    stiffness: s.stiffness,
+                    damping: s.damping,
+                    max_torque: s.max_torque,
+                }
+            }
+            ServoKind::Mx28 => {
+                let present = self.joint_angle(id) + offset;
+                let mut set = self.params.mx28.drive(
+                    self.servo.gains(id),
+                    self.servo.battery_voltage,
+                    angle_to_ticks(goal),
+                    present,
+                    &mut self.loops[id],
+                    self.params.physics_dt,
+                );
+                // The impulse joints have no per-joint damping: the back-EMF rides on the motor.
+                if matches!(self.joints[id], ServoJoint::Impulse(_)) {
+                    set.damping += self.params.mx28.back_emf_damping();
+                }
+                set
+            }
+        };
+        setting.target_rad -= offset;
+        setting
+    }
+
+    /// The torque `id`'s servo applies now with its last setting, N·m.
+    fn motor_torque(&self, id: JointId) -> f64 {
+        let set = &self.settings[id];
+        let (q, qd) = (self.joint_angle(id), self.joint_velocity(id));
+        match (self.params.servos, self.joints[id]) {
+            (ServoKind::Mx28, ServoJoint::Multibody(_)) => {
+                self.params.mx28.motor_torque(set, q, qd)
+            }
+            _ => (set.stiffness * (set.target_rad - q) - set.damping * qd)
+                .clamp(-set.max_torque, set.max_torque),
+        }
+    }
+
+    fn apply_motor(&mut self, id: JointId, setting: MotorSetting) {
+        self.settings[id] = setting;
         let data = match self.joints[id] {
             ServoJoint::Multibody(h) => self
                 .world
@@ -470,11 +685,11 @@ impl Simulator {
             data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
             data.set_motor_position(
                 JointAxis::AngX,
-                goal as f32,
-                servo.stiffness as f32,
-                servo.damping as f32,
+                setting.target_rad as f32,
+                setting.stiffness as f32,
+                setting.damping as f32,
             );
-            data.set_motor_max_force(JointAxis::AngX, servo.max_torque as f32);
+            data.set_motor_max_force(JointAxis::AngX, setting.max_torque as f32);
         }
     }
 
@@ -563,16 +778,22 @@ impl Simulator {
         let mut torque_sum = Joints::<f64>::default();
         for _ in 0..steps {
             for id in JointId::ALL {
-                let servo = self.servo_of(id);
-                let max_step = servo.max_speed * dt;
                 let target = if targets[id].is_finite() {
                     targets[id]
                 } else {
                     self.goals[id]
                 };
-                let goal = self.goals[id] + (target - self.goals[id]).clamp(-max_step, max_step);
-                self.goals[id] = goal;
-                self.set_motor(id, goal);
+                self.goals[id] = match self.params.servos {
+                    // The MX-28 runs at Moving Speed 0 (no limit, as the robot backend sets it):
+                    // its torque–speed line is the limit.
+                    ServoKind::Mx28 => target,
+                    ServoKind::Ideal => {
+                        let max_step = self.servo_of(id).max_speed * dt;
+                        self.goals[id] + (target - self.goals[id]).clamp(-max_step, max_step)
+                    }
+                };
+                let setting = self.motor_setting(id, self.goals[id]);
+                self.apply_motor(id, setting);
             }
             let push = std::mem::take(&mut self.pending_push);
             if !push.iter().all(|v| v.is_finite()) {
@@ -589,10 +810,7 @@ impl Simulator {
             }
             self.world.step();
             for id in JointId::ALL {
-                let s = self.servo_of(id);
-                let pd = s.stiffness * (self.goals[id] - self.joint_angle(id))
-                    - s.damping * self.joint_velocity(id);
-                torque_sum[id] += pd.clamp(-s.max_torque, s.max_torque);
+                torque_sum[id] += self.motor_torque(id);
             }
             if pushing {
                 self.world.bodies[self.torso].reset_forces(true);
@@ -608,6 +826,7 @@ impl Simulator {
         let g = Vector3::new(0.0, 0.0, crate::walking::lipm::GRAVITY);
         self.specific_force = rot.inverse() * (accel + g);
         self.torso_velocity = v_after;
+        self.frame = self.read_sensors();
         Ok(())
     }
 
@@ -675,26 +894,36 @@ impl Simulator {
         self.pending_push[1] += impulse[1];
     }
 
-    /// The sensors in raw units.
+    /// The sensors in raw units, as read at the end of the last period.
     #[must_use]
     pub fn sensors(&self) -> SensorFrame {
+        self.frame
+    }
+
+    /// Reads the sensors now, through their errors.
+    fn read_sensors(&mut self) -> SensorFrame {
         let period = self.period_s;
         let mut fsr = [[0u16; 4]; 2];
         for (s, row) in fsr.iter_mut().enumerate() {
             let forces = self.fsr_impulse[s].map(|i| i / period);
             let split = bilinear_split(&self.fsr_local[s], &forces);
-            for (r, f) in row.iter_mut().zip(split) {
-                *r = force_to_fsr(f);
+            for (k, (r, f)) in row.iter_mut().zip(split).enumerate() {
+                *r = force_to_fsr(self.sensor_errors.fsr(s, k, f));
             }
         }
         let b = &self.world.bodies[self.torso];
         let rot = self.torso_pose().rotation;
         let rate = rot.inverse() * to_na(b.angvel());
+        let gyro = self.sensor_errors.gyro([rate.x, rate.y, rate.z]);
+        let f = self.specific_force;
+        let accel = self.sensor_errors.accel([f.x, f.y, f.z]);
         SensorFrame {
-            encoders: Joints::from_fn(|id| angle_to_ticks(self.joint_angle(id))),
+            encoders: Joints::from_fn(|id| {
+                angle_to_ticks(self.joint_angle(id) + self.joint_offset[id])
+            }),
             fsr,
-            gyro: gyro_to_counts(rate),
-            accel: accel_to_counts(self.specific_force),
+            gyro: gyro_to_counts(Vector3::from(gyro)),
+            accel: accel_to_counts(Vector3::from(accel)),
         }
     }
 
@@ -858,8 +1087,17 @@ impl Backend for Simulator {
         Ok(self.ramp_to(start, 1.5, 0.5)?)
     }
 
+    /// One period with the goals of [`SimParams::goal_delay_ticks`] periods ago (the ones in
+    /// force before, until there are that many).
     fn step(&mut self, targets: &Joints<f64>) -> Result<(), BackendError> {
-        Ok(self.step_period(targets)?)
+        self.delayed.push_back(*targets);
+        let due = if self.delayed.len() > self.params.goal_delay_ticks as usize {
+            self.delayed.pop_front()
+        } else {
+            None
+        };
+        let goals = due.unwrap_or(self.goals);
+        Ok(self.step_period(&goals)?)
     }
 
     fn sensors(&self) -> SensorFrame {

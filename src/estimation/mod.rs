@@ -334,6 +334,14 @@ impl Estimator {
         &self.params
     }
 
+    /// Sets the gyro's zero-rate offset, rad/s, body frame (from [`GyroCalibration`] at rest);
+    /// a value that is not finite is ignored.
+    pub fn set_gyro_bias(&mut self, bias_rad_s: [f64; 3]) {
+        if bias_rad_s.iter().all(|b| b.is_finite()) {
+            self.params.gyro_bias_rad_s = bias_rad_s;
+        }
+    }
+
     /// The LIPM time constant used for the CP, s.
     #[must_use]
     pub fn tc_s(&self) -> f64 {
@@ -656,4 +664,32 @@ fn check_params(p: &EstimatorParams) -> Result<(), EstimationError> {
         p.contact_off_n >= 0.0 && p.contact_off_n <= p.contact_on_n,
         "must be in [0, contact_on_n]",
     )
+}
+
+/// The gyro's zero-rate offset, averaged while the robot stands still (the ROBOTIS framework
+/// calibrates its gyro the same way at start). Noise of about half a count dithers the 10-bit
+/// readings, so the mean resolves a fraction of a count.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GyroCalibration {
+    sum: Vector3<f64>,
+    n: u32,
+}
+
+impl GyroCalibration {
+    /// Adds one frame's reading (ignored if out of range).
+    pub fn add(&mut self, frame: &SensorFrame) {
+        if frame.gyro.iter().all(|&v| v <= MAX_IMU_COUNTS) {
+            self.sum += counts_to_gyro(frame.gyro);
+            self.n += 1;
+        }
+    }
+
+    /// The mean rate so far, rad/s, body frame (`None` before any reading).
+    #[must_use]
+    pub fn bias(&self) -> Option<[f64; 3]> {
+        (self.n > 0).then(|| {
+            let m = self.sum / f64::from(self.n);
+            [m.x, m.y, m.z]
+        })
+    }
 }

@@ -159,6 +159,16 @@ impl RobotModel {
         Self::from_urdf_str(DARWIN_OP_URDF)
     }
 
+    /// This model with the torso's (root link's) centre of mass moved by `offset`, torso frame,
+    /// m: a calibration ([`crate::config::ModelConfig`]).
+    #[must_use]
+    pub fn with_torso_com_offset(mut self, offset: [f64; 3]) -> RobotModel {
+        if let Some(torso) = self.links.iter_mut().find(|l| l.parent.is_none()) {
+            torso.com += nalgebra::Vector3::from(offset);
+        }
+        self
+    }
+
     /// Reads and parses a URDF file.
     ///
     /// # Errors
