@@ -414,6 +414,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "sim_rtf_recording": sim.sim_rtf_recording,
                     "sim_rtf_fast": sim.sim_rtf_fast,
                     "sim_rtf_accurate": sim.sim_rtf_accurate,
+                    "sim_rtf_ideal": sim.sim_rtf_ideal,
                     "physics_dt": sim.physics_dt,
                     "solver_iterations": sim.solver_iterations,
                     "loop_period_us": live.loop_period_us,
@@ -441,13 +442,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!(
                     "simulator, scenario 1 headless: {:.1}× real time, {:.1}× while recording \
                      (physics {} ms, {} solver iterations); {:.1}× with --physics fast, {:.1}× \
-                     with --physics accurate",
+                     with --physics accurate, {:.1}× with --sim-model ideal",
                     sim.sim_rtf,
                     sim.sim_rtf_recording,
                     sim.physics_dt * 1e3,
                     sim.solver_iterations,
                     sim.sim_rtf_fast,
-                    sim.sim_rtf_accurate
+                    sim.sim_rtf_accurate,
+                    sim.sim_rtf_ideal
                 );
                 let l = &live.loop_period_us;
                 println!(

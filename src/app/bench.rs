@@ -69,6 +69,8 @@ pub struct SimBench {
     pub sim_rtf_fast: f64,
     /// Headless with the accurate one ([`crate::backend::sim::SimParams::accurate`]).
     pub sim_rtf_accurate: f64,
+    /// Headless on the ideal simulator (`--sim-model ideal`: no MX-28 model, exact sensors).
+    pub sim_rtf_ideal: f64,
     /// Physics step, s, and solver iterations.
     pub physics_dt: f64,
     pub solver_iterations: usize,
@@ -114,7 +116,9 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
     };
     let sim_rtf_fast = headless_with(crate::backend::sim::SimParams::fast())?;
     let sim_rtf_accurate = headless_with(crate::backend::sim::SimParams::accurate())?;
+    let sim_rtf_ideal = headless_with(sim.ideal())?;
     Ok(SimBench {
+        sim_rtf_ideal,
         sim_rtf,
         sim_rtf_recording: sim_rtf_recording?,
         sim_rtf_fast,

@@ -421,7 +421,7 @@ impl Session {
                 stats.lift_off += 1;
             } else if swing_loaded && landing && lifted {
                 stats.touchdown += 1;
-            } else if frame.fsr[support.index()].contains(&0) {
+            } else if support_reads_zero(&frame, truth.as_ref(), support) {
                 stats.unloaded += 1;
                 if !stats.tipping_now {
                     stats.tipping.push(TippingEpisode {
@@ -648,6 +648,22 @@ fn robot_poses(
 
 /// Where the plan has the feet now (the swing foot on its trajectory): the estimator anchors a
 /// loaded foot there, so a swing foot that touches down early is anchored near where it is.
+/// Whether a support FSR reads 0 (its corner has lifted): on the simulator by what exact sensors
+/// would read (so that a sensor's offset or scale error is not taken for tipping), else by the
+/// sensors.
+fn support_reads_zero(
+    frame: &crate::sensors::SensorFrame,
+    truth: Option<&GroundTruth>,
+    support: Side,
+) -> bool {
+    match truth {
+        Some(t) => t.fsr_exact_n[support.index()]
+            .iter()
+            .any(|&f| f < crate::sensors::FSR_MIN_N),
+        None => frame.fsr[support.index()].contains(&0),
+    }
+}
+
 fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
     out.feet.map(|(pose, _)| pose)
 }

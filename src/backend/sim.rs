@@ -79,7 +79,7 @@ pub enum SimError {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoParams {
-    /// Position stiffness, N·m/rad (see [`stiffness_of_p_gain`] for the servo's P gain).
+    /// Position stiffness, N·m/rad (the MX-28 model gives P its stiffness: [`Mx28Model::stiffness`]).
     pub stiffness: f64,
     /// Damping, N·m·s/rad.
     pub damping: f64,
@@ -300,6 +300,9 @@ pub struct GroundTruth {
     pub world_from_torso: Isometry3<f64>,
     /// Vertical force on each FSR ball, `[left, right] × 4`, N (period average).
     pub fsr_force_n: [[f64; 4]; 2],
+    /// What exact FSRs would read, N: each foot's total at its centre of pressure split
+    /// bilinearly onto the four sensors (see the module doc), before any sensor error.
+    pub fsr_exact_n: [[f64; 4]; 2],
     /// Vertical ground force on robot colliders other than the FSR balls (foot boxes, shins,
     /// hands…), period average, N: what the sensors do not see.
     pub unsensed_force_n: f64,
@@ -954,8 +957,10 @@ impl Simulator {
                 moment[1] += f * p.y;
             }
         }
+        let fsr_exact_n = [0, 1].map(|s| bilinear_split(&self.fsr_local[s], &fsr_force_n[s]));
         GroundTruth {
             t_s: self.t_s,
+            fsr_exact_n,
             com: [com.x, com.y, com.z],
             world_from_torso: self.torso_pose(),
             fsr_force_n,
