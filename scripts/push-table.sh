@@ -6,11 +6,7 @@
 # capwalk (CAPWALK, default target/release/capwalk or, failing that, target/debug/capwalk).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-target=${CARGO_TARGET_DIR:-target}
-bin=${CAPWALK:-}
-if [ -z "$bin" ]; then
-  if [ -x "$target/release/capwalk" ]; then bin=$target/release/capwalk; else bin=$target/debug/capwalk; fi
-fi
+. scripts/capwalk-bin.sh
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 survives() { # x y stabilizer extra...

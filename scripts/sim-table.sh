@@ -5,11 +5,7 @@
 # target/release/capwalk or, failing that, target/debug/capwalk) and python3.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-target=${CARGO_TARGET_DIR:-target}
-bin=${CAPWALK:-}
-if [ -z "$bin" ]; then
-  if [ -x "$target/release/capwalk" ]; then bin=$target/release/capwalk; else bin=$target/debug/capwalk; fi
-fi
+. scripts/capwalk-bin.sh
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 row() { # label, config-or-empty, extra flags...

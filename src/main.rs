@@ -117,16 +117,8 @@ struct RunArgs {
     /// tracking) or `fast` (5 ms, 3 iterations, about 1.8× faster, worse on long steps).
     #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
-    /// The simulated robot: `realistic` (MX-28 servos running the `[servo]` gains, imperfect
-    /// sensors, the bus's goal delay) or `ideal` (stiff ideal servos, exact sensors, no delay:
-    /// the older simulator, for comparison).
-    #[arg(long, value_enum, default_value = "realistic")]
-    sim_model: SimModelKind,
-    /// Displace the simulated torso's centre of mass from the model's by X,Y,Z cm (torso frame:
-    /// x forward, y left, z up), e.g. `2,0,0`: a robot the model does not know exactly
-    /// (`capwalk calibrate` measures it).
-    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
-    torso_com_offset: Option<[f64; 3]>,
+    #[command(flatten)]
+    robot: SimRobotArgs,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -161,12 +153,8 @@ struct StressArgs {
     /// Physics of the simulator (see `run --help`).
     #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
-    /// The simulated robot (see `run --help`).
-    #[arg(long, value_enum, default_value = "realistic")]
-    sim_model: SimModelKind,
-    /// Displace the simulated torso's COM by X,Y,Z cm (see `run --help`).
-    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
-    torso_com_offset: Option<[f64; 3]>,
+    #[command(flatten)]
+    robot: SimRobotArgs,
     /// Print the report as one JSON object (every drive's figures included).
     #[arg(long)]
     json: bool,
@@ -190,15 +178,37 @@ struct CalibrateArgs {
     /// How long the robot is measured standing still, s (after 1 s of settling).
     #[arg(long, default_value_t = 2.0, value_parser = positive_seconds)]
     duration: f64,
-    /// The simulated robot (see `run --help`).
-    #[arg(long, value_enum, default_value = "realistic")]
-    sim_model: SimModelKind,
-    /// Displace the simulated torso's COM by X,Y,Z cm (see `run --help`).
-    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
-    torso_com_offset: Option<[f64; 3]>,
+    #[command(flatten)]
+    robot: SimRobotArgs,
     /// Print the result as one JSON object (SI units).
     #[arg(long)]
     json: bool,
+}
+
+/// Which simulated robot: its model and how it differs from the controller's.
+#[derive(clap::Args)]
+struct SimRobotArgs {
+    /// The simulated robot: `realistic` (MX-28 servos running the `[servo]` gains, imperfect
+    /// sensors, the bus's goal delay) or `ideal` (stiff ideal servos, exact sensors, no delay:
+    /// the older simulator, for comparison).
+    #[arg(long, value_enum, default_value = "realistic")]
+    sim_model: SimModelKind,
+    /// Displace the simulated torso's centre of mass from the model's by X,Y,Z cm (torso frame:
+    /// x forward, y left, z up), e.g. `2,0,0`: a robot the model does not know exactly
+    /// (`capwalk calibrate` measures it).
+    #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
+    torso_com_offset: Option<[f64; 3]>,
+}
+
+impl SimRobotArgs {
+    /// The simulator's parameters: `physics` with this robot.
+    fn params(&self, physics: PhysicsKind) -> capwalk::backend::sim::SimParams {
+        let mut params = physics.params(self.sim_model);
+        if let Some(offset) = self.torso_com_offset {
+            params.mismatch.torso_com_offset_m = offset;
+        }
+        params
+    }
 }
 
 /// `X,Y,Z` in cm → m (clap value parser).
@@ -505,10 +515,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             args.port
         );
     }
-    let mut defaults = args.physics.params(args.sim_model);
-    if let Some(offset) = args.torso_com_offset {
-        defaults.mismatch.torso_com_offset_m = offset;
-    }
+    let defaults = args.robot.params(args.physics);
     let sim = capwalk::backend::sim::SimParams {
         friction: args.friction.unwrap_or(defaults.friction),
         mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
@@ -736,13 +743,7 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
         params,
         jobs,
         setup,
-        sim: {
-            let mut sim = args.physics.params(args.sim_model);
-            if let Some(offset) = args.torso_com_offset {
-                sim.mismatch.torso_com_offset_m = offset;
-            }
-            sim
-        },
+        sim: args.robot.params(args.physics),
         save_failures: args.save_failures.clone(),
     };
     let stop = capwalk::app::live::interrupt_flag()?;
@@ -838,13 +839,7 @@ fn calibrate_command(
 ) -> anyhow::Result<()> {
     use capwalk::app::backends::{BackendChoice, RobotPort};
     let backend = match args.backend {
-        BackendKind::Sim => {
-            let mut sim = PhysicsKind::Standard.params(args.sim_model);
-            if let Some(offset) = args.torso_com_offset {
-                sim.mismatch.torso_com_offset_m = offset;
-            }
-            BackendChoice::Sim(sim)
-        }
+        BackendKind::Sim => BackendChoice::Sim(args.robot.params(PhysicsKind::Standard)),
         BackendKind::Robot => BackendChoice::Robot(RobotPort {
             path: args.port.clone(),
             pace: true,

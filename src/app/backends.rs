@@ -8,6 +8,8 @@ use crate::config::Config;
 use crate::model::RobotModel;
 
 /// The robot a run drives.
+// Made once per run: the simulator's parameters need no box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum BackendChoice {
     /// The rapier3d simulation.

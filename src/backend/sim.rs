@@ -570,7 +570,7 @@ impl Simulator {
             frame: SensorFrame::default(),
             delayed: std::collections::VecDeque::new(),
         };
-        let mut rng = crate::rng::XorShift64::new(params.seed ^ 0x0FF5_E75);
+        let mut rng = crate::rng::XorShift64::new(params.seed ^ 0x00FF_5E75);
         sim.joint_offset = Joints::from_fn(|_| rng.gaussian(params.mismatch.joint_offset_rad));
         sim.set_joint_dynamics();
         for id in JointId::ALL {
