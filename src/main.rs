@@ -225,13 +225,22 @@ enum Commands {
         json: bool,
     },
     /// Answer as the robot's bus (CM-730, 20 MX-28, 2 FSR boards) on a pseudo-terminal until
-    /// Ctrl-C; prints the path for `run --backend robot --port <path>` on one line.
+    /// Ctrl-C; prints the path for `run --backend robot --port <path>` (or any Dynamixel
+    /// protocol-1.0 client at 1 Mbps) on one line. Runs in real time unless `--lockstep`.
     Emulate {
-        /// The simulated robot behind the bus (goals drive it, its sensors are read).
+        /// The simulated robot behind the bus (goals drive it; its positions, speeds, loads,
+        /// FSRs and IMU are read). In real time its physics advances every control period by
+        /// the wall clock, whether or not anyone writes.
         #[arg(long)]
         sim: bool,
+        /// Lockstep instead of real time: the emulator's clock (and with `--sim` the simulated
+        /// robot) advances one control period per SYNC_WRITE received and stands still without
+        /// them. Needed by `run --fast`; reproducible.
+        #[arg(long)]
+        lockstep: bool,
         /// Faults to inject, e.g. `timeout:0.01,overload@13:6.0,fsr_dead@112:8.0,unplug:20`
-        /// (docs/robot.md; times in s of control time, one period per SYNC_WRITE).
+        /// (docs/robot.md; times in s of the emulator's clock: wall time since start, or with
+        /// `--lockstep` one control period per SYNC_WRITE).
         #[arg(long, default_value = "none")]
         faults: String,
         /// Seed of the random faults.
@@ -306,7 +315,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Commands::Run(args) => run_command(&config, args)?,
-        Commands::Emulate { sim, faults, seed } => emulate_command(&config, sim, &faults, seed)?,
+        Commands::Emulate {
+            sim,
+            lockstep,
+            faults,
+            seed,
+        } => emulate_command(&config, sim, lockstep, &faults, seed)?,
         Commands::Stress(args) => stress_command(&config, &args)?,
         Commands::Inspect { file, json } => {
             let report = capwalk::app::inspect::inspect(&file)?;
@@ -692,7 +706,13 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn emulate_command(config: &Config, sim: bool, faults: &str, seed: u64) -> anyhow::Result<()> {
+fn emulate_command(
+    config: &Config,
+    sim: bool,
+    lockstep: bool,
+    faults: &str,
+    seed: u64,
+) -> anyhow::Result<()> {
     use std::io::Write as _;
     let faults = capwalk::bus::emulator::Faults::parse(faults)?;
     let options = capwalk::app::emulate::EmulateOptions {
@@ -700,6 +720,7 @@ fn emulate_command(config: &Config, sim: bool, faults: &str, seed: u64) -> anyho
         faults: faults.clone(),
         seed,
         timing: true,
+        lockstep,
     };
     let stop = capwalk::app::live::interrupt_flag()?;
     let emulator = capwalk::app::emulate::start(config, &options)?;
@@ -707,18 +728,35 @@ fn emulate_command(config: &Config, sim: bool, faults: &str, seed: u64) -> anyho
     println!("{path}");
     std::io::stdout().flush().context("writing the path")?;
     eprintln!(
-        "capwalk: emulating the DARwIn-OP bus{} on {path} (faults: {faults}); drive it with \
-         `capwalk run --backend robot --port {path}`; Ctrl-C ends",
+        "capwalk: emulating the DARwIn-OP bus{} on {path} at 1 Mbps (faults: {faults}); {}; \
+         drive it with `capwalk run --backend robot --port {path}{}`; Ctrl-C ends",
         if sim {
             " with the simulated robot behind it"
         } else {
             ""
-        }
+        },
+        options.mode_text(),
+        if lockstep { " [--fast]" } else { "" },
     );
+    // In real time, say when the physics cannot keep up (at most every 5 s).
+    let mut reported = capwalk::bus::emulator::PlantStats::default();
+    let mut last_report = std::time::Instant::now();
     while !stop.load(std::sync::atomic::Ordering::SeqCst) && !emulator.is_finished() {
         std::thread::sleep(std::time::Duration::from_millis(50));
+        let plant = emulator.with_emulator(|e| e.plant_stats());
+        let behind = plant.late > reported.late || plant.dropped > reported.dropped;
+        if behind && last_report.elapsed() >= std::time::Duration::from_secs(5) {
+            eprintln!(
+                "capwalk: the simulated robot cannot keep up with real time: {} of {} periods \
+                 late, {} dropped (the world runs slower than the wall clock); a release build \
+                 or a quieter machine helps",
+                plant.late, plant.periods, plant.dropped
+            );
+            reported = plant;
+            last_report = std::time::Instant::now();
+        }
     }
-    let stats = emulator.with_emulator(|e| e.stats());
+    let (stats, plant) = emulator.with_emulator(|e| (e.stats(), e.plant_stats()));
     let end = emulator.stop()?;
     eprintln!(
         "capwalk: emulator ended ({end:?}): {} instructions ({} SYNC_WRITE, {} BULK_READ), {} \
@@ -731,6 +769,16 @@ fn emulate_command(config: &Config, sim: bool, faults: &str, seed: u64) -> anyho
         stats.corrupted,
         stats.bad_packets
     );
+    if sim && !lockstep {
+        eprintln!(
+            "capwalk: simulated robot: {} periods in real time, {} late, {} dropped, largest lag \
+             {:.1} ms",
+            plant.periods,
+            plant.late,
+            plant.dropped,
+            1e3 * plant.max_lag_s
+        );
+    }
     Ok(())
 }
 

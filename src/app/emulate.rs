@@ -1,10 +1,20 @@
 //! `capwalk emulate`: the bus emulator (a CM-730, 20 MX-28 and two FSR boards, [`crate::bus::emulator`])
-//! on a named pseudo-terminal, so that `capwalk run --backend robot --port <path>` drives it
-//! through the real protocol. With `--sim` the rapier3d robot stands behind it: each SYNC_WRITE's
-//! goals drive one control period of the simulated servos, and its encoders, FSRs and IMU become
-//! the devices' registers (lockstep, see [`crate::bus::emulator::pty`]). Fault times are on the
-//! emulator's clock: one control period per SYNC_WRITE received, so a fault comes at the same
-//! moment of a run however fast the host goes.
+//! on a named pseudo-terminal, so that `capwalk run --backend robot --port <path>`, or any
+//! Dynamixel protocol-1.0 client, drives it through the real protocol. With `--sim` the rapier3d
+//! robot stands behind it: the servo drives move the simulated servos, and its encoders, joint
+//! speeds, servo torques (Present Load), FSRs and IMU become the devices' registers.
+//!
+//! Two modes ([`crate::bus::emulator::pty`] has the details):
+//! - real time (the default): the emulator's clock is the wall clock since it started; with
+//!   `--sim` the physics advances one control period per period of wall time whether or not a
+//!   host writes, so a client that writes a goal and polls the present position sees the servo
+//!   get there. A physics slower than real time is counted and reported (periods late, dropped).
+//! - lockstep (`--lockstep`): the emulator's clock advances one control period per SYNC_WRITE
+//!   received, and so does the simulated robot: a fault comes at the same moment of a run
+//!   however fast the host goes, and `capwalk run --fast` (faster than real time) walks
+//!   reproducibly. Without SYNC_WRITEs the world stands still.
+//!
+//! Fault times are on the emulator's clock of the mode.
 
 use crate::backend::sim::{SimError, SimParams, Simulator};
 use crate::bus::emulator::{
@@ -13,7 +23,8 @@ use crate::bus::emulator::{
 };
 use crate::config::Config;
 use crate::model::{Joints, ModelError, RobotModel};
-use crate::sensors::{SensorFrame, ticks_to_angle};
+use crate::bus::emulator::PlantState;
+use crate::sensors::ticks_to_angle;
 
 /// Why the emulator cannot start.
 #[derive(Debug, thiserror::Error)]
@@ -39,11 +50,37 @@ pub struct EmulateOptions {
     pub seed: u64,
     /// Byte timing at 1 Mbps (`false`: answers as soon as possible).
     pub timing: bool,
+    /// Lockstep (one control period per SYNC_WRITE) instead of real time (module doc).
+    pub lockstep: bool,
+}
+
+impl EmulateOptions {
+    /// The mode in words, for the startup message.
+    #[must_use]
+    pub fn mode_text(&self) -> &'static str {
+        match (self.lockstep, self.sim.is_some()) {
+            (false, true) => {
+                "real time: the simulated robot advances one control period per period of wall \
+                 time, with or without writes"
+            }
+            (false, false) => "real time: the emulator's clock is the wall clock",
+            (true, true) => {
+                "lockstep: the simulated robot and the emulator's clock advance one control \
+                 period per SYNC_WRITE received (the world stands still without them)"
+            }
+            (true, false) => {
+                "lockstep: the emulator's clock advances one control period per SYNC_WRITE \
+                 received"
+            }
+        }
+    }
 }
 
 /// The simulator as the robot behind the bus.
 pub struct SimPlant {
     sim: Simulator,
+    /// Control period of one step, s.
+    period_s: f64,
 }
 
 impl SimPlant {
@@ -55,19 +92,31 @@ impl SimPlant {
         let model = RobotModel::darwin_op()?;
         Ok(SimPlant {
             sim: Simulator::new(&model, params, control_dt)?,
+            period_s: control_dt,
         })
     }
 }
 
 impl Plant for SimPlant {
-    fn sensors(&self) -> SensorFrame {
-        self.sim.sensors()
+    /// The sensors, the joint velocities (rad/s, positive towards increasing ticks: the URDF
+    /// axes are the servos' positive directions) and the torque each servo applied along its
+    /// axis over the last period (N·m), for Present Speed and Present Load.
+    fn state(&self) -> PlantState {
+        PlantState {
+            sensors: self.sim.sensors(),
+            joint_velocity: self.sim.joint_velocities(),
+            servo_torque: self.sim.servo_torques(),
+        }
     }
 
-    fn step(&mut self, goals: &Joints<u16>) -> Result<SensorFrame, String> {
-        let targets = goals.map(ticks_to_angle);
+    fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    fn step(&mut self, drive: &Joints<u16>) -> Result<PlantState, String> {
+        let targets = drive.map(ticks_to_angle);
         self.sim.step_period(&targets).map_err(|e| e.to_string())?;
-        Ok(self.sim.sensors())
+        Ok(self.state())
     }
 }
 
@@ -82,7 +131,7 @@ pub fn emulator_options(config: &Config, options: &EmulateOptions) -> EmulatorOp
         } else {
             ServoModel::InstantGoal
         },
-        tick_period_s: Some(config.control.dt),
+        tick_period_s: options.lockstep.then_some(config.control.dt),
     }
 }
 
@@ -104,6 +153,7 @@ pub fn start(config: &Config, options: &EmulateOptions) -> Result<EmulatorThread
         } else {
             std::time::Duration::ZERO
         },
+        real_time: !options.lockstep,
         ..ServeOptions::default()
     };
     Ok(EmulatorThread::spawn_named(pty, emulator, plant, serve)?)
@@ -143,6 +193,7 @@ pub fn roundtrip_bench(config: &Config, ticks: usize) -> Result<RoundTrip, Round
         faults: Faults::none(),
         seed: 1,
         timing: true,
+        lockstep: true,
     };
     let emulator = Emulator::new(emulator_options(config, &options));
     let thread = EmulatorThread::spawn(master, emulator, ServeOptions::default())

@@ -190,25 +190,93 @@ pub mod mx28 {
     pub const TORQUE_LIMIT: u8 = 34;
     /// u16, ticks 0..=4095.
     pub const PRESENT_POSITION: u8 = 36;
-    /// u16.
+    /// u16: magnitude 0..=1023 in [`SPEED_UNIT_RPM`], [`DIRECTION_BIT`] set for CW
+    /// ([`speed_register`]).
     pub const PRESENT_SPEED: u8 = 38;
-    /// u16.
+    /// u16: magnitude 0..=1023 in 0.1 % of [`STALL_TORQUE_NM`], [`DIRECTION_BIT`] set for CW
+    /// ([`load_register`]).
     pub const PRESENT_LOAD: u8 = 40;
     /// 0.1 V per unit.
     pub const PRESENT_VOLTAGE: u8 = 42;
     /// °C.
     pub const PRESENT_TEMPERATURE: u8 = 43;
     pub const REGISTERED: u8 = 44;
+    /// 1 while a goal position command is being carried out, 0 once it is done.
     pub const MOVING: u8 = 46;
     pub const LOCK: u8 = 47;
     /// u16.
     pub const PUNCH: u8 = 48;
-    /// u16, firmware ≥ 40.
+    /// u16, ms since the servo powered up, 0..=[`REALTIME_TICK_MAX`] then back to 0
+    /// (firmware ≥ 40).
     pub const REALTIME_TICK: u8 = 50;
     pub const GOAL_ACCELERATION: u8 = 73;
 
+    /// Highest Realtime Tick value; the next millisecond reads 0 (e-manual: "resets to 0 when it
+    /// exceeds 32,767").
+    pub const REALTIME_TICK_MAX: u16 = 32_767;
     /// Highest goal or present position, ticks.
     pub const MAX_TICKS: u16 = 4095;
+    /// Bit 10 of Present Speed and Present Load: the direction. Clear = CCW, set = CW (e-manual).
+    /// CCW is the direction of increasing position ticks, which is the positive joint angle of
+    /// [`crate::sensors::angle_to_ticks`] (the URDF axes are the servos' positive directions).
+    pub const DIRECTION_BIT: u16 = 1 << 10;
+    /// Largest magnitude of Present Speed and Present Load.
+    pub const MAX_MAGNITUDE: u16 = 1023;
+    /// Present Speed unit, rpm (the e-manual's "about 0.11 rpm", the same unit as Moving Speed's
+    /// 0.114 rpm: 1023 ≈ 116.6 rpm).
+    pub const SPEED_UNIT_RPM: f64 = 0.114;
+    /// What 100 % Present Load (1000 units of 0.1 %) means in this project: the MX-28's stall
+    /// torque at 12 V, N·m (darwin-op.md §2.10). The e-manual calls it "% of the maximum torque"
+    /// and warns the value is inferred from the motor's output, not measured; the emulator
+    /// reports the torque the simulated servo applied on that scale.
+    pub const STALL_TORQUE_NM: f64 = 2.5;
+
+    /// `magnitude` (rounded, at most [`MAX_MAGNITUDE`]) with [`DIRECTION_BIT`] set when
+    /// `signed` is negative (CW); 0 for zero, NaN or a magnitude that rounds to 0 (the e-manual:
+    /// "0 and 1024 are equal").
+    fn directional(signed: f64) -> u16 {
+        let magnitude = signed.abs().round();
+        if magnitude.is_nan() || magnitude < 1.0 {
+            return 0;
+        }
+        // In 1..=1023 after the clamp, so the cast is exact.
+        let m = magnitude.min(f64::from(MAX_MAGNITUDE)) as u16;
+        if signed < 0.0 { m | DIRECTION_BIT } else { m }
+    }
+
+    /// The signed value of a Present Speed / Present Load register: CCW positive.
+    #[must_use]
+    pub fn directional_value(raw: u16) -> i16 {
+        // At most 1023: fits.
+        let m = (raw & MAX_MAGNITUDE) as i16;
+        if raw & DIRECTION_BIT != 0 { -m } else { m }
+    }
+
+    /// Present Speed for a joint velocity, rad/s (positive = ticks increasing = CCW).
+    #[must_use]
+    pub fn speed_register(velocity_rad_s: f64) -> u16 {
+        let rpm = velocity_rad_s * 60.0 / std::f64::consts::TAU;
+        directional(rpm / SPEED_UNIT_RPM)
+    }
+
+    /// The joint velocity a Present Speed register reports, rad/s.
+    #[must_use]
+    pub fn speed_from_register(raw: u16) -> f64 {
+        f64::from(directional_value(raw)) * SPEED_UNIT_RPM * std::f64::consts::TAU / 60.0
+    }
+
+    /// Present Load for the torque the servo applies along its joint axis, N·m (positive =
+    /// towards increasing ticks = CCW): 0.1 % of [`STALL_TORQUE_NM`] per unit, at most 102.3 %.
+    #[must_use]
+    pub fn load_register(torque_nm: f64) -> u16 {
+        directional(torque_nm / STALL_TORQUE_NM * 1000.0)
+    }
+
+    /// The torque a Present Load register reports, N·m.
+    #[must_use]
+    pub fn load_from_register(raw: u16) -> f64 {
+        f64::from(directional_value(raw)) * STALL_TORQUE_NM / 1000.0
+    }
     /// Highest gain value.
     pub const MAX_GAIN: u8 = 254;
     /// First register of the per-cycle SYNC_WRITE (§2.5): D, I, P, reserved, goal L, goal H.

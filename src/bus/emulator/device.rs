@@ -7,7 +7,14 @@
 //!   refused whole with RANGE; bytes of reserved addresses are accepted and ignored (the
 //!   framework's cycle SYNC_WRITE writes reserved address 29);
 //! - ID and baud rate are read-only here: the emulated wiring is fixed;
-//! - EEPROM writes are accepted with torque on (no lock).
+//! - EEPROM writes are accepted with torque on (no lock);
+//! - an MX-28 goal position outside [CW Angle Limit, CCW Angle Limit] (joint mode: the limits
+//!   are not both 0, wheel mode, nor both 4095, multi-turn mode) is stored clamped to the nearest
+//!   limit, so the servo goes there and no further, and the write answers with the ANGLE_LIMIT
+//!   bit (e-manual, Goal Position: "the Status Packet transmits Angle Limit Error Bit"). If
+//!   SHUTDOWN holds that bit the torque goes off ("the motor's output will be 0 %"). The e-manual
+//!   does not say what becomes of the goal: clamping it is this emulator's decision. Limits
+//!   given in the other order (CW > CCW) are taken as the interval between them.
 
 use super::super::protocol::ErrorBits;
 use super::super::table::{cm730, fsr, mx28};
@@ -235,11 +242,12 @@ impl Device {
         self.memory.get(start..end).ok_or(ErrorBits::RANGE)
     }
 
-    /// Writes `data` from `address` under the rules of the module doc.
+    /// Writes `data` from `address` under the rules of the module doc; the status bits the
+    /// write answers with (ANGLE_LIMIT for a clamped goal, else none).
     ///
     /// # Errors
     /// [`ErrorBits::RANGE`]; nothing is written then.
-    pub fn write(&mut self, address: u8, data: &[u8]) -> Result<(), ErrorBits> {
+    pub fn write(&mut self, address: u8, data: &[u8]) -> Result<ErrorBits, ErrorBits> {
         let start = usize::from(address);
         let end = start + data.len();
         if data.is_empty() || end > self.memory.len() {
@@ -264,7 +272,35 @@ impl Device {
             let b = a + usize::from(r.size);
             self.memory[a..b].copy_from_slice(&next[a..b]);
         }
-        Ok(())
+        let goal = usize::from(mx28::GOAL_POSITION);
+        if self.model == Model::Mx28 && start < goal + 2 && goal < end {
+            return Ok(self.enforce_angle_limits());
+        }
+        Ok(ErrorBits::empty())
+    }
+
+    /// Clamps an MX-28's goal into its angle limits in joint mode (module doc); ANGLE_LIMIT if
+    /// it had to.
+    fn enforce_angle_limits(&mut self) -> ErrorBits {
+        let (cw, ccw) = (
+            self.u16_at(mx28::CW_ANGLE_LIMIT),
+            self.u16_at(mx28::CCW_ANGLE_LIMIT),
+        );
+        let wheel = cw == 0 && ccw == 0;
+        let multi_turn = cw == mx28::MAX_TICKS && ccw == mx28::MAX_TICKS;
+        if wheel || multi_turn {
+            return ErrorBits::empty();
+        }
+        let goal = self.u16_at(mx28::GOAL_POSITION);
+        let clamped = goal.clamp(cw.min(ccw), cw.max(ccw));
+        if clamped == goal {
+            return ErrorBits::empty();
+        }
+        self.set_u16(mx28::GOAL_POSITION, clamped);
+        if ErrorBits::from_bits(self.u8_at(mx28::SHUTDOWN)).contains(ErrorBits::ANGLE_LIMIT) {
+            self.set_u8(mx28::TORQUE_ENABLE, 0);
+        }
+        ErrorBits::ANGLE_LIMIT
     }
 
     /// Holds a REG_WRITE until ACTION (the MX-28's REGISTERED flag shows it).
@@ -273,11 +309,11 @@ impl Device {
         self.set_registered_flag(true);
     }
 
-    /// Applies the held REG_WRITE.
+    /// Applies the held REG_WRITE; the write's status bits.
     ///
     /// # Errors
     /// [`ErrorBits::INSTRUCTION`] if none is held, or the write's RANGE error.
-    pub fn action(&mut self) -> Result<(), ErrorBits> {
+    pub fn action(&mut self) -> Result<ErrorBits, ErrorBits> {
         let (address, data) = self.registered.take().ok_or(ErrorBits::INSTRUCTION)?;
         self.set_registered_flag(false);
         self.write(address, &data)

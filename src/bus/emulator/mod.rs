@@ -5,22 +5,44 @@
 //!
 //! Semantics:
 //! - PING answers an empty status; READ the bytes (RANGE past the table); WRITE writes and
-//!   answers (RANGE on a bad address, a read-only register or a value too large; the rules are
-//!   in [`device`]); REG_WRITE / ACTION hold and apply a write; RESET restores the factory table.
+//!   answers (RANGE on a bad address, a read-only register or a value too large; ANGLE_LIMIT
+//!   for a goal outside the angle limits, which is clamped to them; the rules are in
+//!   [`device`]); REG_WRITE / ACTION hold and apply a write; RESET restores the factory table.
 //!   A malformed or unknown instruction gets INSTRUCTION, a bad checksum CHECKSUM.
 //! - Anything sent to the broadcast ID, and every SYNC_WRITE, is never answered. BULK_READ
-//!   answers device by device in the listed order, skipping devices that are absent, dead or
-//!   unpowered.
+//!   answers device by device in the listed order, each device waiting for the status packet of
+//!   the one before it (e-manual, darwin-op.md §2.7): at the first device that does not answer
+//!   (absent, dead, unpowered, status return level 0, or its answer dropped by the timeout
+//!   fault) the chain stops, and the devices after it stay silent. A corrupted answer is still a
+//!   packet on the wire: the next device answers after it.
 //! - The status return level (register 16) is obeyed: 0 PING only, 1 also READ / BULK_READ.
 //! - The CM-730's Dynamixel power (register 24) starts off: until the host writes 1, only the
 //!   CM-730 answers. Servos and FSR boards hang on the powered Dynamixel ports; each power-on
-//!   boots them (RAM back to defaults, torque off, goal = present position).
+//!   boots them (RAM back to defaults, torque off, goal = present position, Realtime Tick 0).
 //! - Present position: with [`ServoModel::InstantGoal`] (no simulator behind) a servo with
-//!   torque on is at its goal at once; with [`ServoModel::External`] only the host API moves it.
-//!   Sensor registers (IMU, FSR) change only through the host API.
-//! - Time is the emulator's own clock, in s: [`Emulator::advance`], and optionally
-//!   [`EmulatorOptions::tick_period_s`] per SYNC_WRITE (one SYNC_WRITE per control tick).
-//!   Random faults are drawn from a seeded xorshift, so a run is reproducible.
+//!   torque on is at its goal at once, and its Present Speed and Present Load read 0 (a servo
+//!   without dynamics: it is never on its way, and nothing loads it); with
+//!   [`ServoModel::External`] only the host API moves it ([`Emulator::set_plant_state`] gives
+//!   position, speed and load from the simulated robot). Sensor registers (IMU, FSR) change only
+//!   through the host API.
+//! - MOVING (46) is 1 while a goal position command is in progress (e-manual): from the moment
+//!   the goal changes (or the torque comes on) while the servo is more than [`ARRIVED_TICKS`]
+//!   from it, until it is within [`ARRIVED_TICKS`] of it, or has stood still (Present Speed at
+//!   most [`STILL_SPEED_UNITS`]) for [`SETTLE_S`] short of it (held by a load, a limit or an
+//!   obstacle: it has done what it can). Torque off: 0. The e-manual gives no threshold for the
+//!   MX-28 in protocol 1.0: these are the emulator's decision.
+//! - Realtime Tick (50) counts the milliseconds of the emulator's clock since the servo powered
+//!   up, wrapping from 32 767 to 0 (e-manual).
+//! - Time is the emulator's own clock, in s: [`Emulator::advance`] / [`Emulator::advance_to`]
+//!   (the pty server sets it from the wall clock in real time), and optionally
+//!   [`EmulatorOptions::tick_period_s`] per SYNC_WRITE (lockstep: one SYNC_WRITE per control
+//!   tick). Faults and Realtime Tick go by it. Random faults are drawn from a seeded xorshift,
+//!   so a run is reproducible.
+//! - A simulated robot behind the bus is driven by [`Emulator::drive_ticks`]: the goal of a
+//!   servo with torque on; a servo with torque off (or unpowered) holds the position it had when
+//!   its torque went off or it booted. The simulator has no limp servo, so the simulated robot
+//!   stands as it was placed until a host takes over instead of collapsing before anyone
+//!   connects (a documented limitation: torque off does not make it go limp).
 
 pub mod device;
 pub mod faults;
@@ -34,6 +56,16 @@ pub use faults::{DeadFault, ErrorFault, FaultSpecError, Faults};
 pub use pty::{
     EmulatorThread, NamedPty, Plant, ServeEnd, ServeError, ServeOptions, open_named_pty, serve_with,
 };
+
+/// A servo within this many ticks of its goal has arrived (0.18°; MOVING, module doc).
+pub const ARRIVED_TICKS: u16 = 2;
+/// A Present Speed magnitude at or below this (units of 0.114 rpm: 2.3 rpm, 0.24 rad/s) is
+/// standing still for MOVING (module doc): the value of the Moving Threshold that ROBOTIS's
+/// protocol-2.0 servos ship with (10 × 0.229 rpm).
+pub const STILL_SPEED_UNITS: u16 = 20;
+/// How long a servo short of its goal must stand still before MOVING reads 0, s: longer than
+/// the two control periods (10 ms) a goal takes to show in the registers of a simulated robot.
+pub const SETTLE_S: f64 = 0.05;
 
 use self::device::Device;
 
@@ -51,6 +83,58 @@ use crate::Side;
 use crate::model::{JointId, Joints};
 use crate::rng::XorShift64;
 use crate::sensors::SensorFrame;
+
+/// What a simulated robot behind the bus reports at the end of a control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    /// Encoders, FSRs and IMU in raw units.
+    pub sensors: SensorFrame,
+    /// Every joint's velocity, rad/s (positive = towards increasing ticks = CCW).
+    pub joint_velocity: Joints<f64>,
+    /// The torque each servo applied along its joint axis, averaged over the period, N·m
+    /// (positive = CCW).
+    pub servo_torque: Joints<f64>,
+}
+
+impl PlantState {
+    /// `sensors` with every joint at rest and unloaded.
+    #[must_use]
+    pub fn at_rest(sensors: SensorFrame) -> PlantState {
+        PlantState {
+            sensors,
+            joint_velocity: Joints::splat(0.0),
+            servo_torque: Joints::splat(0.0),
+        }
+    }
+}
+
+/// How a simulated robot behind the bus has kept up with the wall clock (real time only:
+/// [`pty`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantStats {
+    /// Control periods run.
+    pub periods: u64,
+    /// Periods that started more than one period after their time on the wall clock.
+    pub late: u64,
+    /// Periods never run because the plant fell too far behind: the simulated world ran that
+    /// much slower than the wall clock.
+    pub dropped: u64,
+    /// Largest delay of a period's start behind its time on the wall clock, s.
+    pub max_lag_s: f64,
+}
+
+/// Per servo, what MOVING goes by (module doc).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Motion {
+    /// The goal last seen, ticks.
+    goal: u16,
+    /// Torque was on when last seen.
+    torque: bool,
+    /// Last time the servo was given a new command or was seen moving, s.
+    active_s: f64,
+    /// Where a servo with torque off holds, ticks ([`Emulator::drive_ticks`]).
+    held: u16,
+}
 
 /// How present positions move.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -139,7 +223,11 @@ pub struct Emulator {
     rng: XorShift64,
     time_s: f64,
     powered: bool,
+    /// When the Dynamixel ports were last powered on, s (Realtime Tick counts from it).
+    booted_at_s: f64,
+    motion: Joints<Motion>,
     stats: EmulatorStats,
+    plant: PlantStats,
 }
 
 impl Emulator {
@@ -164,7 +252,14 @@ impl Emulator {
             options,
             time_s: 0.0,
             powered: false,
+            booted_at_s: 0.0,
+            motion: Joints::splat(Motion {
+                goal: 2048,
+                held: 2048,
+                ..Motion::default()
+            }),
             stats: EmulatorStats::default(),
+            plant: PlantStats::default(),
         };
         e.refresh();
         e
@@ -198,7 +293,7 @@ impl Emulator {
             Instruction::RegWrite { id, address, data } => {
                 self.unicast_or_broadcast(*id, &mut replies, |d| {
                     d.register_write(*address, data);
-                    Ok(())
+                    Ok(ErrorBits::empty())
                 });
             }
             Instruction::Action { id } => {
@@ -207,7 +302,7 @@ impl Emulator {
             Instruction::Reset { id } => {
                 self.unicast_or_broadcast(*id, &mut replies, |d| {
                     d.reset();
-                    Ok(())
+                    Ok(ErrorBits::empty())
                 });
             }
             Instruction::SyncWrite(sync) => {
@@ -221,9 +316,15 @@ impl Emulator {
             }
             Instruction::BulkRead(items) => {
                 self.stats.bulk_reads += 1;
+                // Each device waits for the status of the one before it: the first silent one
+                // ends the chain (module doc).
                 for item in items {
-                    if let Some(slot) = self.target(item.id) {
-                        replies.extend(self.read_status(slot, item.address, item.length));
+                    let Some(slot) = self.target(item.id) else {
+                        break;
+                    };
+                    match self.read_status(slot, item.address, item.length) {
+                        Some(reply) => replies.push(reply),
+                        None => break,
                     }
                 }
             }
@@ -276,8 +377,16 @@ impl Emulator {
         self.refresh();
     }
 
-    /// The emulator's clock, s (tests).
-    #[cfg(test)]
+    /// Moves the emulator's clock forward to `t_s` (never back: an earlier or non-finite time
+    /// leaves it) and applies the faults due by then.
+    pub fn advance_to(&mut self, t_s: f64) {
+        if t_s.is_finite() && t_s > self.time_s {
+            self.time_s = t_s;
+        }
+        self.refresh();
+    }
+
+    /// The emulator's clock, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {
         self.time_s
@@ -299,6 +408,25 @@ impl Emulator {
     #[must_use]
     pub fn stats(&self) -> EmulatorStats {
         self.stats
+    }
+
+    /// How the plant behind the bus has kept up with the wall clock (real time only).
+    #[must_use]
+    pub fn plant_stats(&self) -> PlantStats {
+        self.plant
+    }
+
+    /// Counts one control period of the plant that started `lag_s` after its time on the wall
+    /// clock, with `dropped` periods skipped before it.
+    pub fn record_plant_period(&mut self, lag_s: f64, period_s: f64, dropped: u64) {
+        self.plant.periods += 1;
+        self.plant.dropped += dropped;
+        if lag_s > period_s {
+            self.plant.late += 1;
+        }
+        if lag_s.is_finite() {
+            self.plant.max_lag_s = self.plant.max_lag_s.max(lag_s);
+        }
     }
 
     /// SYNC_WRITEs received, answered or not.
@@ -337,6 +465,45 @@ impl Emulator {
     #[must_use]
     pub fn present_ticks(&self) -> Joints<u16> {
         Joints::from_fn(|j| self.servo(j).present_ticks)
+    }
+
+    /// What drives each servo of a simulated robot behind the bus, ticks: its goal with torque
+    /// on, else the position it holds (module doc).
+    #[must_use]
+    pub fn drive_ticks(&self) -> Joints<u16> {
+        Joints::from_fn(|j| {
+            let s = self.servo(j);
+            if s.torque_enabled && self.powered {
+                s.goal_ticks
+            } else {
+                self.motion[j].held
+            }
+        })
+    }
+
+    /// Every servo's MOVING flag.
+    #[must_use]
+    pub fn moving(&self) -> Joints<bool> {
+        Joints::from_fn(|j| self.devices[j.index()].u8_at(mx28::MOVING) != 0)
+    }
+
+    /// Sets what a simulated robot reports ([`PlantState`]): the sensors as
+    /// [`Emulator::set_sensors`], and every servo's Present Speed and Present Load
+    /// ([`mx28::speed_register`], [`mx28::load_register`]), then MOVING from them.
+    pub fn set_plant_state(&mut self, state: &PlantState) {
+        self.set_sensors(&state.sensors);
+        for j in JointId::ALL {
+            let d = &mut self.devices[j.index()];
+            d.set_u16(
+                mx28::PRESENT_SPEED,
+                mx28::speed_register(state.joint_velocity[j]),
+            );
+            d.set_u16(
+                mx28::PRESENT_LOAD,
+                mx28::load_register(state.servo_torque[j]),
+            );
+        }
+        self.refresh();
     }
     /// Sets every servo's present position, ticks (clamped to 4095).
     pub fn set_present_positions(&mut self, ticks: &Joints<u16>) {
@@ -417,7 +584,7 @@ impl Emulator {
         &mut self,
         id: u8,
         replies: &mut Vec<Reply>,
-        mut apply: impl FnMut(&mut Device) -> Result<(), ErrorBits>,
+        mut apply: impl FnMut(&mut Device) -> Result<ErrorBits, ErrorBits>,
     ) {
         if id == BROADCAST_ID {
             for slot in 0..slot::COUNT {
@@ -430,7 +597,7 @@ impl Emulator {
             // The level in force when the instruction arrived decides (a write of the level
             // itself is answered under the old one).
             let level = self.devices[slot].status_return_level();
-            let error = apply(&mut self.devices[slot]).err().unwrap_or_default();
+            let error = apply(&mut self.devices[slot]).unwrap_or_else(|refused| refused);
             if level >= 2 {
                 replies.extend(self.status(slot, error, Vec::new()));
             }
@@ -493,10 +660,13 @@ impl Emulator {
 
     /// Applies the state that follows from the clock, the faults and the registers: Dynamixel
     /// power (booting the servos and FSR boards when it comes on), servo shutdown on
-    /// an error bit in SHUTDOWN, and the instant-goal model.
+    /// an error bit in SHUTDOWN, the instant-goal model, Realtime Tick and MOVING.
     fn refresh(&mut self) {
         let power = self.devices[slot::CM730].u8_at(cm730::DXL_POWER) != 0;
-        if power && !self.powered {
+        let booting = power && !self.powered;
+        let unpowering = !power && self.powered;
+        if booting {
+            self.booted_at_s = self.time_s;
             for slot in 0..slot::CM730 {
                 let d = &mut self.devices[slot];
                 d.power_cycle();
@@ -507,6 +677,9 @@ impl Emulator {
             }
         }
         self.powered = power;
+        let since_boot_ms = ((self.time_s - self.booted_at_s) * 1e3).max(0.0).floor();
+        // Below 32 768 after the modulo, so the cast is exact.
+        let tick = (since_boot_ms % (f64::from(mx28::REALTIME_TICK_MAX) + 1.0)) as u16;
         for j in JointId::ALL {
             let errors = self
                 .options
@@ -516,12 +689,29 @@ impl Emulator {
             if errors.intersects(ErrorBits::from_bits(d.u8_at(mx28::SHUTDOWN))) {
                 d.set_u8(mx28::TORQUE_ENABLE, 0);
             }
-            if self.options.servo_model == ServoModel::InstantGoal
-                && d.u8_at(mx28::TORQUE_ENABLE) != 0
-            {
+            let torque = d.u8_at(mx28::TORQUE_ENABLE) != 0;
+            if self.options.servo_model == ServoModel::InstantGoal && torque {
                 let goal = d.u16_at(mx28::GOAL_POSITION);
                 d.set_u16(mx28::PRESENT_POSITION, goal);
             }
+            d.set_u16(mx28::REALTIME_TICK, tick);
+            let goal = d.u16_at(mx28::GOAL_POSITION);
+            let present = d.u16_at(mx28::PRESENT_POSITION);
+            let speed = d.u16_at(mx28::PRESENT_SPEED) & mx28::MAX_MAGNITUDE;
+            let m = &mut self.motion[j];
+            // Torque off, power off or a boot: the servo holds where it is.
+            if booting || unpowering || (m.torque && !torque) {
+                m.held = present;
+            }
+            if goal != m.goal || (torque && !m.torque) || speed > STILL_SPEED_UNITS {
+                m.active_s = self.time_s;
+            }
+            m.goal = goal;
+            m.torque = torque;
+            let moving = torque
+                && goal.abs_diff(present) > ARRIVED_TICKS
+                && self.time_s - m.active_s < SETTLE_S;
+            d.set_u8(mx28::MOVING, u8::from(moving));
         }
     }
 }

@@ -3,23 +3,40 @@
 //!
 //! Byte timing at 1 Mbps (10 µs per byte, darwin-op.md §2.7), simplified: a pty delivers a
 //! request at once, so the emulator takes the moment it read the bytes as the moment the request
-//! started on the wire. Requests and answers then follow one another on the half-duplex bus: each
-//! answer is written when its last byte would have arrived, that is after the request's bytes,
-//! the device's return delay and its own bytes (and after every earlier request and answer of the
-//! same read). Answers are never early; they can be late by the scheduler's wake-up time.
+//! started on the wire, unless the bus was still busy then with an earlier request or answer:
+//! the server keeps the time the bus is busy until across reads, so requests written
+//! separately but back to back queue up as on the half-duplex wire. Requests and answers then
+//! follow one another: each answer is written when its last byte would have arrived, that is
+//! after the request's bytes, the device's return delay and its own bytes (and after every
+//! earlier request and answer still on the wire). Answers are never early; they can be late by
+//! the scheduler's wake-up time.
 //!
 //! When the [`Faults`](super::Faults) pull the cable, [`serve_with`] returns and the port is dropped:
 //! the host sees its end hang up, like a USB adapter that was unplugged.
 //!
-//! A [`Plant`] (a simulated robot) may sit behind the emulator, in lockstep with the host: the
-//! goals of each SYNC_WRITE drive one control period of it, computed once the BULK_READ that
-//! follows has been answered (or when the next SYNC_WRITE comes if none did), and its sensors
-//! become the devices' registers when the next SYNC_WRITE arrives. So every read of a tick
-//! (the BULK_READ and any retry) reports the robot as it was when the tick began, before the
-//! goals just written act, as on the real bus where they have had no time to; the plant's
-//! computing time falls between two ticks instead of delaying an answer; and a retried answer
-//! carries the same data as the lost one. While the host is silent the simulated world stands
-//! still.
+//! Two ways to run, [`ServeOptions::real_time`]:
+//!
+//! - **Real time** (`capwalk emulate`'s default): the emulator's clock is the wall clock since
+//!   serving began (set before every request and at every poll), and a [`Plant`] behind the
+//!   emulator runs on its own thread, one control period per period of wall time whether or not
+//!   anyone writes: period k covers `[k·T, (k+1)·T)`; the servo drives in force at `k·T`
+//!   ([`Emulator::drive_ticks`]) drive it, and its sensors, speeds and loads become the
+//!   registers at `(k+1)·T` (sample and hold: a read at time t reports the robot at the last
+//!   period boundary). Any client can poll. A plant slower than real time falls behind: its
+//!   periods then run back to back to catch up, and once it is more than
+//!   [`MAX_LAG_PERIODS`] periods behind, the backlog is dropped (the simulated world runs
+//!   slower than the wall clock); both are counted in [`Emulator::plant_stats`], which
+//!   `capwalk emulate` reports.
+//! - **Lockstep**: the emulator's own clock ([`super::EmulatorOptions::tick_period_s`] per
+//!   SYNC_WRITE), and a plant in lockstep with the host: the goals of each SYNC_WRITE drive one
+//!   control period of it, computed once the BULK_READ that follows has been answered (or when
+//!   the next SYNC_WRITE comes if none did), and its sensors become the devices' registers when
+//!   the next SYNC_WRITE arrives. So every read of a tick (the BULK_READ and any retry) reports
+//!   the robot as it was when the tick began, before the goals just written act, as on the real
+//!   bus where they have had no time to; the plant's computing time falls between two ticks
+//!   instead of delaying an answer; and a retried answer carries the same data as the lost one.
+//!   While the host sends no SYNC_WRITE the simulated world stands still: for hosts that run
+//!   faster than real time (`capwalk run --fast`) and reproducible tests.
 
 use std::io::{self, Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -33,21 +50,27 @@ use thiserror::Error;
 use super::super::decoder::{CAPACITY, Decoder};
 use super::super::host::is_idle;
 use super::super::protocol::{MAX_PACKET_BYTES, instruction};
-use super::{Emulator, Reply, starts_tick};
+use super::{Emulator, PlantState, Reply, starts_tick};
 use crate::model::Joints;
-use crate::sensors::SensorFrame;
 
 /// A robot behind the emulator (module doc), e.g. the rapier3d simulator.
 pub trait Plant: Send {
-    /// What its sensors read now.
-    fn sensors(&self) -> SensorFrame;
+    /// What it reports now.
+    fn state(&self) -> PlantState;
 
-    /// One control period with the servos driven to `goals`, ticks; the sensors at its end.
+    /// The control period one [`Plant::step`] covers, s.
+    fn period_s(&self) -> f64;
+
+    /// One control period with the servos driven to `drive`, ticks; what it reports at its end.
     ///
     /// # Errors
     /// The plant cannot go on (the message says why); serving ends.
-    fn step(&mut self, goals: &Joints<u16>) -> Result<SensorFrame, String>;
+    fn step(&mut self, drive: &Joints<u16>) -> Result<PlantState, String>;
 }
+
+/// In real time, a plant more than this many periods behind the wall clock drops the backlog
+/// instead of catching up (module doc).
+pub const MAX_LAG_PERIODS: u32 = 5;
 
 /// Bytes read from the port at once; the decoder never overflows with it (pulled after each).
 const READ_CHUNK: usize = 512;
@@ -60,14 +83,17 @@ pub struct ServeOptions {
     pub byte_time: Duration,
     /// How long one read waits before looking at the stop flag and the clock again.
     pub poll: Duration,
+    /// Real time (the wall clock, a free-running plant) rather than lockstep (module doc).
+    pub real_time: bool,
 }
 
 impl Default for ServeOptions {
-    /// 1 Mbps, 5 ms poll.
+    /// 1 Mbps, 5 ms poll, lockstep.
     fn default() -> ServeOptions {
         ServeOptions {
             byte_time: Duration::from_micros(10),
             poll: Duration::from_millis(5),
+            real_time: false,
         }
     }
 }
@@ -101,44 +127,159 @@ fn lock(emulator: &Mutex<Emulator>) -> MutexGuard<'_, Emulator> {
     emulator.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-/// One control period of the plant with the emulator's goals; the sensors at its end.
-fn step_plant(
-    plant: &mut dyn Plant,
-    emulator: &Mutex<Emulator>,
-) -> Result<SensorFrame, ServeError> {
-    let goals = lock(emulator).goal_ticks();
-    plant.step(&goals).map_err(ServeError::Plant)
+/// One control period of the plant with the emulator's servo drives; what it reports at its end.
+fn step_plant(plant: &mut dyn Plant, emulator: &Mutex<Emulator>) -> Result<PlantState, ServeError> {
+    let drive = lock(emulator).drive_ticks();
+    plant.step(&drive).map_err(ServeError::Plant)
 }
 
 /// Answers requests read from `port` until `stop` is set, the cable is pulled or the other end
-/// closes, with `plant` (if any) behind the emulator; module doc for the timing. `port` is dropped
-/// on return.
+/// closes, with `plant` (if any) behind the emulator, in real time or lockstep
+/// ([`ServeOptions::real_time`]); module doc for the timing. `port` is dropped on return.
 ///
 /// # Errors
 /// The port failed, or the plant could not go on.
 pub fn serve_with(
+    port: TTYPort,
+    emulator: &Mutex<Emulator>,
+    plant: Option<&mut dyn Plant>,
+    stop: &AtomicBool,
+    options: &ServeOptions,
+) -> Result<ServeEnd, ServeError> {
+    let epoch = Instant::now();
+    if let Some(p) = plant.as_deref() {
+        lock(emulator).set_plant_state(&p.state());
+    }
+    let clock = options.real_time.then_some(epoch);
+    match plant {
+        Some(p) if options.real_time => {
+            let failed: Mutex<Option<String>> = Mutex::new(None);
+            let done = AtomicBool::new(false);
+            let (failed_ref, done_ref, poll) = (&failed, &done, options.poll);
+            thread::scope(|scope| {
+                let runner = thread::Builder::new()
+                    .name("bus-plant".into())
+                    .spawn_scoped(scope, move || {
+                        let result = free_run(p, emulator, epoch, stop, done_ref, poll);
+                        if let Err(e) = result {
+                            *failed_ref.lock().unwrap_or_else(PoisonError::into_inner) = Some(e);
+                        }
+                    })?;
+                let end = serve_loop(port, emulator, None, stop, options, clock, Some(&failed));
+                done.store(true, Ordering::Release);
+                let joined = runner.join();
+                let failure = failed.lock().unwrap_or_else(PoisonError::into_inner).take();
+                match (end, joined, failure) {
+                    (_, Err(_), _) => Err(ServeError::Panicked),
+                    (Ok(_), Ok(()), Some(e)) => Err(ServeError::Plant(e)),
+                    (end, Ok(()), _) => end,
+                }
+            })
+        }
+        lockstep => serve_loop(port, emulator, lockstep, stop, options, clock, None),
+    }
+}
+
+/// Runs `plant` one period per period of wall time since `epoch` until `stop` or `done`
+/// (module doc: real time).
+fn free_run(
+    plant: &mut dyn Plant,
+    emulator: &Mutex<Emulator>,
+    epoch: Instant,
+    stop: &AtomicBool,
+    done: &AtomicBool,
+    poll: Duration,
+) -> Result<(), String> {
+    let period_s = plant.period_s();
+    if !(period_s.is_finite() && period_s > 0.0) {
+        return Err(format!("its control period {period_s} s is not positive"));
+    }
+    let period = Duration::from_secs_f64(period_s);
+    let max_lag = period.saturating_mul(MAX_LAG_PERIODS);
+    let quit = || stop.load(Ordering::Acquire) || done.load(Ordering::Acquire);
+    // When the period to run next starts on the wall clock.
+    let mut start = epoch;
+    while !quit() {
+        let mut lag = Instant::now().saturating_duration_since(start);
+        let mut dropped = 0u32;
+        if lag > max_lag {
+            // Whole periods behind: never run, the world slows down by them.
+            let behind = (lag.as_secs_f64() / period_s).floor();
+            dropped = if behind < f64::from(u32::MAX) {
+                behind as u32
+            } else {
+                u32::MAX
+            };
+            start += period.saturating_mul(dropped);
+            lag = Instant::now().saturating_duration_since(start);
+        }
+        let state = step_plant(plant, emulator).map_err(|e| match e {
+            ServeError::Plant(text) => text,
+            other => other.to_string(),
+        })?;
+        let end = start + period;
+        // Sample and hold: the period's end is published when it comes.
+        loop {
+            if quit() {
+                return Ok(());
+            }
+            let now = Instant::now();
+            if now >= end {
+                break;
+            }
+            thread::sleep((end - now).min(poll));
+        }
+        let mut e = lock(emulator);
+        e.advance_to(epoch.elapsed().as_secs_f64());
+        e.set_plant_state(&state);
+        e.record_plant_period(lag.as_secs_f64(), period_s, u64::from(dropped));
+        drop(e);
+        start = end;
+    }
+    Ok(())
+}
+
+/// The serving loop of [`serve_with`]: `plant` in lockstep if given, the emulator's clock set
+/// from `clock` (the wall clock's epoch) if given, ending with the plant's error if `failed`
+/// holds one.
+#[allow(clippy::too_many_arguments)]
+fn serve_loop(
     mut port: TTYPort,
     emulator: &Mutex<Emulator>,
     mut plant: Option<&mut dyn Plant>,
     stop: &AtomicBool,
     options: &ServeOptions,
+    clock: Option<Instant>,
+    failed: Option<&Mutex<Option<String>>>,
 ) -> Result<ServeEnd, ServeError> {
     port.set_timeout(options.poll)?;
-    if let Some(p) = plant.as_deref() {
-        lock(emulator).set_sensors(&p.sensors());
-    }
+    let now_s = || clock.map(|epoch| epoch.elapsed().as_secs_f64());
     // A SYNC_WRITE whose period the plant has not run yet.
     let mut pending = false;
-    // The sensors at the end of the last period run, for the registers at the next SYNC_WRITE.
-    let mut next_sensors: Option<SensorFrame> = None;
+    // What the plant reported at the end of the last period run, for the registers at the next
+    // SYNC_WRITE.
+    let mut next_state: Option<PlantState> = None;
+    // Until when the bus carries bytes already sent or answered (the wire clock).
+    let mut bus_free = Instant::now();
     let mut decoder = Decoder::new();
     let mut buf = [0u8; READ_CHUNK];
     loop {
         if stop.load(Ordering::Acquire) {
             return Ok(ServeEnd::Stopped);
         }
-        if lock(emulator).is_unplugged() {
-            return Ok(ServeEnd::Unplugged);
+        if let Some(failed) = failed
+            && let Some(e) = failed.lock().unwrap_or_else(PoisonError::into_inner).take()
+        {
+            return Err(ServeError::Plant(e));
+        }
+        {
+            let mut e = lock(emulator);
+            if let Some(t) = now_s() {
+                e.advance_to(t);
+            }
+            if e.is_unplugged() {
+                return Ok(ServeEnd::Unplugged);
+            }
         }
         let n = match port.read(&mut buf) {
             Ok(0) => return Ok(ServeEnd::HostClosed),
@@ -147,7 +288,7 @@ pub fn serve_with(
             Err(e) if e.kind() == io::ErrorKind::BrokenPipe => return Ok(ServeEnd::HostClosed),
             Err(e) => return Err(e.into()),
         };
-        let mut due = Instant::now();
+        let mut due = Instant::now().max(bus_free);
         decoder.push(&buf[..n]);
         while let Some(decoded) = decoder.pull() {
             let request_bytes = match &decoded {
@@ -159,14 +300,17 @@ pub fn serve_with(
             let tick = code.is_some_and(starts_tick);
             if tick && let Some(p) = plant.as_deref_mut() {
                 if std::mem::take(&mut pending) {
-                    next_sensors = Some(step_plant(p, emulator)?);
+                    next_state = Some(step_plant(p, emulator)?);
                 }
-                if let Some(frame) = next_sensors.take() {
-                    lock(emulator).set_sensors(&frame);
+                if let Some(state) = next_state.take() {
+                    lock(emulator).set_plant_state(&state);
                 }
             }
             let (replies, unplugged) = {
                 let mut e = lock(emulator);
+                if let Some(t) = now_s() {
+                    e.advance_to(t);
+                }
                 (e.handle_decoded(&decoded), e.is_unplugged())
             };
             if unplugged {
@@ -183,12 +327,13 @@ pub fn serve_with(
                 _ if tick => pending = plant.is_some(),
                 Some(instruction::BULK_READ) if std::mem::take(&mut pending) => {
                     if let Some(p) = plant.as_deref_mut() {
-                        next_sensors = Some(step_plant(p, emulator)?);
+                        next_state = Some(step_plant(p, emulator)?);
                     }
                 }
                 _ => {}
             }
         }
+        bus_free = due;
     }
 }
 
