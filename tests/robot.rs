@@ -45,12 +45,15 @@ fn scenario() -> Scenario {
     .unwrap()
 }
 
+/// A lockstep emulator (`capwalk emulate --lockstep`): the unpaced host of these tests runs
+/// faster than real time.
 fn emulator(faults: &str, sim: bool) -> EmulatorThread {
     let options = EmulateOptions {
         sim: sim.then(capwalk::backend::sim::SimParams::default),
         faults: Faults::parse(faults).unwrap(),
         seed: 7,
         timing: true,
+        lockstep: true,
     };
     start(&config(), &options).unwrap()
 }

@@ -6,7 +6,15 @@
 //! answer (10 µs per byte, darwin-op.md §2.7) plus a margin for the USB adapter's latency (the
 //! framework allows `byte_time·len + 5 ms`, §2.5). Devices answer in the order asked (§2.7
 //! BULK_READ), so once a later device has answered, an earlier one that has not never will: the
-//! exchange ends there instead of waiting for the deadline.
+//! exchange stops waiting for it.
+//!
+//! In a BULK_READ each device waits for the status packet of the one before it (e-manual): a
+//! device that does not answer (absent, dead, its answer lost) silences every device after it.
+//! So when the answers of a BULK_READ stop, and the next one has not begun within its own wire
+//! time plus the margin, that device is taken as silent and the exchange asks the devices after
+//! it again, in a BULK_READ of the rest (the same blocks), within the same deadline: one silent
+//! device costs its margin, not the answers of the others. Its slot stays open meanwhile: an
+//! answer that was only late still fills it if it comes.
 
 use std::io::{self, Read, Write};
 use std::time::{Duration, Instant};
@@ -15,7 +23,9 @@ use serialport::{ClearBuffer, SerialPort, TTYPort};
 use thiserror::Error;
 
 use super::decoder::{DecodeError, Decoder};
-use super::protocol::{BYTE_TIME_US_1MBPS, EncodeError, Instruction, OVERHEAD_BYTES, StatusPacket};
+use super::protocol::{
+    BYTE_TIME_US_1MBPS, BulkReadItem, EncodeError, Instruction, OVERHEAD_BYTES, StatusPacket,
+};
 
 /// A byte stream to the bus: a serial port, or anything that reads and writes like one.
 pub trait BusPort: Read + Write {
@@ -232,9 +242,7 @@ impl<P: BusPort> Host<P> {
         expect: &[Expect],
         limit: Option<Instant>,
     ) -> Result<Exchange, LinkError> {
-        self.exchange_with(instructions, expect, |own| {
-            limit.map_or(own, |l| l.min(own))
-        })
+        self.exchange_with(instructions, expect, Wait::Own { limit })
     }
 
     /// [`Host::exchange`], waiting for the answers until `until` or the wire time plus the
@@ -249,19 +257,20 @@ impl<P: BusPort> Host<P> {
         expect: &[Expect],
         until: Instant,
     ) -> Result<Exchange, LinkError> {
-        self.exchange_with(instructions, expect, |own| until.max(own))
+        self.exchange_with(instructions, expect, Wait::AtLeastUntil(until))
     }
 
     fn exchange_with(
         &mut self,
         instructions: &[&Instruction],
         expect: &[Expect],
-        deadline_of: impl FnOnce(Instant) -> Instant,
+        wait: Wait,
     ) -> Result<Exchange, LinkError> {
         let mut bytes = Vec::new();
         for i in instructions {
             bytes.extend_from_slice(&i.encode()?);
         }
+        let chain = bulk_chain(instructions, expect);
         let answer_bytes: usize = expect.iter().map(|e| OVERHEAD_BYTES + e.params).sum();
         // A late answer of an earlier exchange must not pass for this one's.
         self.port.discard_input().map_err(|e| self.fail(e))?;
@@ -269,8 +278,12 @@ impl<P: BusPort> Host<P> {
         let skipped_before = self.decoder.stats().skipped_bytes;
         let start = Instant::now();
         let own = start + wire_time(bytes.len() + answer_bytes) + self.margin;
-        let deadline = deadline_of(own);
+        let mut deadline = wait.deadline(own);
         self.write(&bytes)?;
+        let mut bytes_written = bytes.len();
+        // From when the next answer is due to begin: the end of the request on the wire, then
+        // the last byte received.
+        let mut quiet_since = Instant::now().max(start + wire_time(bytes.len()));
         let mut replies: Vec<Option<Result<StatusPacket, ReplyFault>>> = vec![None; expect.len()];
         let mut next = 0usize;
         let mut bytes_read = 0usize;
@@ -278,11 +291,44 @@ impl<P: BusPort> Host<P> {
         let mut buf = [0u8; 512];
         while next < expect.len() {
             let now = Instant::now();
+            let mut wait_until = deadline;
+            if let Some(items) = &chain {
+                let silent_at = quiet_since
+                    + wire_time(OVERHEAD_BYTES + expect[next].params)
+                    + self.margin;
+                if now >= silent_at {
+                    // The device at `next` is silent, and so are the ones after it (module doc).
+                    if next + 1 >= expect.len() {
+                        break;
+                    }
+                    let rest = Instruction::BulkRead(items[next + 1..].to_vec()).encode()?;
+                    let rest_answers: usize = expect[next + 1..]
+                        .iter()
+                        .map(|e| OVERHEAD_BYTES + e.params)
+                        .sum();
+                    deadline = wait.extend(
+                        deadline,
+                        now + wire_time(rest.len() + rest_answers) + self.margin,
+                    );
+                    if now >= deadline {
+                        break;
+                    }
+                    self.write(&rest)?;
+                    bytes_written += rest.len();
+                    quiet_since = Instant::now().max(now + wire_time(rest.len()));
+                    next += 1;
+                    continue;
+                }
+                // A chain still answering may take longer than the first estimate: each silent
+                // device costs its margin (a caller's limit still applies).
+                deadline = wait.extend(deadline, silent_at);
+                wait_until = deadline.min(silent_at);
+            }
             if now >= deadline {
                 break;
             }
             self.port
-                .set_io_timeout(deadline - now)
+                .set_io_timeout(wait_until - now)
                 .map_err(|e| self.fail(e))?;
             let n = match self.port.read(&mut buf) {
                 Ok(0) => {
@@ -295,6 +341,7 @@ impl<P: BusPort> Host<P> {
                 Err(e) => return Err(self.fail(e)),
             };
             bytes_read += n;
+            quiet_since = Instant::now();
             self.decoder.push(&buf[..n]);
             while let Some(decoded) = self.decoder.pull() {
                 let (id, result, len) = match decoded {
@@ -310,11 +357,12 @@ impl<P: BusPort> Host<P> {
                         continue;
                     }
                 };
-                // Answers come in the order asked: the first pending slot of this ID from here.
-                match (next..expect.len()).find(|&k| expect[k].id == id) {
+                // Answers come in the order asked: the first open slot of this ID (one passed
+                // over as silent stays open for a late answer).
+                match (0..expect.len()).find(|&k| replies[k].is_none() && expect[k].id == id) {
                     Some(k) => {
                         replies[k] = Some(result);
-                        next = k + 1;
+                        next = next.max(k + 1);
                     }
                     None => stray_bytes += len,
                 }
@@ -327,7 +375,7 @@ impl<P: BusPort> Host<P> {
                 .into_iter()
                 .map(|r| r.unwrap_or(Err(ReplyFault::Timeout)))
                 .collect(),
-            bytes_written: bytes.len(),
+            bytes_written,
             bytes_read,
             elapsed: start.elapsed(),
             stray_bytes: stray_bytes + skipped,
@@ -373,6 +421,50 @@ impl<P: BusPort> Host<P> {
         }];
         let mut x = self.exchange(&[instruction], &expect, None)?;
         Ok(x.replies.pop().unwrap_or(Err(ReplyFault::Timeout)))
+    }
+}
+
+/// How long an exchange waits for its answers.
+#[derive(Debug, Clone, Copy)]
+enum Wait {
+    /// The wire time plus the margin, never past `limit`; a BULK_READ's chain extends it for
+    /// each silent device (module doc).
+    Own { limit: Option<Instant> },
+    /// At least until then (or the wire time plus the margin if later), never extended.
+    AtLeastUntil(Instant),
+}
+
+impl Wait {
+    fn deadline(self, own: Instant) -> Instant {
+        match self {
+            Wait::Own { limit } => limit.map_or(own, |l| l.min(own)),
+            Wait::AtLeastUntil(until) => until.max(own),
+        }
+    }
+
+    /// `deadline` pushed to `to` where allowed.
+    fn extend(self, deadline: Instant, to: Instant) -> Instant {
+        match self {
+            Wait::Own { .. } => deadline.max(self.deadline(to)),
+            Wait::AtLeastUntil(_) => deadline,
+        }
+    }
+}
+
+/// The blocks of the BULK_READ that `instructions` end with, if `expect` is exactly its answers
+/// in order (the exchange can then ask the rest again, module doc).
+fn bulk_chain(instructions: &[&Instruction], expect: &[Expect]) -> Option<Vec<BulkReadItem>> {
+    match instructions.last() {
+        Some(Instruction::BulkRead(items))
+            if items.len() == expect.len()
+                && items
+                    .iter()
+                    .zip(expect)
+                    .all(|(i, e)| i.id == e.id && usize::from(i.length) == e.params) =>
+        {
+            Some(items.clone())
+        }
+        _ => None,
     }
 }
 

@@ -2,6 +2,8 @@
 //! text form, and a host session over a real pseudo-terminal.
 
 use std::io::{Read, Write};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use proptest::prelude::*;
@@ -10,7 +12,7 @@ use serialport::{SerialPort, TTYPort};
 use super::*;
 use crate::bus::cycle::{ServoCommand, dxl_power, goal_sync_write, sensor_bulk_read};
 use crate::bus::decoder::Decoder;
-use crate::bus::protocol::{SyncWrite, instruction};
+use crate::bus::protocol::{BulkReadItem, SyncWrite, instruction};
 use crate::bus::table::Cm730Block;
 use crate::rng::XorShift64;
 
@@ -417,8 +419,10 @@ fn a_dead_fsr_board_stops_answering_at_its_time() {
     assert!((e.time_s() - 0.04).abs() < 1e-12);
     assert_eq!(ids(&mut e), [200, 112, 111]);
     e.handle(&goal_sync_write(&commands(|_| 2048)));
-    assert_eq!(ids(&mut e), [200, 111]);
+    // 111 waits for 112's status, which never comes (module doc).
+    assert_eq!(ids(&mut e), [200]);
     assert!(e.handle(&Instruction::Ping { id: 112 }).is_empty());
+    assert_eq!(e.handle(&Instruction::Ping { id: 111 }).len(), 1);
 }
 
 #[test]
@@ -460,7 +464,8 @@ fn random_faults_drop_and_corrupt_answers_reproducibly() {
     let mut all_lost = with_faults("timeout:1");
     let before = all_lost.stats().dropped;
     assert!(all_lost.handle(&sensor_bulk_read()).is_empty());
-    assert_eq!(all_lost.stats().dropped - before, 3);
+    // The CM-730's answer is dropped: the FSR boards behind it never answer.
+    assert_eq!(all_lost.stats().dropped - before, 1);
     let mut corrupt = with_faults("checksum:1");
     let replies = corrupt.handle(&sensor_bulk_read());
     assert_eq!(replies.len(), 3);
@@ -715,4 +720,611 @@ fn sync_write_entries_for_absent_ids_are_ignored() {
     s.push(3, &[0, 1]).unwrap();
     assert!(e.handle(&Instruction::SyncWrite(s)).is_empty());
     assert_eq!(e.servo(JointId::RShoulderRoll).goal_ticks, 256);
+}
+
+// ---- fidelity: the chain of a BULK_READ, angle limits, Realtime Tick, speed, load, MOVING ----
+
+fn ids_of(replies: &[Reply]) -> Vec<u8> {
+    replies.iter().map(|r| r.id).collect()
+}
+
+fn bulk(items: &[(u8, u8, u8)]) -> Instruction {
+    Instruction::BulkRead(
+        items
+            .iter()
+            .map(|&(id, address, length)| BulkReadItem {
+                length,
+                id,
+                address,
+            })
+            .collect(),
+    )
+}
+
+#[test]
+fn bulk_read_stops_at_the_first_device_that_does_not_answer() {
+    let mut e = powered();
+    let all = [(1, 36, 2), (2, 36, 2), (3, 36, 2)];
+    assert_eq!(ids_of(&e.handle(&bulk(&all))), [1, 2, 3]);
+    // An ID nobody has: the devices listed after it wait for its status for ever.
+    let absent = [(1, 36, 2), (50, 36, 2), (2, 36, 2)];
+    assert_eq!(ids_of(&e.handle(&bulk(&absent))), [1]);
+    let first_absent = [(50, 36, 2), (1, 36, 2)];
+    assert!(e.handle(&bulk(&first_absent)).is_empty());
+    // A device at status return level 0 answers no read: the same.
+    write(&mut e, 2, mx28::STATUS_RETURN_LEVEL, &[0]);
+    assert_eq!(ids_of(&e.handle(&bulk(&all))), [1]);
+    // A READ past the table is answered (RANGE, no data): the chain goes on.
+    write(&mut e, 2, mx28::STATUS_RETURN_LEVEL, &[2]);
+    let range = [(1, 73, 2), (2, 36, 2)];
+    let s = statuses(&e.handle(&bulk(&range)));
+    assert_eq!(s.iter().map(|s| s.id).collect::<Vec<_>>(), [1, 2]);
+    assert_eq!(s[0].error, ErrorBits::RANGE);
+    // A dead device.
+    let mut d = with_faults("dead@2:0");
+    assert_eq!(ids_of(&d.handle(&bulk(&all))), [1]);
+}
+
+#[test]
+fn a_goal_outside_the_angle_limits_answers_angle_limit_and_stops_at_the_limit() {
+    let mut e = powered();
+    write(&mut e, 1, mx28::TORQUE_ENABLE, &[1]);
+    // CW 1000, CCW 3000.
+    let r = write(&mut e, 1, mx28::CW_ANGLE_LIMIT, &[0xE8, 0x03, 0xB8, 0x0B]);
+    assert_eq!(status(&r[0]).error, ErrorBits::empty());
+    let goal = |e: &mut Emulator, ticks: u16| {
+        let r = write(e, 1, mx28::GOAL_POSITION, &ticks.to_le_bytes());
+        status(&r[0]).error
+    };
+    assert_eq!(goal(&mut e, 3500), ErrorBits::ANGLE_LIMIT);
+    let s = e.servo(JointId::RShoulderPitch);
+    assert_eq!((s.goal_ticks, s.present_ticks), (3000, 3000));
+    assert_eq!(u16_of(&read(&mut e, 1, mx28::GOAL_POSITION, 2)), 3000);
+    assert_eq!(goal(&mut e, 200), ErrorBits::ANGLE_LIMIT);
+    assert_eq!(e.servo(JointId::RShoulderPitch).present_ticks, 1000);
+    assert_eq!(goal(&mut e, 2500), ErrorBits::empty());
+    assert_eq!(goal(&mut e, 1000), ErrorBits::empty());
+    // The bit belongs to the answer of that write, not to later ones.
+    assert_eq!(status(&e.handle(&Instruction::Ping { id: 1 })[0]).error, ErrorBits::empty());
+    // Above 4095 is still out of the register's range: refused whole.
+    assert_eq!(goal(&mut e, 4096), ErrorBits::RANGE);
+    assert_eq!(e.servo(JointId::RShoulderPitch).goal_ticks, 1000);
+    // A SYNC_WRITE is clamped the same (and never answered); other servos keep 0..=4095.
+    e.handle(&goal_sync_write(&commands(|_| 3900)));
+    assert_eq!(e.servo(JointId::RShoulderPitch).goal_ticks, 3000);
+    assert_eq!(e.servo(JointId::LShoulderPitch).goal_ticks, 3900);
+    // So is an ACTION of a held REG_WRITE, which answers with the bit.
+    e.handle(&Instruction::RegWrite {
+        id: 1,
+        address: mx28::GOAL_POSITION,
+        data: 4000u16.to_le_bytes().to_vec(),
+    });
+    let r = e.handle(&Instruction::Action { id: 1 });
+    assert_eq!(status(&r[0]).error, ErrorBits::ANGLE_LIMIT);
+    // Wheel mode (both 0) and multi-turn (both 4095) have no angle limit.
+    for limits in [[0, 0, 0, 0], [0xFF, 0x0F, 0xFF, 0x0F]] {
+        write(&mut e, 1, mx28::CW_ANGLE_LIMIT, &limits);
+        assert_eq!(goal(&mut e, 4000), ErrorBits::empty());
+        assert_eq!(goal(&mut e, 10), ErrorBits::empty());
+    }
+    // With the bit in SHUTDOWN the motor's output goes to 0: torque off.
+    write(&mut e, 1, mx28::CW_ANGLE_LIMIT, &[0xE8, 0x03, 0xB8, 0x0B]);
+    write(&mut e, 1, mx28::SHUTDOWN, &[ErrorBits::ANGLE_LIMIT.bits()]);
+    assert!(e.servo(JointId::RShoulderPitch).torque_enabled);
+    assert_eq!(goal(&mut e, 3500), ErrorBits::ANGLE_LIMIT);
+    assert!(!e.servo(JointId::RShoulderPitch).torque_enabled);
+}
+
+#[test]
+fn realtime_tick_counts_milliseconds_since_power_on_and_wraps_after_32767() {
+    let mut e = Emulator::new(EmulatorOptions::default());
+    e.advance(2.0);
+    e.handle(&dxl_power(true));
+    let tick = |e: &mut Emulator| u16_of(&read(e, 9, mx28::REALTIME_TICK, 2));
+    assert_eq!(tick(&mut e), 0);
+    e.advance(0.1234);
+    assert_eq!(tick(&mut e), 123);
+    e.advance_to(2.0 + 32.767);
+    assert_eq!(tick(&mut e), 32_767);
+    e.advance(0.001);
+    assert_eq!(tick(&mut e), 0);
+    e.advance_to(2.0 + 40.0);
+    assert_eq!(tick(&mut e), 40_000 - 32_768);
+    // The clock never runs back; a power cycle restarts the count.
+    e.advance_to(1.0);
+    assert_eq!(tick(&mut e), 40_000 - 32_768);
+    e.handle(&dxl_power(false));
+    e.advance(0.5);
+    e.handle(&dxl_power(true));
+    assert_eq!(tick(&mut e), 0);
+    // In lockstep, 5 ms per SYNC_WRITE.
+    let mut l = with_faults("none");
+    for _ in 0..7 {
+        l.handle(&goal_sync_write(&commands(|_| 2048)));
+    }
+    assert_eq!(u16_of(&read(&mut l, 3, mx28::REALTIME_TICK, 2)), 70);
+}
+
+fn external() -> Emulator {
+    let mut e = Emulator::new(EmulatorOptions {
+        servo_model: ServoModel::External,
+        ..EmulatorOptions::default()
+    });
+    e.handle(&dxl_power(true));
+    e
+}
+
+/// A plant state with every joint at `ticks`, moving at `velocity` rad/s under `torque` N·m.
+fn plant_state(ticks: u16, velocity: f64, torque: f64) -> PlantState {
+    PlantState {
+        sensors: SensorFrame {
+            encoders: Joints::splat(ticks),
+            fsr: [[0; 4]; 2],
+            gyro: [512; 3],
+            accel: [512, 512, 640],
+        },
+        joint_velocity: Joints::splat(velocity),
+        servo_torque: Joints::splat(torque),
+    }
+}
+
+#[test]
+fn present_speed_and_load_come_from_the_plant_with_ccw_positive() {
+    let mut e = external();
+    let speed_load = |e: &mut Emulator, id: u8| {
+        let s = read(e, id, mx28::PRESENT_SPEED, 4);
+        (
+            u16::from_le_bytes([s.params[0], s.params[1]]),
+            u16::from_le_bytes([s.params[2], s.params[3]]),
+        )
+    };
+    assert_eq!(speed_load(&mut e, 4), (0, 0));
+    // +1 rad/s = 9.55 rpm = 84 units of 0.114 rpm, CCW; 1.25 N·m = 50 % of 2.5 N·m, CCW.
+    e.set_plant_state(&plant_state(2048, 1.0, 1.25));
+    assert_eq!(speed_load(&mut e, 4), (84, 500));
+    // The other way: bit 10; beyond full scale: 1023.
+    e.set_plant_state(&plant_state(2048, -1.0, -3.0));
+    assert_eq!(speed_load(&mut e, 4), (1024 + 84, 1024 + 1023));
+    // Decoded back, through the same table conversions a client uses.
+    let (s, l) = speed_load(&mut e, 4);
+    assert!((mx28::speed_from_register(s) + 1.0).abs() < 0.01);
+    assert!((mx28::load_from_register(l) + 2.5575).abs() < 1e-9);
+    // An instant-goal servo has no dynamics: speed and load stay 0 however it moves.
+    let mut i = powered();
+    write(&mut i, 0xFE, mx28::TORQUE_ENABLE, &[1]);
+    write(&mut i, 4, mx28::GOAL_POSITION, &1000u16.to_le_bytes());
+    assert_eq!(i.servo(JointId::from_dynamixel_id(4).unwrap()).present_ticks, 1000);
+    assert_eq!(speed_load(&mut i, 4), (0, 0));
+    assert_eq!(read(&mut i, 4, mx28::MOVING, 1).params, [0]);
+}
+
+#[test]
+fn moving_is_set_by_a_new_goal_and_cleared_on_arrival_or_once_stalled() {
+    let mut e = external();
+    let moving = |e: &mut Emulator| read(e, 7, mx28::MOVING, 1).params[0];
+    e.set_plant_state(&plant_state(2048, 0.0, 0.0));
+    // Torque off: never moving.
+    write(&mut e, 7, mx28::GOAL_POSITION, &3000u16.to_le_bytes());
+    assert_eq!(moving(&mut e), 0);
+    // Torque on with the goal away: moving at once, before the servo has started.
+    write(&mut e, 7, mx28::TORQUE_ENABLE, &[1]);
+    assert_eq!(moving(&mut e), 1);
+    for k in 1..=10u16 {
+        e.advance(0.005);
+        e.set_plant_state(&plant_state(2048 + 90 * k, 2.0, 0.5));
+        assert_eq!(moving(&mut e), 1, "period {k}");
+    }
+    // Within ARRIVED_TICKS of the goal: done.
+    e.set_plant_state(&plant_state(3000 - ARRIVED_TICKS, 0.5, 0.1));
+    assert_eq!(moving(&mut e), 0);
+    // A new goal it cannot reach (blocked at 3500): moving until it has stood still SETTLE_S.
+    write(&mut e, 7, mx28::GOAL_POSITION, &4000u16.to_le_bytes());
+    assert_eq!(moving(&mut e), 1);
+    e.advance(0.01);
+    e.set_plant_state(&plant_state(3500, 0.0, 2.5));
+    let stalled_at = e.time_s();
+    while e.time_s() - stalled_at < SETTLE_S - 0.006 {
+        e.advance(0.005);
+        e.set_plant_state(&plant_state(3500, 0.0, 2.5));
+        assert_eq!(moving(&mut e), 1);
+    }
+    e.advance(0.01);
+    e.set_plant_state(&plant_state(3500, 0.0, 2.5));
+    assert_eq!(moving(&mut e), 0);
+    // The same goal written again is no new command.
+    write(&mut e, 7, mx28::GOAL_POSITION, &4000u16.to_le_bytes());
+    assert_eq!(moving(&mut e), 0);
+    assert_eq!(e.moving()[JointId::from_dynamixel_id(7).unwrap()], false);
+}
+
+#[test]
+fn a_simulated_robot_is_driven_to_the_goals_with_torque_on_and_holds_where_torque_went_off() {
+    let mut e = Emulator::new(EmulatorOptions {
+        servo_model: ServoModel::External,
+        ..EmulatorOptions::default()
+    });
+    // Unpowered: every servo holds where it was placed (2048).
+    e.set_plant_state(&plant_state(2100, 0.0, 0.0));
+    assert_eq!(e.drive_ticks(), Joints::splat(2048));
+    // Booted: torque off, holding the present position; the goal register is not a drive.
+    e.handle(&dxl_power(true));
+    assert_eq!(e.drive_ticks(), Joints::splat(2100));
+    e.handle(&goal_sync_write(&commands(|_| 1500)));
+    assert_eq!(e.drive_ticks(), Joints::splat(2100));
+    write(&mut e, 0xFE, mx28::TORQUE_ENABLE, &[1]);
+    assert_eq!(e.drive_ticks(), Joints::splat(1500));
+    e.set_plant_state(&plant_state(1600, 0.0, 0.0));
+    let knee = JointId::RKnee;
+    write(&mut e, knee.dynamixel_id(), mx28::TORQUE_ENABLE, &[0]);
+    let drive = e.drive_ticks();
+    assert_eq!((drive[knee], drive[JointId::LKnee]), (1600, 1500));
+    // An overload that shuts the torque down holds it too.
+    let mut f = Emulator::new(EmulatorOptions {
+        servo_model: ServoModel::External,
+        faults: "overload@5:1".parse().unwrap(),
+        ..EmulatorOptions::default()
+    });
+    f.handle(&dxl_power(true));
+    write(&mut f, 0xFE, mx28::TORQUE_ENABLE, &[1]);
+    f.handle(&goal_sync_write(&commands(|_| 1000)));
+    f.set_plant_state(&plant_state(1200, 0.0, 0.0));
+    f.advance(1.0);
+    let elbow = JointId::from_dynamixel_id(5).unwrap();
+    assert_eq!(f.drive_ticks()[elbow], 1200);
+    assert_eq!(f.drive_ticks()[JointId::LKnee], 1000);
+}
+
+// ---- fidelity over a pseudo-terminal: the wire clock, real time, the host's resumed chain ----
+
+#[test]
+fn separate_writes_queue_on_the_wire_and_are_answered_no_faster_than_1_mbps() {
+    let (master, mut host) = TTYPort::pair().unwrap();
+    host.set_timeout(Duration::from_millis(20)).unwrap();
+    let emu = EmulatorThread::spawn(
+        master,
+        Emulator::new(EmulatorOptions::default()),
+        ServeOptions::default(),
+    )
+    .unwrap();
+    // Warm up (the first exchange starts the thread's read loop).
+    let (s, _) = exchange(&mut host, &Instruction::Ping { id: 200 }, 1, ANSWER_WAIT);
+    assert_eq!(s.len(), 1);
+    let sync = goal_sync_write(&commands(|_| 2048)).encode().unwrap();
+    assert_eq!(sync.len(), 148);
+    let start = Instant::now();
+    // Five SYNC_WRITEs, each its own write (the emulator reads each by itself), then a PING: the
+    // PING cannot be answered before all of them and itself have crossed the wire.
+    for _ in 0..5 {
+        host.write_all(&sync).unwrap();
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let (s, _) = exchange(&mut host, &Instruction::Ping { id: 200 }, 1, ANSWER_WAIT);
+    let waited = start.elapsed();
+    assert_eq!(s.len(), 1);
+    let wire = Duration::from_micros(10 * (5 * 148 + 6 + 6));
+    assert!(waited >= wire, "{waited:?} < {wire:?}");
+    assert_eq!(emu.stop().unwrap(), ServeEnd::Stopped);
+}
+
+#[test]
+fn in_real_time_the_clock_is_the_wall_clock_without_any_sync_write() {
+    let (master, mut host) = TTYPort::pair().unwrap();
+    host.set_timeout(Duration::from_millis(20)).unwrap();
+    let emu = EmulatorThread::spawn(
+        master,
+        Emulator::new(EmulatorOptions::default()),
+        ServeOptions {
+            real_time: true,
+            ..ServeOptions::default()
+        },
+    )
+    .unwrap();
+    let (s, _) = exchange(&mut host, &dxl_power(true), 1, ANSWER_WAIT);
+    assert_eq!(s.len(), 1);
+    let tick = |host: &mut TTYPort| {
+        let read = Instruction::Read {
+            id: 20,
+            address: mx28::REALTIME_TICK,
+            length: 2,
+        };
+        let (s, _) = exchange(host, &read, 1, ANSWER_WAIT);
+        u16_of(&s[0])
+    };
+    let first = tick(&mut host);
+    std::thread::sleep(Duration::from_millis(60));
+    let second = tick(&mut host);
+    let elapsed_ms = (second + 32_768 - first) % 32_768;
+    assert!(elapsed_ms >= 59, "{first} → {second}");
+    assert!(emu.with_emulator(|e| e.time_s()) >= 0.06);
+    assert_eq!(emu.stop().unwrap(), ServeEnd::Stopped);
+}
+
+/// A toy robot behind the bus: each servo moves towards its drive at most `rate` ticks a
+/// period, and reports that speed and a load proportional to what is left; each step costs
+/// `cost` of wall time.
+struct ToyPlant {
+    at: Joints<f64>,
+    velocity: Joints<f64>,
+    rate: f64,
+    cost: Duration,
+    steps: Arc<std::sync::atomic::AtomicU64>,
+}
+
+impl ToyPlant {
+    const PERIOD_S: f64 = 0.005;
+
+    fn new(rate: f64, cost: Duration) -> ToyPlant {
+        ToyPlant {
+            at: Joints::splat(2048.0),
+            velocity: Joints::splat(0.0),
+            rate,
+            cost,
+            steps: Arc::default(),
+        }
+    }
+}
+
+impl Plant for ToyPlant {
+    fn state(&self) -> PlantState {
+        PlantState {
+            sensors: SensorFrame {
+                encoders: self.at.map(|t| t.round() as u16),
+                fsr: [[0; 4]; 2],
+                gyro: [512; 3],
+                accel: [512, 512, 640],
+            },
+            joint_velocity: self.velocity,
+            servo_torque: self.velocity.map(|v| 0.1 * v),
+        }
+    }
+
+    fn period_s(&self) -> f64 {
+        Self::PERIOD_S
+    }
+
+    fn step(&mut self, drive: &Joints<u16>) -> Result<PlantState, String> {
+        std::thread::sleep(self.cost);
+        for j in JointId::ALL {
+            let step = (f64::from(drive[j]) - self.at[j]).clamp(-self.rate, self.rate);
+            self.at[j] += step;
+            self.velocity[j] = step / crate::sensors::TICKS_PER_RAD / Self::PERIOD_S;
+        }
+        self.steps.fetch_add(1, Ordering::Relaxed);
+        Ok(self.state())
+    }
+}
+
+fn toy_emulator(plant: ToyPlant, real_time: bool) -> (EmulatorThread, String) {
+    let pty = open_named_pty().unwrap();
+    let path = pty.path().to_string();
+    let emu = EmulatorThread::spawn_named(
+        pty,
+        Emulator::new(EmulatorOptions {
+            servo_model: ServoModel::External,
+            tick_period_s: (!real_time).then_some(ToyPlant::PERIOD_S),
+            ..EmulatorOptions::default()
+        }),
+        Some(Box::new(plant)),
+        ServeOptions {
+            real_time,
+            ..ServeOptions::default()
+        },
+    )
+    .unwrap();
+    (emu, path)
+}
+
+fn client(path: &str) -> crate::bus::host::Host<TTYPort> {
+    let port = serialport::new(path, 1_000_000)
+        .timeout(Duration::from_millis(20))
+        .open_native()
+        .unwrap();
+    crate::bus::host::Host::new(port, Duration::from_millis(50))
+}
+
+fn ask(host: &mut crate::bus::host::Host<TTYPort>, i: &Instruction, params: usize) -> StatusPacket {
+    host.request(i, params).unwrap().unwrap()
+}
+
+fn read_u16(host: &mut crate::bus::host::Host<TTYPort>, id: u8, address: u8) -> u16 {
+    let s = ask(
+        host,
+        &Instruction::Read {
+            id,
+            address,
+            length: 2,
+        },
+        2,
+    );
+    u16_of(&s)
+}
+
+#[test]
+fn in_real_time_the_plant_runs_without_writes_so_a_goal_polled_for_is_reached() {
+    let (emu, path) = toy_emulator(ToyPlant::new(20.0, Duration::ZERO), true);
+    let mut host = client(&path);
+    ask(&mut host, &dxl_power(true), 0);
+    let steps = emu.with_emulator(|e| e.plant_stats().periods);
+    // Nobody writes: the world goes on all the same.
+    std::thread::sleep(Duration::from_millis(200));
+    let later = emu.with_emulator(|e| e.plant_stats().periods);
+    assert!(later >= steps + 5, "{steps} → {later} periods");
+    // What a Dynamixel SDK example does: torque on, a goal, then poll the present position.
+    let w = |address: u8, data: &[u8]| Instruction::Write {
+        id: 1,
+        address,
+        data: data.to_vec(),
+    };
+    ask(&mut host, &w(mx28::TORQUE_ENABLE, &[1]), 0);
+    // 1500 ticks at 20 a period: 75 periods, 0.375 s.
+    ask(&mut host, &w(mx28::GOAL_POSITION, &3548u16.to_le_bytes()), 0);
+    let start = Instant::now();
+    let (mut saw_moving, mut saw_speed) = (false, false);
+    loop {
+        let present = read_u16(&mut host, 1, mx28::PRESENT_POSITION);
+        let s = ask(
+            &mut host,
+            &Instruction::Read {
+                id: 1,
+                address: mx28::PRESENT_SPEED,
+                length: 2,
+            },
+            2,
+        );
+        saw_speed |= mx28::directional_value(u16_of(&s)) > 0;
+        saw_moving |= ask(
+            &mut host,
+            &Instruction::Read {
+                id: 1,
+                address: mx28::MOVING,
+                length: 1,
+            },
+            1,
+        )
+        .params[0]
+            == 1;
+        if present.abs_diff(3548) <= 2 {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "stuck at {present}"
+        );
+    }
+    assert!(saw_moving && saw_speed);
+    // Arrived: MOVING clears (within a few periods of the last one published).
+    let start = Instant::now();
+    while ask(
+        &mut host,
+        &Instruction::Read {
+            id: 1,
+            address: mx28::MOVING,
+            length: 1,
+        },
+        1,
+    )
+    .params[0]
+        != 0
+    {
+        assert!(start.elapsed() < Duration::from_secs(2));
+    }
+    // The other servos held where they were; nothing went late on an idle toy.
+    assert_eq!(read_u16(&mut host, 2, mx28::PRESENT_POSITION), 2048);
+    assert_eq!(emu.stop().unwrap(), ServeEnd::Stopped);
+}
+
+#[test]
+fn in_lockstep_the_world_stands_still_without_sync_writes() {
+    let plant = ToyPlant::new(20.0, Duration::ZERO);
+    let steps = Arc::clone(&plant.steps);
+    let (emu, path) = toy_emulator(plant, false);
+    let mut host = client(&path);
+    ask(&mut host, &dxl_power(true), 0);
+    write_all_torque(&mut host);
+    let w = Instruction::Write {
+        id: 1,
+        address: mx28::GOAL_POSITION,
+        data: 2648u16.to_le_bytes().to_vec(),
+    };
+    ask(&mut host, &w, 0);
+    std::thread::sleep(Duration::from_millis(100));
+    assert_eq!(read_u16(&mut host, 1, mx28::PRESENT_POSITION), 2048);
+    assert_eq!(steps.load(Ordering::Relaxed), 0);
+    // Each SYNC_WRITE + BULK_READ is one period.
+    for _ in 0..3 {
+        host.send(&[&goal_sync_write(&commands(|_| 2648))]).unwrap();
+        let items = crate::bus::cycle::robot_bulk_items(Some(1));
+        let expect: Vec<_> = items
+            .iter()
+            .map(|i| crate::bus::host::Expect {
+                id: i.id,
+                params: usize::from(i.length),
+            })
+            .collect();
+        let x = host
+            .exchange(&[&Instruction::BulkRead(items)], &expect, None)
+            .unwrap();
+        assert!(x.replies.iter().all(Result::is_ok));
+    }
+    // (The READ is answered once the period after the last BULK_READ has been computed.)
+    assert_eq!(read_u16(&mut host, 1, mx28::PRESENT_POSITION), 2048 + 40);
+    assert_eq!(steps.load(Ordering::Relaxed), 3);
+    assert_eq!(emu.stop().unwrap(), ServeEnd::Stopped);
+}
+
+fn write_all_torque(host: &mut crate::bus::host::Host<TTYPort>) {
+    host.send(&[&Instruction::Write {
+        id: BROADCAST_ID,
+        address: mx28::TORQUE_ENABLE,
+        data: vec![1],
+    }])
+    .unwrap();
+}
+
+#[test]
+fn a_plant_slower_than_real_time_is_counted_late_and_drops_its_backlog() {
+    // Each 5 ms period costs 15 ms.
+    let (emu, path) = toy_emulator(ToyPlant::new(20.0, Duration::from_millis(15)), true);
+    let mut host = client(&path);
+    ask(&mut host, &Instruction::Ping { id: 200 }, 0);
+    std::thread::sleep(Duration::from_millis(400));
+    let stats = emu.with_emulator(|e| e.plant_stats());
+    assert!(stats.late > 0 && stats.dropped > 0, "{stats:?}");
+    // At most one period in three has run.
+    assert!(stats.periods * 3 <= 400 / 5 + 3, "{stats:?}");
+    assert!(stats.max_lag_s > ToyPlant::PERIOD_S, "{stats:?}");
+    // The bus still answers meanwhile.
+    ask(&mut host, &Instruction::Ping { id: 200 }, 0);
+    assert_eq!(emu.stop().unwrap(), ServeEnd::Stopped);
+}
+
+#[test]
+fn the_host_asks_again_for_the_devices_after_a_silent_one_in_a_bulk_read() {
+    let (master, host_port) = TTYPort::pair().unwrap();
+    let emu = EmulatorThread::spawn(
+        master,
+        Emulator::new(EmulatorOptions {
+            faults: "dead@112:0".parse().unwrap(),
+            ..EmulatorOptions::default()
+        }),
+        ServeOptions::default(),
+    )
+    .unwrap();
+    let mut host = crate::bus::host::Host::new(host_port, Duration::from_millis(20));
+    host.request(&dxl_power(true), 0).unwrap().unwrap();
+    let items = crate::bus::cycle::robot_bulk_items(Some(13));
+    let bulk = Instruction::BulkRead(items.clone());
+    let expect: Vec<_> = items
+        .iter()
+        .map(|i| crate::bus::host::Expect {
+            id: i.id,
+            params: usize::from(i.length),
+        })
+        .collect();
+    let x = host.exchange(&[&bulk], &expect, None).unwrap();
+    assert!(x.replies[0].is_ok(), "{:?}", x.replies);
+    assert_eq!(x.replies[1], Err(crate::bus::host::ReplyFault::Timeout));
+    assert!(x.replies[2].is_ok() && x.replies[3].is_ok(), "{:?}", x.replies);
+    // The request, then a BULK_READ of the two blocks after the silent board.
+    let rest = Instruction::BulkRead(items[2..].to_vec());
+    assert_eq!(x.bytes_written, bulk.wire_len() + rest.wire_len());
+    assert_eq!(emu.with_emulator(|e| e.stats().bulk_reads), 2);
+    // Without a silent device there is no second request.
+    let ok = crate::bus::cycle::robot_bulk_items(Some(13))
+        .into_iter()
+        .filter(|i| i.id != 112)
+        .collect::<Vec<_>>();
+    let expect_ok: Vec<_> = ok
+        .iter()
+        .map(|i| crate::bus::host::Expect {
+            id: i.id,
+            params: usize::from(i.length),
+        })
+        .collect();
+    let bulk_ok = Instruction::BulkRead(ok);
+    let x = host.exchange(&[&bulk_ok], &expect_ok, None).unwrap();
+    assert!(x.replies.iter().all(Result::is_ok));
+    assert_eq!(x.bytes_written, bulk_ok.wire_len());
+    drop(host);
+    let _ = emu.stop();
 }
