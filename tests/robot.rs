@@ -22,6 +22,8 @@ use capwalk::app::session::{End, Session};
 use capwalk::backend::robot::{Robot, RobotError, open_port};
 use capwalk::backend::{Backend, BackendError, Severity};
 use capwalk::bus::emulator::{EmulatorThread, Faults, ServeEnd};
+use capwalk::bus::protocol::{ErrorBits, Instruction, StatusPacket};
+use capwalk::bus::table::{cm730, mx28};
 use capwalk::config::Config;
 use capwalk::controller::Setup;
 use capwalk::input::script::ScriptInput;
@@ -401,6 +403,10 @@ fn a_low_voltage_or_a_dead_fsr_board_stops_walking_and_holds() {
         "{:?}",
         f.events
     );
+    // The devices after it in the BULK_READ wait for its status and stay silent too; the host
+    // asks them again, so none of them is reported.
+    assert!(!has(&f.events, "FSR board 111"), "{:?}", f.events);
+    assert!(!has(&f.events, "has not answered for 3 reads"), "{:?}", f.events);
 }
 
 /// Pulling the cable ends the run with an error naming the port, the recording closed and
@@ -585,4 +591,181 @@ fn quitting_on_the_robot_finishes_the_step_and_stands_first() {
     );
     let report = capwalk::app::inspect::inspect(&rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+}
+
+/// `capwalk emulate --sim` in its default mode, real time.
+fn real_time_emulator(faults: &str) -> EmulatorThread {
+    let options = EmulateOptions {
+        sim: Some(capwalk::backend::sim::SimParams::default()),
+        faults: Faults::parse(faults).unwrap(),
+        seed: 7,
+        timing: true,
+        lockstep: false,
+    };
+    start(&config(), &options).unwrap()
+}
+
+/// What a generic Dynamixel client does (the SDK's read/write example), one request at a time.
+struct Client(capwalk::bus::host::Host<Box<dyn serialport::SerialPort>>);
+
+impl Client {
+    fn open(emu: &EmulatorThread) -> Client {
+        let port = open_port(emu.path().unwrap()).unwrap();
+        Client(capwalk::bus::host::Host::new(
+            port,
+            std::time::Duration::from_millis(50),
+        ))
+    }
+
+    fn ask(&mut self, i: &Instruction, params: usize) -> StatusPacket {
+        self.0.request(i, params).unwrap().unwrap()
+    }
+
+    fn read(&mut self, id: u8, address: u8, length: u8) -> u16 {
+        let s = self.ask(
+            &Instruction::Read {
+                id,
+                address,
+                length,
+            },
+            usize::from(length),
+        );
+        match s.params[..] {
+            [lo] => u16::from(lo),
+            [lo, hi] => u16::from_le_bytes([lo, hi]),
+            _ => panic!("{s:?}"),
+        }
+    }
+
+    fn write(&mut self, id: u8, address: u8, data: &[u8]) -> ErrorBits {
+        self.ask(
+            &Instruction::Write {
+                id,
+                address,
+                data: data.to_vec(),
+            },
+            0,
+        )
+        .error
+    }
+}
+
+/// With the simulated robot free-running in real time, a client that never sends a SYNC_WRITE
+/// writes a goal and polls the present position until the servo is there (the SDK's loop, which
+/// never ended in lockstep); meanwhile MOVING and Present Speed say it moves, the standing
+/// robot's legs report load, and Realtime Tick counts wall-clock milliseconds.
+#[test]
+fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_weight() {
+    let emu = real_time_emulator("none");
+    let mut c = Client::open(&emu);
+    assert!(c.write(200, cm730::DXL_POWER, &[1]).is_empty());
+    std::thread::sleep(std::time::Duration::from_millis(50));
+    for id in 1..=20 {
+        assert!(c.write(id, mx28::TORQUE_ENABLE, &[1]).is_empty(), "ID {id}");
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    // Standing: the legs carry the robot's weight, so their servos are loaded.
+    let legs: Vec<f64> = (7..=18)
+        .map(|id| mx28::load_from_register(c.read(id, mx28::PRESENT_LOAD, 2)))
+        .collect();
+    let total: f64 = legs.iter().map(|t| t.abs()).sum();
+    assert!(total > 0.02, "leg loads {legs:?} N·m");
+    let tick0 = c.read(1, mx28::REALTIME_TICK, 2);
+    // The head pan (a vertical axis: no gravity to fight) 300 ticks (26°) on.
+    let head = JointId::HeadPan.dynamixel_id();
+    let goal = c.read(head, mx28::PRESENT_POSITION, 2) + 300;
+    assert!(c.write(head, mx28::GOAL_POSITION, &goal.to_le_bytes()).is_empty());
+    let started = std::time::Instant::now();
+    let (mut moving, mut fastest) = (false, 0.0f64);
+    loop {
+        let present = c.read(head, mx28::PRESENT_POSITION, 2);
+        moving |= c.read(head, mx28::MOVING, 1) == 1;
+        fastest = fastest.max(mx28::speed_from_register(c.read(head, mx28::PRESENT_SPEED, 2)));
+        if present.abs_diff(goal) <= 5 {
+            break;
+        }
+        assert!(
+            started.elapsed().as_secs_f64() < 20.0,
+            "the head pan stays at {present}, goal {goal}"
+        );
+    }
+    assert!(moving, "MOVING never read 1");
+    assert!(fastest > 0.1, "Present Speed at most {fastest} rad/s (CCW)");
+    let tick1 = c.read(1, mx28::REALTIME_TICK, 2);
+    let elapsed_ms = f64::from((tick1 + 32_768 - tick0) % 32_768);
+    assert!(
+        elapsed_ms >= 1e3 * started.elapsed().as_secs_f64() - 1.0,
+        "Realtime Tick {tick0} → {tick1}"
+    );
+    // A goal beyond the CCW angle limit answers the Angle Limit bit and stops at the limit.
+    assert!(c.write(head, mx28::CCW_ANGLE_LIMIT, &3000u16.to_le_bytes()).is_empty());
+    assert_eq!(
+        c.write(head, mx28::GOAL_POSITION, &3500u16.to_le_bytes()),
+        ErrorBits::ANGLE_LIMIT
+    );
+    assert_eq!(c.read(head, mx28::GOAL_POSITION, 2), 3000);
+    let plant = emu.with_emulator(|e| e.plant_stats());
+    assert!(plant.periods > 100, "{plant:?}");
+    println!("free-running simulated robot: {plant:?}");
+}
+
+/// `capwalk run --backend robot` (paced, real time) against the default, free-running emulator:
+/// it connects, ramps, and the simulated robot follows the goals in wall-clock time.
+#[test]
+fn the_paced_robot_backend_drives_the_free_running_emulator() {
+    let mut config = config();
+    config.robot.ramp_s = 0.5;
+    config.robot.settle_s = 0.3;
+    let model = RobotModel::darwin_op().unwrap();
+    let emu = real_time_emulator("none");
+    let port = open_port(emu.path().unwrap()).unwrap();
+    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, true).unwrap();
+    // Knees bent by 0.4 rad (right positive, left its mirror), the rest straight.
+    let mut posture = Joints::splat(0.0);
+    posture[JointId::RKnee] = 0.4;
+    posture[JointId::LKnee] = -0.4;
+    robot.prepare(&posture).unwrap();
+    let present = emu.with_emulator(|e| e.present_ticks());
+    let bent = |j: JointId| (i32::from(present[j]) - 2048).abs();
+    let commanded = i32::from(angle_to_ticks(0.4)) - 2048;
+    for knee in [JointId::RKnee, JointId::LKnee] {
+        assert!(
+            bent(knee) > commanded / 2,
+            "{} at {} ticks, commanded ±{commanded}",
+            knee.urdf_name(),
+            present[knee]
+        );
+    }
+    let bus = robot.bus_stats().unwrap();
+    assert!(bus.ticks >= 150, "{bus:?}");
+}
+
+/// ROBOTIS's own Dynamixel SDK (Python) against `capwalk emulate` and `capwalk emulate --sim`:
+/// `scripts/sdk_check.py` (docs/robot.md). Runs only where python3 and the `dynamixel_sdk`
+/// package are installed (`pip install dynamixel-sdk`); elsewhere it says so and passes.
+#[test]
+fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
+    let has_sdk = std::process::Command::new("python3")
+        .args(["-c", "import dynamixel_sdk"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !has_sdk {
+        println!("skipped: python3 with dynamixel_sdk is not installed (pip install dynamixel-sdk)");
+        return;
+    }
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/sdk_check.py");
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .args(["--capwalk", env!("CARGO_BIN_EXE_capwalk")])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    println!("{stdout}");
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
