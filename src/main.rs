@@ -747,9 +747,9 @@ fn emulate_command(
         let behind = plant.late > reported.late || plant.dropped > reported.dropped;
         if behind && last_report.elapsed() >= std::time::Duration::from_secs(5) {
             eprintln!(
-                "capwalk: the simulated robot cannot keep up with real time: {} of {} periods \
-                 late, {} dropped (the world runs slower than the wall clock); a release build \
-                 or a quieter machine helps",
+                "capwalk: the simulated robot is behind real time: {} of {} periods started more \
+                 than a period late (then caught up), {} dropped (the simulated world ran that \
+                 much slower than the wall clock); a release build or a quieter machine helps",
                 plant.late, plant.periods, plant.dropped
             );
             reported = plant;
