@@ -406,7 +406,11 @@ fn a_low_voltage_or_a_dead_fsr_board_stops_walking_and_holds() {
     // The devices after it in the BULK_READ wait for its status and stay silent too; the host
     // asks them again, so none of them is reported.
     assert!(!has(&f.events, "FSR board 111"), "{:?}", f.events);
-    assert!(!has(&f.events, "has not answered for 3 reads"), "{:?}", f.events);
+    assert!(
+        !has(&f.events, "has not answered for 3 reads"),
+        "{:?}",
+        f.events
+    );
 }
 
 /// Pulling the cable ends the run with an error naming the port, the recording closed and
@@ -674,13 +678,20 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
     // The head pan (a vertical axis: no gravity to fight) 300 ticks (26°) on.
     let head = JointId::HeadPan.dynamixel_id();
     let goal = c.read(head, mx28::PRESENT_POSITION, 2) + 300;
-    assert!(c.write(head, mx28::GOAL_POSITION, &goal.to_le_bytes()).is_empty());
+    assert!(
+        c.write(head, mx28::GOAL_POSITION, &goal.to_le_bytes())
+            .is_empty()
+    );
     let started = std::time::Instant::now();
     let (mut moving, mut fastest) = (false, 0.0f64);
     loop {
         let present = c.read(head, mx28::PRESENT_POSITION, 2);
         moving |= c.read(head, mx28::MOVING, 1) == 1;
-        fastest = fastest.max(mx28::speed_from_register(c.read(head, mx28::PRESENT_SPEED, 2)));
+        fastest = fastest.max(mx28::speed_from_register(c.read(
+            head,
+            mx28::PRESENT_SPEED,
+            2,
+        )));
         if present.abs_diff(goal) <= 5 {
             break;
         }
@@ -698,7 +709,10 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
         "Realtime Tick {tick0} → {tick1}"
     );
     // A goal beyond the CCW angle limit answers the Angle Limit bit and stops at the limit.
-    assert!(c.write(head, mx28::CCW_ANGLE_LIMIT, &3000u16.to_le_bytes()).is_empty());
+    assert!(
+        c.write(head, mx28::CCW_ANGLE_LIMIT, &3000u16.to_le_bytes())
+            .is_empty()
+    );
     assert_eq!(
         c.write(head, mx28::GOAL_POSITION, &3500u16.to_le_bytes()),
         ErrorBits::ANGLE_LIMIT
@@ -752,7 +766,9 @@ fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
         .status()
         .is_ok_and(|s| s.success());
     if !has_sdk {
-        println!("skipped: python3 with dynamixel_sdk is not installed (pip install dynamixel-sdk)");
+        println!(
+            "skipped: python3 with dynamixel_sdk is not installed (pip install dynamixel-sdk)"
+        );
         return;
     }
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/sdk_check.py");

@@ -17,13 +17,13 @@
 //! Fault times are on the emulator's clock of the mode.
 
 use crate::backend::sim::{SimError, SimParams, Simulator};
+use crate::bus::emulator::PlantState;
 use crate::bus::emulator::{
     Emulator, EmulatorOptions, EmulatorThread, Faults, Plant, ServeOptions, ServoModel,
     open_named_pty,
 };
 use crate::config::Config;
 use crate::model::{Joints, ModelError, RobotModel};
-use crate::bus::emulator::PlantState;
 use crate::sensors::ticks_to_angle;
 
 /// Why the emulator cannot start.

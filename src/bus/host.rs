@@ -293,9 +293,8 @@ impl<P: BusPort> Host<P> {
             let now = Instant::now();
             let mut wait_until = deadline;
             if let Some(items) = &chain {
-                let silent_at = quiet_since
-                    + wire_time(OVERHEAD_BYTES + expect[next].params)
-                    + self.margin;
+                let silent_at =
+                    quiet_since + wire_time(OVERHEAD_BYTES + expect[next].params) + self.margin;
                 if now >= silent_at {
                     // The device at `next` is silent, and so are the ones after it (module doc).
                     if next + 1 >= expect.len() {

@@ -242,7 +242,6 @@ fn free_run(
 /// The serving loop of [`serve_with`]: `plant` in lockstep if given, the emulator's clock set
 /// from `clock` (the wall clock's epoch) if given, ending with the plant's error if `failed`
 /// holds one.
-#[allow(clippy::too_many_arguments)]
 fn serve_loop(
     mut port: TTYPort,
     emulator: &Mutex<Emulator>,

@@ -785,7 +785,10 @@ fn a_goal_outside_the_angle_limits_answers_angle_limit_and_stops_at_the_limit() 
     assert_eq!(goal(&mut e, 2500), ErrorBits::empty());
     assert_eq!(goal(&mut e, 1000), ErrorBits::empty());
     // The bit belongs to the answer of that write, not to later ones.
-    assert_eq!(status(&e.handle(&Instruction::Ping { id: 1 })[0]).error, ErrorBits::empty());
+    assert_eq!(
+        status(&e.handle(&Instruction::Ping { id: 1 })[0]).error,
+        ErrorBits::empty()
+    );
     // Above 4095 is still out of the register's range: refused whole.
     assert_eq!(goal(&mut e, 4096), ErrorBits::RANGE);
     assert_eq!(e.servo(JointId::RShoulderPitch).goal_ticks, 1000);
@@ -893,7 +896,11 @@ fn present_speed_and_load_come_from_the_plant_with_ccw_positive() {
     let mut i = powered();
     write(&mut i, 0xFE, mx28::TORQUE_ENABLE, &[1]);
     write(&mut i, 4, mx28::GOAL_POSITION, &1000u16.to_le_bytes());
-    assert_eq!(i.servo(JointId::from_dynamixel_id(4).unwrap()).present_ticks, 1000);
+    assert_eq!(
+        i.servo(JointId::from_dynamixel_id(4).unwrap())
+            .present_ticks,
+        1000
+    );
     assert_eq!(speed_load(&mut i, 4), (0, 0));
     assert_eq!(read(&mut i, 4, mx28::MOVING, 1).params, [0]);
 }
@@ -934,7 +941,7 @@ fn moving_is_set_by_a_new_goal_and_cleared_on_arrival_or_once_stalled() {
     // The same goal written again is no new command.
     write(&mut e, 7, mx28::GOAL_POSITION, &4000u16.to_le_bytes());
     assert_eq!(moving(&mut e), 0);
-    assert_eq!(e.moving()[JointId::from_dynamixel_id(7).unwrap()], false);
+    assert!(!e.moving()[JointId::from_dynamixel_id(7).unwrap()]);
 }
 
 #[test]
@@ -1157,7 +1164,11 @@ fn in_real_time_the_plant_runs_without_writes_so_a_goal_polled_for_is_reached() 
     };
     ask(&mut host, &w(mx28::TORQUE_ENABLE, &[1]), 0);
     // 1500 ticks at 20 a period: 75 periods, 0.375 s.
-    ask(&mut host, &w(mx28::GOAL_POSITION, &3548u16.to_le_bytes()), 0);
+    ask(
+        &mut host,
+        &w(mx28::GOAL_POSITION, &3548u16.to_le_bytes()),
+        0,
+    );
     let start = Instant::now();
     let (mut saw_moving, mut saw_speed) = (false, false);
     loop {
@@ -1304,7 +1315,11 @@ fn the_host_asks_again_for_the_devices_after_a_silent_one_in_a_bulk_read() {
     let x = host.exchange(&[&bulk], &expect, None).unwrap();
     assert!(x.replies[0].is_ok(), "{:?}", x.replies);
     assert_eq!(x.replies[1], Err(crate::bus::host::ReplyFault::Timeout));
-    assert!(x.replies[2].is_ok() && x.replies[3].is_ok(), "{:?}", x.replies);
+    assert!(
+        x.replies[2].is_ok() && x.replies[3].is_ok(),
+        "{:?}",
+        x.replies
+    );
     // The request, then a BULK_READ of the two blocks after the silent board.
     let rest = Instruction::BulkRead(items[2..].to_vec());
     assert_eq!(x.bytes_written, bulk.wire_len() + rest.wire_len());
