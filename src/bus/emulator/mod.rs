@@ -96,18 +96,6 @@ pub struct PlantState {
     pub servo_torque: Joints<f64>,
 }
 
-impl PlantState {
-    /// `sensors` with every joint at rest and unloaded.
-    #[must_use]
-    pub fn at_rest(sensors: SensorFrame) -> PlantState {
-        PlantState {
-            sensors,
-            joint_velocity: Joints::splat(0.0),
-            servo_torque: Joints::splat(0.0),
-        }
-    }
-}
-
 /// How a simulated robot behind the bus has kept up with the wall clock (real time only:
 /// [`pty`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
