@@ -1275,14 +1275,16 @@ fn write_all_torque(host: &mut crate::bus::host::Host<TTYPort>) {
 #[test]
 fn a_plant_slower_than_real_time_is_counted_late_and_drops_its_backlog() {
     // Each 5 ms period costs 15 ms.
+    let started = Instant::now();
     let (emu, path) = toy_emulator(ToyPlant::new(20.0, Duration::from_millis(15)), true);
     let mut host = client(&path);
     ask(&mut host, &Instruction::Ping { id: 200 }, 0);
     std::thread::sleep(Duration::from_millis(400));
     let stats = emu.with_emulator(|e| e.plant_stats());
+    let elapsed_s = started.elapsed().as_secs_f64();
     assert!(stats.late > 0 && stats.dropped > 0, "{stats:?}");
-    // At most one period in three has run.
-    assert!(stats.periods * 3 <= 400 / 5 + 3, "{stats:?}");
+    // At most one period per 15 ms has run, a third of real time.
+    assert!(stats.periods as f64 <= elapsed_s / 0.015 + 1.0, "{stats:?}");
     assert!(stats.max_lag_s > ToyPlant::PERIOD_S, "{stats:?}");
     // The bus still answers meanwhile.
     ask(&mut host, &Instruction::Ping { id: 200 }, 0);
