@@ -702,11 +702,13 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
     }
     assert!(moving, "MOVING never read 1");
     assert!(fastest > 0.1, "Present Speed at most {fastest} rad/s (CCW)");
+    let waited_s = started.elapsed().as_secs_f64();
     let tick1 = c.read(1, mx28::REALTIME_TICK, 2);
+    // Whole milliseconds of the wall clock: at least the time waited (less the flooring).
     let elapsed_ms = f64::from((tick1 + 32_768 - tick0) % 32_768);
     assert!(
-        elapsed_ms >= 1e3 * started.elapsed().as_secs_f64() - 1.0,
-        "Realtime Tick {tick0} → {tick1}"
+        elapsed_ms >= 1e3 * waited_s - 2.0,
+        "Realtime Tick {tick0} → {tick1} in {waited_s} s"
     );
     // A goal beyond the CCW angle limit answers the Angle Limit bit and stops at the limit.
     assert!(

@@ -83,7 +83,9 @@ pub struct ServeOptions {
     pub byte_time: Duration,
     /// How long one read waits before looking at the stop flag and the clock again.
     pub poll: Duration,
-    /// Real time (the wall clock, a free-running plant) rather than lockstep (module doc).
+    /// Real time (the wall clock, a free-running plant) rather than lockstep (module doc). The
+    /// emulator should then have no [`super::EmulatorOptions::tick_period_s`]: the wall clock
+    /// is its clock.
     pub real_time: bool,
 }
 
@@ -191,10 +193,10 @@ fn free_run(
     poll: Duration,
 ) -> Result<(), String> {
     let period_s = plant.period_s();
-    if !(period_s.is_finite() && period_s > 0.0) {
-        return Err(format!("its control period {period_s} s is not positive"));
-    }
-    let period = Duration::from_secs_f64(period_s);
+    let period = Duration::try_from_secs_f64(period_s)
+        .ok()
+        .filter(|p| !p.is_zero())
+        .ok_or_else(|| format!("its control period {period_s} s is not a positive duration"))?;
     let max_lag = period.saturating_mul(MAX_LAG_PERIODS);
     let quit = || stop.load(Ordering::Acquire) || done.load(Ordering::Acquire);
     // When the period to run next starts on the wall clock.
