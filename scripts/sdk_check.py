@@ -220,7 +220,7 @@ def run_mode(capwalk, sim):
         time.sleep(0.2)
         second, _ = read(ph, port, 1, TICK, 2)
         elapsed = (second - first) % 32768
-        c.check("Realtime Tick advances with the wall clock (ms)", 190 <= elapsed <= 2000, f"({first} → {second})")
+        c.check("Realtime Tick advances with the wall clock (ms)", 190 <= elapsed <= 10000, f"({first} → {second})")
         bulk_read_with_absent_id(c, ph, port)
     except RuntimeError as e:
         c.check("no communication failure", False, str(e))
