@@ -130,7 +130,15 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", true);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     assert!(JointId::ALL.iter().all(|&j| robot.present()[j]));
     let s = scenario();
     let rrd = temp("walk.rrd");
@@ -217,7 +225,15 @@ fn goals_never_leave_the_joint_limits() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     for wild in [10.0, -10.0] {
         robot.step(&Joints::splat(wild)).unwrap();
         let goals = emu.with_emulator(|e| e.goal_ticks());
@@ -246,7 +262,14 @@ fn missing_devices_are_named() {
         let emu = emulator(faults, false);
         let port = open_port(emu.path().unwrap()).unwrap();
         (
-            Robot::connect(port, &config.robot, &model, config.control.dt, false),
+            Robot::connect(
+                port,
+                &config.robot,
+                config.servo,
+                &model,
+                config.control.dt,
+                false,
+            ),
             emu,
         )
     };
@@ -440,7 +463,15 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     robot.step(&Joints::splat(0.2)).unwrap();
     drop(robot);
     std::thread::sleep(std::time::Duration::from_millis(20));
@@ -452,7 +483,15 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     }
     // The emulator serves a named pty: the port can be opened again (it was released).
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     robot.torque_off().unwrap();
     robot.step(&Joints::splat(-0.2)).unwrap();
     for j in JointId::ALL {
@@ -495,7 +534,15 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("overload@13:3.3", true);
     let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(port, &config.robot, &model, config.control.dt, false).unwrap();
+    let robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        false,
+    )
+    .unwrap();
     let s = scenario();
     let mut session = Session::new(
         &config,
@@ -735,7 +782,15 @@ fn the_paced_robot_backend_drives_the_free_running_emulator() {
     let model = RobotModel::darwin_op().unwrap();
     let emu = real_time_emulator("none");
     let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(port, &config.robot, &model, config.control.dt, true).unwrap();
+    let mut robot = Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        &model,
+        config.control.dt,
+        true,
+    )
+    .unwrap();
     // Knees bent by 0.4 rad (right positive, left its mirror), the rest straight.
     let mut posture = Joints::splat(0.0);
     posture[JointId::RKnee] = 0.4;
