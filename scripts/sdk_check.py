@@ -201,7 +201,9 @@ def run_mode(capwalk, sim):
         # Every servo holds where it stands: torque on (broadcast, unanswered).
         ph.write1ByteTxOnly(port, dxl.BROADCAST_ID, TORQUE_ENABLE, 1)
         time.sleep(0.05)
-        goal_then_poll(c, ph, port, HEAD_PAN, 300, 5 if sim else 0, sim)
+        # Under --sim the simulated MX-28 (the head at P 8, gearbox friction) stops a few ticks
+        # short: the SDK examples' threshold of 20 ticks.
+        goal_then_poll(c, ph, port, HEAD_PAN, 300, 20 if sim else 0, sim)
         if sim:
             time.sleep(0.3)
             loads = [signed(read(ph, port, i, LOAD, 2)[0]) for i in LEGS]

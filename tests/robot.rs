@@ -722,7 +722,9 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
     let total: f64 = legs.iter().map(|t| t.abs()).sum();
     assert!(total > 0.02, "leg loads {legs:?} N·m");
     let tick0 = c.read(1, mx28::REALTIME_TICK, 2);
-    // The head pan (a vertical axis: no gravity to fight) 300 ticks (26°) on.
+    // The head pan (a vertical axis: no gravity to fight) 300 ticks (26°) on, polled until within
+    // 20 ticks (the SDK examples' threshold: the simulated MX-28 at the head's P 8 stops a few
+    // ticks short, held by its gearbox friction).
     let head = JointId::HeadPan.dynamixel_id();
     let goal = c.read(head, mx28::PRESENT_POSITION, 2) + 300;
     assert!(
@@ -739,7 +741,7 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
             mx28::PRESENT_SPEED,
             2,
         )));
-        if present.abs_diff(goal) <= 5 {
+        if present.abs_diff(goal) <= 20 {
             break;
         }
         assert!(

@@ -15,6 +15,10 @@
 //!   reproducibly. Without SYNC_WRITEs the world stands still.
 //!
 //! Fault times are on the emulator's clock of the mode.
+//!
+//! Limitation: the simulated servos run the `[servo]` gains of the configuration (what the robot
+//! backend writes every tick), fixed when the simulator is built; the P/I/D registers a client
+//! writes do not change them.
 
 use crate::backend::mx28::ServoConfig;
 use crate::backend::sim::{SimError, SimParams, Simulator};

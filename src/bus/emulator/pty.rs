@@ -237,6 +237,10 @@ fn free_run(
         e.record_plant_period(lag.as_secs_f64(), period_s, u64::from(dropped));
         drop(e);
         start = end;
+        if Instant::now() >= start {
+            // Catching up: periods back to back, but let the serving thread answer in between.
+            thread::yield_now();
+        }
     }
     Ok(())
 }
