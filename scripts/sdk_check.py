@@ -7,6 +7,7 @@ absent ID (the devices after it stay silent).
 
     pip install dynamixel-sdk
     python3 scripts/sdk_check.py [--capwalk target/debug/capwalk] [--mode plain|sim|both]
+                                 [--latency-ms 16]
 
 Each mode starts its own emulator (`capwalk emulate`, then `capwalk emulate --sim`: real time,
 the physics advancing by the wall clock) on the pty path it prints, and stops it with SIGINT.
@@ -238,7 +239,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--capwalk", default=os.environ.get("CAPWALK", "target/debug/capwalk"))
     parser.add_argument("--mode", choices=["plain", "sim", "both"], default="both")
+    parser.add_argument(
+        "--latency-ms",
+        type=float,
+        default=dxl.port_handler.LATENCY_TIMER,
+        help="the SDK's USB latency timer, ms: it waits twice this plus 2 ms for an answer "
+        "(default the SDK's 16; more on a loaded machine)",
+    )
     args = parser.parse_args()
+    dxl.port_handler.LATENCY_TIMER = args.latency_ms
     if not os.path.exists(args.capwalk):
         print(f"sdk_check: no capwalk binary at {args.capwalk} (cargo build, or --capwalk PATH)")
         sys.exit(2)

@@ -32,6 +32,18 @@ use capwalk::scenario::Scenario;
 use capwalk::sensors::{angle_to_ticks, fsr_to_force};
 use capwalk::viz::Recorder;
 
+/// The Python SDK check runs a debug emulator with its own physics thread beside a client that
+/// polls its port in a busy loop: it takes this lock alone, every other test shares it, so the
+/// check never competes with a simulated walk for the two cores (an answer the scheduler holds
+/// back past the SDK's timeout would be the machine's fault, not the emulator's).
+static EXCLUSIVE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
+    EXCLUSIVE
+        .read()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn config() -> Config {
     let mut c = Config::default_config().unwrap();
     c.robot.reply_margin_ms = 100.0;
@@ -126,6 +138,7 @@ fn timelines_and_paths(path: &Path) -> (BTreeSet<String>, BTreeSet<String>) {
 /// emulated servos hold are exactly the controller's joints in ticks.
 #[test]
 fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_commands() {
+    let _shared = shared();
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", true);
@@ -221,6 +234,7 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
 /// number keeps the last goal.
 #[test]
 fn goals_never_leave_the_joint_limits() {
+    let _shared = shared();
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
@@ -256,6 +270,7 @@ fn goals_never_leave_the_joint_limits() {
 /// its joint is left out of every packet; a silent CM-730 or a missing port says so.
 #[test]
 fn missing_devices_are_named() {
+    let _shared = shared();
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let connect = |faults: &str| {
@@ -360,6 +375,7 @@ fn has(events: &[String], needle: &str) -> bool {
 /// third of scenario 1), each kind is in the event log, and the bus counts them.
 #[test]
 fn timeouts_and_checksum_errors_are_retried_and_the_walk_goes_on() {
+    let _shared = shared();
     let f = faulty_run("transient", "timeout:0.005,checksum:0.02", 4.0);
     let live = f.result.unwrap();
     assert_eq!(live.ended, "max_duration", "{:?}", f.events);
@@ -396,6 +412,7 @@ fn assert_held(name: &str, f: &Faulty, fault_text: &str) {
 /// A servo reporting overload (or overheating) stops walking and holds the posture.
 #[test]
 fn servo_error_bits_stop_walking_and_hold() {
+    let _shared = shared();
     for (name, faults, text) in [
         (
             "overload",
@@ -417,6 +434,7 @@ fn servo_error_bits_stop_walking_and_hold() {
 /// The CM-730 reporting input voltage, or an FSR board going silent, stops walking and holds.
 #[test]
 fn a_low_voltage_or_a_dead_fsr_board_stops_walking_and_holds() {
+    let _shared = shared();
     let f = faulty_run("voltage", &format!("voltage@200:{FAULT_AT}"), 2.0);
     assert_held("voltage", &f, "the CM-730 (ID 200) reports input voltage");
     let f = faulty_run("fsr_dead", &format!("fsr_dead@112:{FAULT_AT}"), 2.0);
@@ -440,6 +458,7 @@ fn a_low_voltage_or_a_dead_fsr_board_stops_walking_and_holds() {
 /// complete; the emulator saw the cable go.
 #[test]
 fn pulling_the_cable_ends_the_run_cleanly() {
+    let _shared = shared();
     let f = faulty_run("unplug", &format!("unplug:{FAULT_AT}"), 5.0);
     let e = f.result.err().unwrap();
     let text = e.to_string();
@@ -459,6 +478,7 @@ fn pulling_the_cable_ends_the_run_cleanly() {
 /// leaves the torque on and the last goal held.
 #[test]
 fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
+    let _shared = shared();
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
@@ -505,6 +525,7 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
 /// the emulator's 1 Mbps timing on a pty.
 #[test]
 fn a_tick_fits_the_bus_budget() {
+    let _shared = shared();
     let budget = capwalk::bus::cycle::robot_cycle_budget();
     assert_eq!(budget.bytes_written, 148 + 19);
     assert_eq!(budget.bytes_read, 36 + 16 + 16 + 8);
@@ -530,6 +551,7 @@ fn a_tick_fits_the_bus_budget() {
 /// read.
 #[test]
 fn a_stop_holds_the_same_goals_on_the_wire() {
+    let _shared = shared();
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("overload@13:3.3", true);
@@ -606,6 +628,7 @@ impl capwalk::input::Input for QuitAfter {
 /// robot stands before the recording closes.
 #[test]
 fn quitting_on_the_robot_finishes_the_step_and_stands_first() {
+    let _shared = shared();
     let emu = emulator("", true);
     let s = scenario();
     let rrd = temp("quit.rrd");
@@ -707,6 +730,7 @@ impl Client {
 /// robot's legs report load, and Realtime Tick counts wall-clock milliseconds.
 #[test]
 fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_weight() {
+    let _shared = shared();
     let emu = real_time_emulator("none");
     let mut c = Client::open(&emu);
     assert!(c.write(200, cm730::DXL_POWER, &[1]).is_empty());
@@ -778,6 +802,7 @@ fn a_client_polling_the_free_running_simulated_robot_sees_it_move_and_carry_its_
 /// it connects, ramps, and the simulated robot follows the goals in wall-clock time.
 #[test]
 fn the_paced_robot_backend_drives_the_free_running_emulator() {
+    let _shared = shared();
     let mut config = config();
     config.robot.ramp_s = 0.5;
     config.robot.settle_s = 0.3;
@@ -830,10 +855,20 @@ fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
         );
         return;
     }
+    let _alone = EXCLUSIVE
+        .write()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/sdk_check.py");
+    // The SDK waits 34 ms for an answer (its 16 ms USB latency timer twice, plus 2 ms); a debug
+    // build under `cargo test` gets 100 ms.
     let out = std::process::Command::new("python3")
         .arg(&script)
-        .args(["--capwalk", env!("CARGO_BIN_EXE_capwalk")])
+        .args([
+            "--capwalk",
+            env!("CARGO_BIN_EXE_capwalk"),
+            "--latency-ms",
+            "50",
+        ])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
