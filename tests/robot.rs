@@ -879,3 +879,35 @@ fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `capwalk calibrate` through the bus (issue 12): with the simulated robot behind the emulator
+/// it stands the robot, measures and finds a plausible offset (on the robot the encoders are
+/// the goals sent, so the legs' sag under load is part of what it finds; measured: a few mm);
+/// with nothing behind the bus (the FSR boards read no load) it refuses, naming why, and writes
+/// nothing.
+#[test]
+fn calibration_through_the_bus_stands_measures_and_refuses_a_robot_that_is_not_standing() {
+    let _shared = shared();
+    let cfg = config();
+    let choice = |emu: &EmulatorThread| {
+        BackendChoice::Robot(RobotPort {
+            path: emu.path().unwrap().to_owned(),
+            pace: false,
+        })
+    };
+    let emu = emulator("none", false);
+    let err = capwalk::app::calibrate::calibrate(&cfg, &choice(&emu), 0.5).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("not standing") && text.contains("nothing written"),
+        "{text}"
+    );
+    drop(emu);
+    let emu = emulator("none", true);
+    let c = capwalk::app::calibrate::calibrate(&cfg, &choice(&emu), 1.0).unwrap();
+    assert!(c.load_n > 0.8 * c.weight_n, "{c:?}");
+    assert!(c.cop_sd_m < 0.003, "{c:?}");
+    for v in &c.offset_m[..2] {
+        assert!(v.abs() < 0.03, "{c:?}");
+    }
+}

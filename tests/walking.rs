@@ -1086,7 +1086,13 @@ fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right
     let out = controller.output();
     assert_eq!(out.phase, PhaseKind::SingleSupport);
     let tilt = out.sole_tilt[support.index()];
-    assert!(tilt.pitch > 0.01 && tilt.roll > 0.01, "{tilt:?}");
+    // Tilt rate = load · CoP error / damping: 28 N · 1 cm / D over 0.1 s, less the leak and
+    // the clipping of p_d inside the FSR rectangle (measured: 0.5–0.85 of it).
+    let unleaked = 28.0 * 0.01 / config().ankle_damping.damping_nms_per_rad * 0.1;
+    assert!(
+        tilt.pitch > 0.4 * unleaked && tilt.roll > 0.4 * unleaked,
+        "{tilt:?} against {unleaked}"
+    );
     assert_eq!(out.sole_tilt[swing.index()].pitch, 0.0);
     assert_eq!(out.sole_tilt[swing.index()].roll, 0.0);
     // The commanded sole: its x axis points down at the toe, its y axis down at the right (−y)
