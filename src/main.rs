@@ -327,6 +327,9 @@ enum Commands {
         /// Seed of the random faults.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// The simulated robot behind the bus (with `--sim`; see `run --help`).
+        #[command(flatten)]
+        robot: SimRobotArgs,
     },
     /// Run many randomized, gamepad-like drives on the simulator (headless, in parallel) and
     /// print a robustness report; exits non-zero if a drive fell.
@@ -405,7 +408,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             lockstep,
             faults,
             seed,
-        } => emulate_command(&config, sim, lockstep, &faults, seed)?,
+            robot,
+        } => emulate_command(
+            &config,
+            sim.then(|| robot.params(PhysicsKind::Standard)),
+            lockstep,
+            &faults,
+            seed,
+        )?,
         Commands::Stress(args) => stress_command(&config, &args)?,
         Commands::Calibrate(args) => calibrate_command(&config, cli.config.as_deref(), &args)?,
         Commands::Inspect { file, json } => {
@@ -796,7 +806,7 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
 
 fn emulate_command(
     config: &Config,
-    sim: bool,
+    sim: Option<capwalk::backend::sim::SimParams>,
     lockstep: bool,
     faults: &str,
     seed: u64,
@@ -804,7 +814,7 @@ fn emulate_command(
     use std::io::Write as _;
     let faults = capwalk::bus::emulator::Faults::parse(faults)?;
     let options = capwalk::app::emulate::EmulateOptions {
-        sim: sim.then(capwalk::backend::sim::SimParams::default),
+        sim,
         faults: faults.clone(),
         seed,
         timing: true,
@@ -818,7 +828,7 @@ fn emulate_command(
     eprintln!(
         "capwalk: emulating the DARwIn-OP bus{} on {path} at 1 Mbps (faults: {faults}); {}; \
          drive it with `capwalk run --backend robot --port {path}{}`; Ctrl-C ends",
-        if sim {
+        if sim.is_some() {
             " with the simulated robot behind it"
         } else {
             ""
@@ -857,7 +867,7 @@ fn emulate_command(
         stats.corrupted,
         stats.bad_packets
     );
-    if sim && !lockstep {
+    if sim.is_some() && !lockstep {
         eprintln!(
             "capwalk: simulated robot: {} periods in real time, {} late, {} dropped, largest lag \
              {:.1} ms",
