@@ -112,9 +112,10 @@ struct RunArgs {
     /// Multiply every link's mass by this (simulator; robustness studies).
     #[arg(long)]
     mass_scale: Option<f64>,
-    /// Physics of the simulator: `standard` (2.5 ms steps, 3 solver iterations, about 11× real
-    /// time headless), `accurate` (1 ms, 2 iterations, about half as fast, much the same
-    /// tracking) or `fast` (5 ms, 3 iterations, about 1.8× faster, worse on long steps).
+    /// Physics of the simulator: `standard` (2.5 ms steps, 3 solver iterations), `accurate`
+    /// (1 ms, 2 iterations, about half as fast, much the same tracking) or `fast` (5 ms, 3
+    /// iterations, about 1.8× faster, worse on long steps); `ideal` is `standard` with the ideal
+    /// robot (`--sim-model ideal`).
     #[arg(long, value_enum, default_value = "standard")]
     physics: PhysicsKind,
     #[command(flatten)]
@@ -243,6 +244,7 @@ impl PhysicsKind {
             PhysicsKind::Standard => capwalk::backend::sim::SimParams::default(),
             PhysicsKind::Accurate => capwalk::backend::sim::SimParams::accurate(),
             PhysicsKind::Fast => capwalk::backend::sim::SimParams::fast(),
+            PhysicsKind::Ideal => return capwalk::backend::sim::SimParams::default().ideal(),
         };
         match model {
             SimModelKind::Realistic => params,
@@ -271,6 +273,8 @@ enum PhysicsKind {
     Standard,
     Accurate,
     Fast,
+    /// The standard steps with the ideal robot: the same as `--sim-model ideal`.
+    Ideal,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
