@@ -909,10 +909,10 @@ fn calibrate_command(
     };
     let c = capwalk::app::calibrate::calibrate(config, &backend, args.duration)?;
     let mm = |v: f64| v * 1e3;
-    let note = format!(
-        "# Written by `capwalk calibrate` ({} backend): standing still for {:.1} s, the FSRs' centre \
-         of pressure was\n# ({:.1}, {:.1}) mm from the model's COM ({:.1} N on the feet of {:.1} N), so \
-         the torso COM offset is\n# ({:.1}, {:.1}, {:.1}) mm (it was ({:.1}, {:.1}, {:.1}) mm). Use it with \
+    let summary = format!(
+        "Written by `capwalk calibrate` ({} backend): standing still for {:.1} s, the FSRs' centre \
+         of pressure was\n({:.1}, {:.1}) mm from the model's COM ({:.1} N on the feet of {:.1} N), so \
+         the torso COM offset is\n({:.1}, {:.1}, {:.1}) mm (it was ({:.1}, {:.1}, {:.1}) mm). Use it with \
          `capwalk run --config <this file>`.\n",
         match args.backend {
             BackendKind::Sim => "sim",
@@ -930,11 +930,13 @@ fn calibrate_command(
         mm(c.previous_offset_m[1]),
         mm(c.previous_offset_m[2]),
     );
+    // The file starts with the same summary, as TOML comments.
+    let note: String = summary.lines().map(|l| format!("# {l}\n")).collect();
     capwalk::app::calibrate::write(&c, config_path, &args.output, args.force, &note)?;
     if args.json {
         println!("{}", serde_json::to_string(&c)?);
     } else {
-        print!("{}", note.replace("# ", "").replace("\n#", "\n"));
+        print!("{summary}");
         println!("wrote {}", args.output.display());
     }
     Ok(())

@@ -72,6 +72,24 @@ fn emulator(faults: &str, sim: bool) -> EmulatorThread {
     start(&config(), &options).unwrap()
 }
 
+/// The robot backend on `emu`'s port with `config` (`pace`: wait for each tick's time).
+fn connect(
+    emu: &EmulatorThread,
+    config: &Config,
+    model: &RobotModel,
+    pace: bool,
+) -> Result<Robot<Box<dyn serialport::SerialPort>>, RobotError> {
+    let port = open_port(emu.path().unwrap()).unwrap();
+    Robot::connect(
+        port,
+        &config.robot,
+        config.servo,
+        model,
+        config.control.dt,
+        pace,
+    )
+}
+
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("capwalk-robot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -142,16 +160,7 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", true);
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        false,
-    )
-    .unwrap();
+    let robot = connect(&emu, &config, &model, false).unwrap();
     assert!(JointId::ALL.iter().all(|&j| robot.present()[j]));
     let s = scenario();
     let rrd = temp("walk.rrd");
@@ -238,16 +247,7 @@ fn goals_never_leave_the_joint_limits() {
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        false,
-    )
-    .unwrap();
+    let mut robot = connect(&emu, &config, &model, false).unwrap();
     for wild in [10.0, -10.0] {
         robot.step(&Joints::splat(wild)).unwrap();
         let goals = emu.with_emulator(|e| e.goal_ticks());
@@ -482,16 +482,7 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("none", false);
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        false,
-    )
-    .unwrap();
+    let mut robot = connect(&emu, &config, &model, false).unwrap();
     robot.step(&Joints::splat(0.2)).unwrap();
     drop(robot);
     std::thread::sleep(std::time::Duration::from_millis(20));
@@ -502,16 +493,7 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
         assert_eq!(s.goal_ticks, angle_to_ticks(held[j]), "{}", j.urdf_name());
     }
     // The emulator serves a named pty: the port can be opened again (it was released).
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        false,
-    )
-    .unwrap();
+    let mut robot = connect(&emu, &config, &model, false).unwrap();
     robot.torque_off().unwrap();
     robot.step(&Joints::splat(-0.2)).unwrap();
     for j in JointId::ALL {
@@ -555,16 +537,7 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
     let config = config();
     let model = RobotModel::darwin_op().unwrap();
     let emu = emulator("overload@13:3.3", true);
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        false,
-    )
-    .unwrap();
+    let robot = connect(&emu, &config, &model, false).unwrap();
     let s = scenario();
     let mut session = Session::new(
         &config,
@@ -808,16 +781,7 @@ fn the_paced_robot_backend_drives_the_free_running_emulator() {
     config.robot.settle_s = 0.3;
     let model = RobotModel::darwin_op().unwrap();
     let emu = real_time_emulator("none");
-    let port = open_port(emu.path().unwrap()).unwrap();
-    let mut robot = Robot::connect(
-        port,
-        &config.robot,
-        config.servo,
-        &model,
-        config.control.dt,
-        true,
-    )
-    .unwrap();
+    let mut robot = connect(&emu, &config, &model, true).unwrap();
     // Knees bent by 0.4 rad (right positive, left its mirror), the rest straight.
     let mut posture = Joints::splat(0.0);
     posture[JointId::RKnee] = 0.4;
@@ -839,9 +803,11 @@ fn the_paced_robot_backend_drives_the_free_running_emulator() {
 }
 
 /// ROBOTIS's own Dynamixel SDK (Python) against `capwalk emulate` and `capwalk emulate --sim`:
-/// `scripts/sdk_check.py` (docs/robot.md). Runs only where python3 and the `dynamixel_sdk`
-/// package are installed (`pip install dynamixel-sdk`); elsewhere it says so and passes.
+/// `scripts/sdk_check.py` (docs/robot.md). Needs python3 with the `dynamixel_sdk` package
+/// (`pip install dynamixel-sdk`), so it runs on request:
+/// `cargo test --test robot -- --ignored the_python_dynamixel_sdk`.
 #[test]
+#[ignore = "needs python3 with dynamixel_sdk (pip install dynamixel-sdk)"]
 fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
     let has_sdk = std::process::Command::new("python3")
         .args(["-c", "import dynamixel_sdk"])
@@ -849,12 +815,10 @@ fn the_python_dynamixel_sdk_gets_the_answers_of_the_e_manual() {
         .stderr(std::process::Stdio::null())
         .status()
         .is_ok_and(|s| s.success());
-    if !has_sdk {
-        println!(
-            "skipped: python3 with dynamixel_sdk is not installed (pip install dynamixel-sdk)"
-        );
-        return;
-    }
+    assert!(
+        has_sdk,
+        "python3 with dynamixel_sdk is not installed (pip install dynamixel-sdk)"
+    );
     let _alone = EXCLUSIVE
         .write()
         .unwrap_or_else(std::sync::PoisonError::into_inner);

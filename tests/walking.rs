@@ -462,6 +462,7 @@ fn manipulations(events: &[PlanEvent]) -> Vec<&PlanEvent> {
 #[test]
 fn scenario_1_mid_step_change_shortens_the_step() {
     let (report, _) = plan(&config(), &scenario("paper-1.toml"), ReferenceMode::Paper).unwrap();
+    assert!(report.finished, "the walk must end standing");
     let change = manipulations(&report.events)
         .into_iter()
         .find_map(|e| match e {
@@ -489,6 +490,7 @@ fn scenario_1_mid_step_change_shortens_the_step() {
 #[test]
 fn scenario_2_third_footstep_is_modified_and_the_rest_applied_as_given() {
     let (report, _) = plan(&config(), &scenario("paper-2.toml"), ReferenceMode::Paper).unwrap();
+    assert!(report.finished, "the walk must end standing");
     let at_start: Vec<_> = manipulations(&report.events)
         .into_iter()
         .filter_map(|e| match e {
@@ -529,6 +531,7 @@ fn the_paper_preset_reproduces_the_papers_figures() {
     );
     assert_ne!(paper.feasibility, default.feasibility);
     let (report, _) = plan(&paper, &scenario("paper-2.toml"), ReferenceMode::Paper).unwrap();
+    assert!(report.finished, "the walk must end standing");
     let third = manipulations(&report.events)
         .into_iter()
         .find_map(|e| match e {
@@ -541,6 +544,7 @@ fn the_paper_preset_reproduces_the_papers_figures() {
     assert!((third.F_r - 0.029).abs() < 0.0005, "F {}", third.F_r);
     assert!((third.S_r - 0.099).abs() < 0.0005, "S {}", third.S_r);
     let (report, _) = plan(&paper, &scenario("paper-1.toml"), ReferenceMode::Paper).unwrap();
+    assert!(report.finished, "the walk must end standing");
     let (t, before, after) = manipulations(&report.events)
         .into_iter()
         .find_map(|e| match e {

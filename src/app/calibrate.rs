@@ -17,7 +17,8 @@
 //! It refuses, writing nothing, when the measurement cannot be trusted: the feet carry less
 //! than half the robot's weight (not standing, or the FSR boards silent), one foot carries less
 //! than a fifth of the load (not on both feet), the torso leans more than 0.2 rad, the CoP is
-//! outside the feet or moves (standard deviation above 3 mm: the robot is not still), or the
+//! within 5 mm of the edge of the feet's FSR polygon (leaning on an edge) or moves (standard
+//! deviation above 3 mm: the robot is not still), or the
 //! result is beyond what a calibration may state ([`crate::config::MAX_TORSO_COM_OFFSET_M`]).
 
 use std::path::Path;
@@ -25,10 +26,14 @@ use std::path::Path;
 use super::backends::{self, BackendChoice};
 use super::run::RunError;
 use super::session::stand_still;
+use crate::Side;
 use crate::config::{Config, MAX_TORSO_COM_OFFSET_M};
 use crate::controller::{Controller, Setup};
 use crate::estimation::{Estimator, EstimatorParams};
+use crate::model::RobotModel;
+use crate::sensors::fsr_positions;
 use crate::walking::lipm::GRAVITY;
+use crate::walking::polygon::ConvexPolygon;
 
 /// How long the robot settles before the measurement, control periods.
 const SETTLE_TICKS: u32 = 200;
@@ -40,6 +45,8 @@ const MIN_FOOT_SHARE: f64 = 0.2;
 const MAX_TILT_RAD: f64 = 0.2;
 /// Largest standard deviation of the CoP over the measurement, m.
 const MAX_COP_SD_M: f64 = 0.003;
+/// How far inside the feet's FSR polygon the CoP must be, m.
+const EDGE_MARGIN_M: f64 = 0.005;
 
 /// Why a calibration could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -135,9 +142,10 @@ pub fn calibrate(
         let Some(cop) = e.zmp else {
             return refuse("the FSRs give no centre of pressure".into());
         };
-        if !inside_feet(&e, cop) {
+        if !inside_feet(&model, &e, cop) {
             return refuse(format!(
-                "the centre of pressure ({:.1}, {:.1}) cm is outside the feet",
+                "the centre of pressure ({:.1}, {:.1}) cm is at the edge of the feet: the robot \
+                 leans on an edge",
                 cop[0] * 100.0,
                 cop[1] * 100.0
             ));
@@ -196,21 +204,23 @@ pub fn calibrate(
     })
 }
 
-/// Whether `cop` (world) lies within the bounding box of both soles' collision boxes around
-/// their poses (the convex hull would be tighter; a CoP outside the box is outside the feet).
-fn inside_feet(e: &crate::estimation::Estimate, cop: [f64; 2]) -> bool {
-    // The soles are 0.104 × 0.066 m (darwin-op.md §1.6); a generous half-diagonal around each.
-    const REACH_M: f64 = 0.07;
-    let (lo_x, hi_x) = minmax(e.feet.map(|f| f.x));
-    let (lo_y, hi_y) = minmax(e.feet.map(|f| f.y));
-    cop[0] >= lo_x - REACH_M
-        && cop[0] <= hi_x + REACH_M
-        && cop[1] >= lo_y - REACH_M / 2.0
-        && cop[1] <= hi_y + REACH_M / 2.0
-}
-
-fn minmax(v: [f64; 2]) -> (f64, f64) {
-    (v[0].min(v[1]), v[0].max(v[1]))
+/// Whether `cop` (world) lies at least [`EDGE_MARGIN_M`] inside the feet's support polygon:
+/// the convex hull of both feet's FSRs where the estimate puts the feet. (A CoP the FSRs measure
+/// is inside that hull by construction; one at its edge is a robot leaning on an edge, not one
+/// standing with its COM over its feet.)
+fn inside_feet(model: &RobotModel, e: &crate::estimation::Estimate, cop: [f64; 2]) -> bool {
+    let mut corners = Vec::with_capacity(8);
+    for side in Side::BOTH {
+        if let Some(fsrs) = fsr_positions(model, side) {
+            let foot = e.feet[side.index()];
+            corners.extend(fsrs.map(|p| foot.transform_point(p)));
+        }
+    }
+    let support = ConvexPolygon::hull(&corners);
+    let m = EDGE_MARGIN_M;
+    [[m, 0.0], [-m, 0.0], [0.0, m], [0.0, -m]]
+        .iter()
+        .all(|d| support.contains([cop[0] + d[0], cop[1] + d[1]]))
 }
 
 /// Writes `calibration` as a configuration: the file `base` (the configuration in use, if it was

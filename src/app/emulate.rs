@@ -84,8 +84,6 @@ impl EmulateOptions {
 /// The simulator as the robot behind the bus.
 pub struct SimPlant {
     sim: Simulator,
-    /// Control period of one step, s.
-    period_s: f64,
 }
 
 impl SimPlant {
@@ -101,7 +99,6 @@ impl SimPlant {
         let model = RobotModel::darwin_op()?;
         Ok(SimPlant {
             sim: Simulator::new(&model, params, servo, control_dt)?,
-            period_s: control_dt,
         })
     }
 }
@@ -119,7 +116,7 @@ impl Plant for SimPlant {
     }
 
     fn period_s(&self) -> f64 {
-        self.period_s
+        self.sim.period_s()
     }
 
     fn step(&mut self, drive: &Joints<u16>) -> Result<PlantState, String> {

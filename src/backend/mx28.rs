@@ -130,7 +130,7 @@ pub struct Mx28Model {
 impl Default for Mx28Model {
     fn default() -> Mx28Model {
         Mx28Model {
-            stall_torque_nm: 2.5,
+            stall_torque_nm: crate::bus::table::mx28::STALL_TORQUE_NM,
             no_load_speed_rad_s: 55.0 * std::f64::consts::TAU / 60.0,
             rated_voltage: 12.0,
             duty_per_rad_per_p: 0.158,
@@ -301,7 +301,7 @@ mod tests {
     }
 
     #[test]
-    fn the_integral_removes_a_steady_error_and_stays_bounded() {
+    fn the_integral_pushes_against_a_steady_error_and_stays_bounded() {
         let m = Mx28Model::default();
         let gains = PidGains { p: 32, i: 16, d: 0 };
         let mut s = LoopState::default();

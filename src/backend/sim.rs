@@ -752,6 +752,12 @@ impl Simulator {
         self.servo_torque
     }
 
+    /// The control period each [`Simulator::step_period`] simulates, s.
+    #[must_use]
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
     /// Simulated time, s.
     #[must_use]
     pub fn time_s(&self) -> f64 {

@@ -292,7 +292,7 @@ impl<P: BusPort> Host<P> {
         while next < expect.len() {
             let now = Instant::now();
             let mut wait_until = deadline;
-            if let Some(items) = &chain {
+            if let Some(items) = chain {
                 let silent_at =
                     quiet_since + wire_time(OVERHEAD_BYTES + expect[next].params) + self.margin;
                 if now >= silent_at {
@@ -452,7 +452,10 @@ impl Wait {
 
 /// The blocks of the BULK_READ that `instructions` end with, if `expect` is exactly its answers
 /// in order (the exchange can then ask the rest again, module doc).
-fn bulk_chain(instructions: &[&Instruction], expect: &[Expect]) -> Option<Vec<BulkReadItem>> {
+fn bulk_chain<'a>(
+    instructions: &[&'a Instruction],
+    expect: &[Expect],
+) -> Option<&'a [BulkReadItem]> {
     match instructions.last() {
         Some(Instruction::BulkRead(items))
             if items.len() == expect.len()
@@ -461,7 +464,7 @@ fn bulk_chain(instructions: &[&Instruction], expect: &[Expect]) -> Option<Vec<Bu
                     .zip(expect)
                     .all(|(i, e)| i.id == e.id && usize::from(i.length) == e.params) =>
         {
-            Some(items.clone())
+            Some(items.as_slice())
         }
         _ => None,
     }

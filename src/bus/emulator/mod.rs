@@ -469,7 +469,8 @@ impl Emulator {
         })
     }
 
-    /// Every servo's MOVING flag.
+    /// Every servo's MOVING flag (tests).
+    #[cfg(test)]
     #[must_use]
     pub fn moving(&self) -> Joints<bool> {
         Joints::from_fn(|j| self.devices[j.index()].u8_at(mx28::MOVING) != 0)
