@@ -456,11 +456,6 @@ impl CommandLimits {
         }
     }
 
-    /// The names of the fields of [`Command::to_array`] (SPEC §3.2).
-    pub const FIELD_NAMES: [&'static str; 10] = [
-        "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
-    ];
-
     /// The first field of `c` outside the limits (a non-finite one is): its index in
     /// [`Command::to_array`] and its value, SI.
     #[must_use]
@@ -478,7 +473,7 @@ impl CommandLimits {
                 let (lo, hi) = self.bounds(i);
                 Err(format!(
                     "{} = {v} is outside [{lo}, {hi}] (SI units)",
-                    Self::FIELD_NAMES[i]
+                    Command::NAMES[i]
                 ))
             }
             None => Ok(()),

@@ -404,7 +404,7 @@ impl Scenario {
         };
         Err(format!(
             "{} = {} {unit} is outside the limits [{}, {}] {unit} (config `{}`)",
-            CommandLimits::FIELD_NAMES[i],
+            Command::NAMES[i],
             round6(v * scale),
             round6(lo * scale),
             round6(hi * scale),

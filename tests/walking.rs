@@ -1091,7 +1091,8 @@ fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right
     assert_eq!(out.phase, PhaseKind::SingleSupport);
     let tilt = out.sole_tilt[support.index()];
     // Tilt rate = load · CoP error / damping: 28 N · 1 cm / D over 0.1 s, less the leak and
-    // the clipping of p_d inside the FSR rectangle (measured: 0.5–0.85 of it).
+    // the clipping of p_d inside the FSR rectangle (at D 2.0 this test measures pitch 0.012 and
+    // roll 0.0071 rad against 0.014: 0.85 and 0.51 of it).
     let unleaked = 28.0 * 0.01 / config().ankle_damping.damping_nms_per_rad * 0.1;
     assert!(
         tilt.pitch > 0.4 * unleaked && tilt.roll > 0.4 * unleaked,

@@ -136,6 +136,11 @@ impl Command {
         ])
     }
 
+    /// The names of [`Command::to_array`]'s fields (the last six are [`Placement::NAMES`]).
+    pub const NAMES: [&'static str; 10] = [
+        "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
+    ];
+
     /// The ten numbers of SPEC §3.2, SI.
     #[must_use]
     pub fn to_array(&self) -> [f64; 10] {
@@ -203,6 +208,11 @@ impl Change {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_command_names_end_with_the_placement_names() {
+        assert_eq!(Command::NAMES[4..], Placement::NAMES);
+    }
 
     #[test]
     fn paper_units_convert() {
