@@ -196,7 +196,7 @@ pub struct GamepadMapping {
     /// A button pressed (or a stick held) past a limit since the last [`GamepadMapping::take_notice`].
     notice: Option<String>,
     /// The limit the drive is held at now, if any.
-    held: Option<String>,
+    held: Option<super::teleop::LimitHeld>,
 }
 
 impl GamepadMapping {
@@ -265,7 +265,7 @@ impl GamepadMapping {
         // Said once per limit reached (a stick held there would say it every period).
         let held = d.limit_notice(t, &self.config.limits);
         if held.is_some() && held != self.held {
-            self.notice.clone_from(&held);
+            self.notice = held.map(|h| h.to_string());
         }
         self.held = held;
         *d = d.clamped(t, &self.config.limits);

@@ -178,7 +178,7 @@ impl<S: KeySource> KeyboardInput<S> {
         }
         // Keep the drive where the command will be: pressing past a limit does nothing but say so.
         if let Some(notice) = t.limit_notice(c, &self.config.limits) {
-            self.notice = Some(notice);
+            self.notice = Some(notice.to_string());
         }
         *t = t.clamped(c, &self.config.limits);
         None

@@ -117,23 +117,23 @@ impl Teleop {
     }
 
     /// What [`Teleop::clamped`] held back, for the status line: `None` if `self` was within the
-    /// limits, else e.g. "forward step held at its limit, 6.0 cm" (cm and degrees, the user's
-    /// units).
+    /// limits. A plain value, so a stick held past a limit every period costs no allocation;
+    /// its `Display` is e.g. "forward step held at its limit, 6.0 cm".
     #[must_use]
-    pub fn limit_notice(&self, teleop: &TeleopConfig, limits: &CommandLimits) -> Option<String> {
+    pub fn limit_notice(&self, teleop: &TeleopConfig, limits: &CommandLimits) -> Option<LimitHeld> {
         let c = self.clamped(teleop, limits);
-        let held = |what: &str, value: String| Some(format!("{what} held at its limit, {value}"));
         // Increments that add up to a limit land on it within rounding: that is not past it.
         // (A non-finite drive is reset by `clamped`: that counts as held back.)
         let past = |a: f64, b: f64| (a - b).abs() > 1e-9 || !b.is_finite();
+        let held = |field, value| Some(LimitHeld { field, value });
         if past(c.forward_m, self.forward_m) {
-            held("forward step", format!("{:.1} cm", 100.0 * c.forward_m))
+            held(DriveField::Forward, c.forward_m)
         } else if past(c.side_m, self.side_m) {
-            held("side step", format!("{:.1} cm", 100.0 * c.side_m))
+            held(DriveField::Side, c.side_m)
         } else if past(c.turn_rad, self.turn_rad) {
-            held("turn", format!("{:.0}°", c.turn_rad.to_degrees()))
+            held(DriveField::Turn, c.turn_rad)
         } else if past(c.single_support_s, self.single_support_s) {
-            held("single support", format!("{:.2} s", c.single_support_s))
+            held(DriveField::SingleSupport, c.single_support_s)
         } else {
             None
         }
@@ -209,5 +209,34 @@ impl TeleopState {
     pub fn approach(value: f64, target: f64, rate: f64, dt_s: f64) -> f64 {
         let step = rate * dt_s;
         value + (target - value).clamp(-step, step)
+    }
+}
+
+/// Which part of a drive a limit held back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DriveField {
+    Forward,
+    Side,
+    Turn,
+    SingleSupport,
+}
+
+/// A drive held at a limit ([`Teleop::limit_notice`]): the field and the value it is held at, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitHeld {
+    pub field: DriveField,
+    pub value: f64,
+}
+
+impl std::fmt::Display for LimitHeld {
+    /// In the user's units: cm, degrees, s.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.value;
+        match self.field {
+            DriveField::Forward => write!(f, "forward step held at its limit, {:.1} cm", 100.0 * v),
+            DriveField::Side => write!(f, "side step held at its limit, {:.1} cm", 100.0 * v),
+            DriveField::Turn => write!(f, "turn held at its limit, {:.0}°", v.to_degrees()),
+            DriveField::SingleSupport => write!(f, "single support held at its limit, {v:.2} s"),
+        }
     }
 }
