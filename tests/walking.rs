@@ -106,6 +106,20 @@ fn limits(region: ZmpRegion) -> Limits {
     }
 }
 
+/// `feasibility.t_max_of`: "step" bounds the whole single support (0.3 s spent leaves 0.7 s of a
+/// 1 s t_max), "remaining" the time left (the paper's); both allow the bound itself (rounding).
+#[test]
+fn t_max_bounds_the_whole_step_or_the_time_left() {
+    let mut l = limits(config().region);
+    l.t_max_s = 1.0;
+    l.t_max_of = capwalk::walking::feasibility::TimeBound::Step;
+    let step = l.t_max_remaining(0.3);
+    assert!(step >= 0.7 && step < 0.7 + 1e-5, "{step}");
+    l.t_max_of = capwalk::walking::feasibility::TimeBound::Remaining;
+    let remaining = l.t_max_remaining(0.3);
+    assert!(remaining >= 1.0 && remaining < 1.0 + 1e-5, "{remaining}");
+}
+
 /// Integrates ẍ = (x − p)/Tc² with RK4 (independent of the closed forms).
 fn rk4_axis(lipm: &Lipm, w: AxisState, zmp: impl Fn(f64) -> f64, tau: f64, n: usize) -> AxisState {
     let tc = lipm.tc();

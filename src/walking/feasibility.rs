@@ -154,17 +154,6 @@ pub enum TimeBound {
     Remaining,
 }
 
-impl Limits {
-    /// The longest remaining time a manipulation at `elapsed_s` into the step may produce, s.
-    #[must_use]
-    pub fn t_max_remaining(&self, elapsed_s: f64) -> f64 {
-        match self.t_max_of {
-            TimeBound::Step => self.t_max_s - elapsed_s + T_MAX_TOLERANCE_S,
-            TimeBound::Remaining => self.t_max_s + T_MAX_TOLERANCE_S,
-        }
-    }
-}
-
 /// What a feasibility check needs besides the command.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Limits {
@@ -180,6 +169,17 @@ pub struct Limits {
     pub bisection_iterations: u32,
     /// Which command Algorithm 1 blends from.
     pub previous: PreviousCommand,
+}
+
+impl Limits {
+    /// The longest remaining time a manipulation at `elapsed_s` into the step may produce, s.
+    #[must_use]
+    pub fn t_max_remaining(&self, elapsed_s: f64) -> f64 {
+        match self.t_max_of {
+            TimeBound::Step => self.t_max_s - elapsed_s + T_MAX_TOLERANCE_S,
+            TimeBound::Remaining => self.t_max_s + T_MAX_TOLERANCE_S,
+        }
+    }
 }
 
 /// Where a manipulation starts: the nominal state now, which leg swings, and how long it has.
