@@ -114,10 +114,10 @@ fn t_max_bounds_the_whole_step_or_the_time_left() {
     l.t_max_s = 1.0;
     l.t_max_of = capwalk::walking::feasibility::TimeBound::Step;
     let step = l.t_max_remaining(0.3);
-    assert!(step >= 0.7 && step < 0.7 + 1e-5, "{step}");
+    assert!((0.7..0.7 + 1e-5).contains(&step), "{step}");
     l.t_max_of = capwalk::walking::feasibility::TimeBound::Remaining;
     let remaining = l.t_max_remaining(0.3);
-    assert!(remaining >= 1.0 && remaining < 1.0 + 1e-5, "{remaining}");
+    assert!((1.0..1.0 + 1e-5).contains(&remaining), "{remaining}");
 }
 
 /// Integrates ẍ = (x − p)/Tc² with RK4 (independent of the closed forms).
