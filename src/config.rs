@@ -217,6 +217,8 @@ pub struct Config {
     pub ankle_damping: crate::walking::ankle_damping::AnkleDampingGains,
     /// Swing ankle levelling (an extension of SPEC §3.10–3.11).
     pub ankle_levelling: AnkleLevellingConfig,
+    /// Capture-point step adjustment (an extension beyond the paper).
+    pub step_adjustment: crate::walking::step_adjustment::StepAdjustmentConfig,
     pub limits: CommandLimits,
     /// What a person may drive and how fast it changes (gamepad, keyboard).
     pub teleop: crate::input::TeleopConfig,
@@ -375,6 +377,7 @@ impl Config {
             "ankle_levelling.fade_time_s",
             self.ankle_levelling.fade_time_s,
         )?;
+        self.step_adjustment.validate()?;
         let a = &self.ankle_damping;
         non_negative("ankle_damping.damping_nms_per_rad", a.damping_nms_per_rad)?;
         positive("ankle_damping.leak_time_s", a.leak_time_s)?;

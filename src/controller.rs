@@ -150,8 +150,10 @@ pub struct TickOutput {
     pub footholds: [Pose2; 2],
     /// Current foot poses (x, y, yaw) and heights z, m: the swing foot in the air.
     pub feet: [(Pose2, f64); 2],
-    /// Where the swing foot lands now.
+    /// Where the swing foot lands now (after any step adjustment).
     pub swing_target: Option<Pose2>,
+    /// Where the command puts it (before any step adjustment).
+    pub commanded_target: Option<Pose2>,
     /// ZMP functions in force, support foot frame.
     pub plan: Option<ZmpPlan>,
     /// The feasibility blend of the last decision (1 = as commanded) and its outcome.
@@ -222,6 +224,10 @@ pub struct Controller {
     region: ZmpRegion,
     robot_region: ZmpRegion,
     stabilizer: Stabilizer,
+    /// The step adjustment's `sole_share`.
+    sole_share: f64,
+    /// Torso origin above the soles in the walking posture, m (the step adjustment's IK check).
+    torso_height_m: f64,
     cp_horizon_s: f64,
     torso_guess: Vector3<f64>,
     clipping: bool,
@@ -296,6 +302,7 @@ impl Controller {
             reference_zmp: config.gait.reference_zmp,
             sole: sole_left,
             swing: config.swing_shape(),
+            step_adjustment: config.step_adjustment,
         };
         let walker = Walker::new(params, config.initial_command());
         let torso_guess = posture.solution.world_from_torso.translation.vector;
@@ -316,6 +323,8 @@ impl Controller {
             region: setup.region,
             robot_region: config.region,
             stabilizer: setup.stabilizer,
+            sole_share: config.step_adjustment.sole_share,
+            torso_height_m: config.posture.torso_height,
             cp_horizon_s: config.zmp_control.cp_horizon_s.max(config.control.dt),
             torso_guess,
             clipping: false,
@@ -422,6 +431,24 @@ impl Controller {
         };
         self.walker
             .request(request.walk, &request.command, &mut events);
+        if let Some(swing) = self.walker.swing() {
+            // Only the CP controller moves the ZMP off the nominal one; without it the sole holds
+            // nothing of a CP error.
+            let share = match self.stabilizer {
+                Stabilizer::Cp => self.sole_share,
+                Stabilizer::None => 0.0,
+            };
+            let (body, height, pitch) = (&self.body, self.torso_height_m, self.torso_pitch);
+            let mut reachable = |support: Pose2, landing: Pose2| {
+                landing_reachable(body, height, pitch, swing, support, landing)
+            };
+            self.walker.adjust_step(
+                measurement.cp,
+                share,
+                &mut reachable,
+                &mut events,
+            );
+        }
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();
         // ξ_t = ξ_ref(t + ΔT): the walker is now at t + ΔT.
@@ -546,6 +573,7 @@ impl Controller {
             footholds,
             feet,
             swing_target: w.swing_target(),
+            commanded_target: w.commanded_target(),
             plan: w.plan(),
             lambda,
             outcome,
@@ -675,6 +703,7 @@ impl TickOutput {
             footholds: [Pose2::default(); 2],
             feet: [(Pose2::default(), 0.0); 2],
             swing_target: None,
+            commanded_target: None,
             plan: None,
             lambda: 1.0,
             outcome: Outcome::AsCommanded,
@@ -703,6 +732,43 @@ impl TickOutput {
 }
 
 /// The mean of two angles, rad (the torso faces between the feet).
+/// Whether the legs' IK reaches both feet, `support` and the `swing` foot's `landing` (world),
+/// with the torso at `torso_height_m` over their midpoint facing their mean yaw: the posture
+/// around the touchdown of an adjusted step (the step adjustment's IK check, a named
+/// approximation of where the whole-body IK will put the torso).
+fn landing_reachable(
+    body: &WholeBodySolver,
+    torso_height_m: f64,
+    torso_pitch: f64,
+    swing: Side,
+    support: Pose2,
+    landing: Pose2,
+) -> bool {
+    let yaw = mean_angle(support.yaw, landing.yaw);
+    let torso = Isometry3::from_parts(
+        Vector3::new(
+            0.5 * (support.x + landing.x),
+            0.5 * (support.y + landing.y),
+            torso_height_m,
+        )
+        .into(),
+        UnitQuaternion::from_euler_angles(0.0, torso_pitch, yaw),
+    );
+    [(swing.other(), support), (swing, landing)]
+        .iter()
+        .all(|(side, pose)| {
+            let sole = Isometry3::from_parts(
+                Vector3::new(pose.x, pose.y, 0.0).into(),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, pose.yaw),
+            );
+            !body
+                .model()
+                .leg_ik(*side, &(torso.inverse() * sole))
+                .clamp
+                .any()
+        })
+}
+
 fn mean_angle(a: f64, b: f64) -> f64 {
     crate::walking::geometry::lerp_angle(a, b, 0.5)
 }

@@ -100,6 +100,11 @@ struct RunArgs {
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
     #[arg(long, value_enum, default_value = "cp")]
     stabilizer: StabilizerKind,
+    /// Capture-point step adjustment: `on` moves the landing (and its time) when the sole cannot
+    /// hold the CP, `off` keeps the commanded footsteps (the paper); the configuration's
+    /// `step_adjustment.enabled` if not given.
+    #[arg(long, value_enum)]
+    step_adjustment: Option<OnOff>,
     /// Reference CP; the configuration's if not given.
     #[arg(long, value_enum)]
     reference: Option<Reference>,
@@ -148,6 +153,11 @@ struct StressArgs {
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
     #[arg(long, value_enum, default_value = "cp")]
     stabilizer: StabilizerKind,
+    /// Capture-point step adjustment: `on` moves the landing (and its time) when the sole cannot
+    /// hold the CP, `off` keeps the commanded footsteps (the paper); the configuration's
+    /// `step_adjustment.enabled` if not given.
+    #[arg(long, value_enum)]
+    step_adjustment: Option<OnOff>,
     /// Reference CP; the configuration's if not given.
     #[arg(long, value_enum)]
     reference: Option<Reference>,
@@ -277,6 +287,21 @@ enum PhysicsKind {
     Ideal,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OnOff {
+    On,
+    Off,
+}
+
+/// The configuration with a command line's `--step-adjustment` laid over it.
+fn with_step_adjustment(config: &Config, flag: Option<OnOff>) -> Config {
+    let mut config = *config;
+    if let Some(flag) = flag {
+        config.step_adjustment.enabled = flag == OnOff::On;
+    }
+    config
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum StabilizerKind {
     Cp,
@@ -308,6 +333,9 @@ enum Commands {
         /// Print one JSON object (SI units).
         #[arg(long)]
         json: bool,
+        /// Also print every event of the log with its time.
+        #[arg(long)]
+        events: bool,
     },
     /// Answer as the robot's bus (CM-730, 20 MX-28, 2 FSR boards) on a pseudo-terminal until
     /// Ctrl-C; prints the path for `run --backend robot --port <path>` (or any Dynamixel
@@ -406,7 +434,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             }
         }
-        Commands::Run(args) => run_command(&config, args)?,
+        Commands::Run(args) => {
+            run_command(&with_step_adjustment(&config, args.step_adjustment), args)?;
+        }
         Commands::Emulate {
             sim,
             lockstep,
@@ -420,9 +450,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             &faults,
             seed,
         )?,
-        Commands::Stress(args) => stress_command(&config, &args)?,
+        Commands::Stress(args) => {
+            stress_command(&with_step_adjustment(&config, args.step_adjustment), &args)?;
+        }
         Commands::Calibrate(args) => calibrate_command(&config, cli.config.as_deref(), &args)?,
-        Commands::Inspect { file, json } => {
+        Commands::Inspect { file, json, events } => {
             let report = capwalk::app::inspect::inspect(&file)?;
             if json {
                 println!(
@@ -431,6 +463,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             } else {
                 print!("{}", report.to_text());
+                if events {
+                    print!("{}", report.events_text());
+                }
             }
             for w in &report.warnings {
                 eprintln!("capwalk: warning: {w}");

@@ -248,7 +248,7 @@ proptest! {
             x: lipm.propagate(start.x, 0.0, elapsed),
             y: lipm.propagate(start.y, 0.0, elapsed),
         };
-        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed };
+        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed, landing_offset: [0.0; 2] };
         let blend = |l: f64| desired.with_placement(Placement::lerp(&previous.placement, &desired.placement, l));
         let n = limits.bisection_iterations;
         match decide(&lipm, &limits, &situation, &previous, &desired) {
@@ -318,6 +318,7 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
         state,
         swing: Side::Left,
         elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
     };
     // The same command from its own periodic state: feasible, P = Q = 0.
     match decide(&lipm, &limits, &situation, &previous, &previous) {
@@ -1053,6 +1054,7 @@ fn turning_from_stepping_in_place_is_feasible() {
         state: d.start_of_swing(&lipm, &previous, Side::Right),
         swing: Side::Right,
         elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
     };
     match decide(&lipm, &limits, &situation, &previous, &turn) {
         Decision::AsCommanded { plan } => {
@@ -1122,4 +1124,96 @@ fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right
     let x = sole.rotation * nalgebra::Vector3::x();
     let y = sole.rotation * nalgebra::Vector3::y();
     assert!(x.z < -0.005 && y.z > 0.005, "sole x {x:?}, y {y:?}");
+}
+
+/// Steps in place on the ideal measurement; from 0.1 s into step 4's single support to its end
+/// the measured CP is `offset` (world, m) off the nominal one (a push the sole cannot hold).
+/// Returns the step adjustments, the commanded and adjusted landing of step 4 and where it landed.
+fn pushed_step(
+    enabled: bool,
+    offset: [f64; 2],
+) -> (
+    Vec<capwalk::walking::events::StepAdjustment>,
+    Option<(capwalk::walking::geometry::Pose2, capwalk::walking::geometry::Pose2)>,
+    Option<capwalk::walking::geometry::Pose2>,
+) {
+    let mut c = config();
+    c.step_adjustment.enabled = enabled;
+    let mut controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let request = WalkRequest {
+        walk: true,
+        command: c.initial_command(),
+    };
+    let (mut adjustments, mut targets, mut landed) = (Vec::new(), None, None);
+    for _ in 0..1200 {
+        let mut m = controller.ideal_measurement();
+        let out = controller.output();
+        if out.step == 4 && out.phase == PhaseKind::SingleSupport && out.phase_elapsed_s >= 0.1 {
+            m.cp = [m.cp[0] + offset[0], m.cp[1] + offset[1]];
+        }
+        let out = controller.tick(&request, &m);
+        for e in out.events.iter() {
+            match e {
+                WalkEvent::StepAdjusted(a) => adjustments.push(*a),
+                WalkEvent::Landing { step: 4, pose, .. } => landed = Some(*pose),
+                _ => {}
+            }
+        }
+        if out.step == 4
+            && let (Some(cmd), Some(adj)) = (out.commanded_target, out.swing_target)
+        {
+            targets = Some((cmd, adj));
+        }
+        if landed.is_some() {
+            break;
+        }
+    }
+    (adjustments, targets, landed)
+}
+
+#[test]
+fn a_pushed_step_lands_where_the_cp_goes_in_each_direction() {
+    let c = config();
+    let sa = c.step_adjustment;
+    // Step 4 swings the left leg (the right one swings first): +y is towards the swing foot.
+    for dir in [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
+        let offset = [0.03 * dir[0], 0.03 * dir[1]];
+        let (adjustments, targets, landed) = pushed_step(true, offset);
+        assert!(!adjustments.is_empty(), "{dir:?}: no adjustment");
+        assert!(adjustments.iter().all(|a| a.step == 4));
+        let (commanded, adjusted) = targets.expect("step 4 had a target");
+        let landed = landed.expect("step 4 landed");
+        assert!(
+            (landed.x - adjusted.x).abs() < 1e-9 && (landed.y - adjusted.y).abs() < 1e-9,
+            "{dir:?}: lands where adjusted"
+        );
+        let moved = [landed.x - commanded.x, landed.y - commanded.y];
+        assert!(
+            moved[0] * dir[0] + moved[1] * dir[1] > 0.005,
+            "{dir:?}: the landing moved {moved:?}"
+        );
+        // Inside the reach box around the right (support) foot, which stands at y = −3.7 cm.
+        let rel = [landed.x, landed.y + 0.5 * c.posture.stance_width];
+        assert!(rel[0].abs() <= sa.max_forward + 1e-9, "{dir:?}: {rel:?}");
+        assert!(
+            rel[1] >= sa.min_side - 1e-9 && rel[1] <= sa.max_side + 1e-9,
+            "{dir:?}: the feet cross or part too far: {rel:?}"
+        );
+    }
+    // Towards the support foot the swing foot can go no closer than min_side: the box says so.
+    let (adjustments, _, _) = pushed_step(true, [0.0, -0.06]);
+    assert!(adjustments.iter().any(|a| a.limit.is_some()));
+}
+
+#[test]
+fn without_a_push_or_with_adjustment_off_the_commanded_footsteps_stay() {
+    let (adjustments, targets, _) = pushed_step(true, [0.0, 0.0]);
+    assert!(adjustments.is_empty(), "{adjustments:?}");
+    let (commanded, adjusted) = targets.unwrap();
+    assert_eq!(commanded, adjusted);
+    let (adjustments, targets, landed) = pushed_step(false, [0.0, 0.03]);
+    assert!(adjustments.is_empty());
+    let (commanded, adjusted) = targets.unwrap();
+    assert_eq!(commanded, adjusted);
+    assert_eq!(landed.unwrap(), commanded);
 }

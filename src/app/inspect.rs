@@ -40,6 +40,13 @@ pub struct Modification {
     pub changes: String,
 }
 
+/// One event of the log with its time.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TimedEvent {
+    pub t_s: f64,
+    pub text: String,
+}
+
 /// A recording's summary.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InspectReport {
@@ -63,6 +70,12 @@ pub struct InspectReport {
     pub region_is_the_robots: bool,
     pub command_changes: u32,
     pub modifications: Vec<Modification>,
+    /// Each step adjustment (the landing moved to catch the CP), as the event log has it.
+    pub step_adjustments: Vec<TimedEvent>,
+    /// Each push (simulator), as the event log has it.
+    pub pushes: Vec<TimedEvent>,
+    /// Every event of the log, in time order (`--events` prints them).
+    pub events: Vec<TimedEvent>,
     /// Other warnings of the event log (clipping, IK clamps, faults, e-stop, pushes).
     pub warnings_logged: usize,
     /// Problems reading the file (a truncated or damaged end): what was readable is summarised.
@@ -233,11 +246,24 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         },
         command_changes: 0,
         modifications: Vec::new(),
+        step_adjustments: Vec::new(),
+        pushes: Vec::new(),
+        events: Vec::new(),
         warnings_logged: 0,
         warnings,
     };
     for (t, text) in &c.events {
-        if let Some(rest) = text.strip_prefix("step ")
+        let timed = || TimedEvent {
+            t_s: secs(*t),
+            text: text.clone(),
+        };
+        report.events.push(timed());
+        if text.starts_with("push:") {
+            report.pushes.push(timed());
+        }
+        if text.starts_with("step ") && text.contains(" adjusted (") {
+            report.step_adjustments.push(timed());
+        } else if let Some(rest) = text.strip_prefix("step ")
             && text.contains(" foot lands at ")
         {
             let n: String = rest.chars().take_while(char::is_ascii_digit).collect();
@@ -272,6 +298,17 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
 }
 
 impl InspectReport {
+    /// Every event, one per line with its time.
+    #[must_use]
+    pub fn events_text(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        for e in &self.events {
+            let _ = writeln!(s, "{:9.3} s  {}", e.t_s, e.text);
+        }
+        s
+    }
+
     /// The report for people (cm, mm, %).
     #[must_use]
     pub fn to_text(&self) -> String {
@@ -317,6 +354,15 @@ impl InspectReport {
         );
         for m in &self.modifications {
             let _ = writeln!(s, "    {:.3} s: {}", m.t_s, m.text);
+        }
+        let _ = writeln!(
+            s,
+            "  {} pushes, {} step adjustments",
+            self.pushes.len(),
+            self.step_adjustments.len()
+        );
+        for e in self.pushes.iter().chain(&self.step_adjustments) {
+            let _ = writeln!(s, "    {:.3} s: {}", e.t_s, e.text);
         }
         s
     }

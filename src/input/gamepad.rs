@@ -197,6 +197,8 @@ pub struct GamepadMapping {
     notice: Option<String>,
     /// The limit the drive is held at now, if any.
     held: Option<super::teleop::LimitHeld>,
+    /// Where the push button pushes: along the left stick's last deflection.
+    aim: super::teleop::PushAim,
 }
 
 impl GamepadMapping {
@@ -210,6 +212,7 @@ impl GamepadMapping {
             state: TeleopState::new(config),
             notice: None,
             held: None,
+            aim: super::teleop::PushAim::new(&config.teleop),
         }
     }
 
@@ -237,6 +240,7 @@ impl GamepadMapping {
     /// rates and turns button presses (not holds) into actions.
     pub fn update(&mut self, s: &PadState, dt_s: f64) -> arrayvec::ArrayVec<Action, 8> {
         let (forward, side, turn) = self.targets(s);
+        self.aim.aim([forward, side]);
         let t = &self.teleop;
         let d = &mut self.state.teleop;
         d.forward_m = TeleopState::approach(d.forward_m, forward, t.forward_rate, dt_s);
@@ -253,7 +257,8 @@ impl GamepadMapping {
             } else if b == p.estop {
                 actions.push(Action::EStop);
             } else if b == p.push {
-                actions.push(Action::Push(t.push_impulse));
+                // Robot frame here; `poll` turns it into the world's.
+                actions.push(Action::Push(self.aim.impulse()));
             } else if b == p.torque_off {
                 actions.push(Action::TorqueOff);
             } else if b == p.period_down {
@@ -415,7 +420,11 @@ impl Input for GamepadInput {
         let actions = match self.active {
             Some(id) => {
                 let state = self.read_state(id);
-                self.mapping.update(&state, ctx.dt_s)
+                self.mapping
+                    .update(&state, ctx.dt_s)
+                    .into_iter()
+                    .map(|a| super::push_in_world(a, ctx.last))
+                    .collect()
             }
             None => arrayvec::ArrayVec::new(),
         };

@@ -130,6 +130,8 @@ pub struct KeyboardInput<S: KeySource> {
     state: TeleopState,
     /// A key pressed past a limit since the last poll: what was held back.
     notice: Option<String>,
+    /// Where the push key pushes: along the arrow last pressed.
+    aim: super::teleop::PushAim,
 }
 
 impl<S: KeySource> KeyboardInput<S> {
@@ -140,6 +142,7 @@ impl<S: KeySource> KeyboardInput<S> {
             config: *config,
             state: TeleopState::new(config),
             notice: None,
+            aim: super::teleop::PushAim::new(&config.teleop),
         }
     }
 
@@ -156,10 +159,22 @@ impl<S: KeySource> KeyboardInput<S> {
         match key.code {
             KeyCode::Char('c') if ctrl => return Some(Action::Quit),
             KeyCode::Esc => return Some(Action::Quit),
-            KeyCode::Up | KeyCode::Char('w') => t.forward_m += c.forward_increment,
-            KeyCode::Down | KeyCode::Char('s') => t.forward_m -= c.forward_increment,
-            KeyCode::Left | KeyCode::Char('a') => t.side_m += c.side_increment,
-            KeyCode::Right | KeyCode::Char('d') => t.side_m -= c.side_increment,
+            KeyCode::Up | KeyCode::Char('w') => {
+                t.forward_m += c.forward_increment;
+                self.aim.aim([1.0, 0.0]);
+            }
+            KeyCode::Down | KeyCode::Char('s') => {
+                t.forward_m -= c.forward_increment;
+                self.aim.aim([-1.0, 0.0]);
+            }
+            KeyCode::Left | KeyCode::Char('a') => {
+                t.side_m += c.side_increment;
+                self.aim.aim([0.0, 1.0]);
+            }
+            KeyCode::Right | KeyCode::Char('d') => {
+                t.side_m -= c.side_increment;
+                self.aim.aim([0.0, -1.0]);
+            }
             KeyCode::Char('q') => t.turn_rad += c.turn_increment,
             KeyCode::Char('e') => t.turn_rad -= c.turn_increment,
             KeyCode::Char('[') => t.single_support_s -= c.period_increment,
@@ -173,7 +188,8 @@ impl<S: KeySource> KeyboardInput<S> {
             KeyCode::Char(' ') => self.state.walk = !self.state.walk,
             KeyCode::Char('x') => return Some(Action::EStop),
             KeyCode::Char('T') => return Some(Action::TorqueOff),
-            KeyCode::Char('p') => return Some(Action::Push(c.push_impulse)),
+            // Robot frame here; `poll` turns it into the world's.
+            KeyCode::Char('p') => return Some(Action::Push(self.aim.impulse())),
             _ => {}
         }
         // Keep the drive where the command will be: pressing past a limit does nothing but say so.
@@ -190,11 +206,11 @@ impl<S: KeySource> Input for KeyboardInput<S> {
         "keyboard"
     }
 
-    fn poll(&mut self, _ctx: &PollContext<'_>) -> Intent {
+    fn poll(&mut self, ctx: &PollContext<'_>) -> Intent {
         let mut actions = arrayvec::ArrayVec::new();
         while let Some(key) = self.keys.next_key() {
             if let Some(a) = self.handle(key)
-                && actions.try_push(a).is_err()
+                && actions.try_push(super::push_in_world(a, ctx.last)).is_err()
             {
                 break;
             }
@@ -210,7 +226,7 @@ impl<S: KeySource> Input for KeyboardInput<S> {
     }
 
     fn help(&self) -> String {
-        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  T torque off  p push  \
+        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  T torque off  p push (along the last arrow)  \
          Esc quit"
             .into()
     }

@@ -71,3 +71,17 @@ pub trait Input {
 
 #[cfg(test)]
 mod tests;
+
+/// A push the keyboard or gamepad aimed in the robot's frame, turned into the world frame by the
+/// robot's heading (the mean yaw of its feet in `last`); other actions as they are.
+#[must_use]
+pub fn push_in_world(action: Action, last: &TickOutput) -> Action {
+    match action {
+        Action::Push(v) => {
+            let [l, r] = last.footholds;
+            let heading = crate::walking::geometry::lerp_angle(l.yaw, r.yaw, 0.5);
+            Action::Push(teleop::PushAim::to_world(v, heading))
+        }
+        other => other,
+    }
+}

@@ -177,7 +177,8 @@ impl Teleop {
 pub enum Action {
     /// Hold the posture at once and stop walking (latched until the run ends).
     EStop,
-    /// Push the (simulated) torso: horizontal impulse, world, N·s.
+    /// Push the (simulated) torso: horizontal impulse, world, N·s (the keyboard's and gamepad's
+    /// `handle`/`update` give it in the robot's frame; their `poll` turns it, [`super::push_in_world`]).
     Push([f64; 2]),
     /// Switch the servos' torque off (after holding): deliberate, never part of an exit.
     TorqueOff,
@@ -238,5 +239,52 @@ impl std::fmt::Display for LimitHeld {
             DriveField::Turn => write!(f, "turn held at its limit, {:.0}°", v.to_degrees()),
             DriveField::SingleSupport => write!(f, "single support held at its limit, {v:.2} s"),
         }
+    }
+}
+
+/// Where the push key/button pushes (simulator): the configured impulse's size, in a direction of
+/// the robot's frame that follows the arrow last pressed (keyboard) or the left stick (gamepad);
+/// the configured direction until then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PushAim {
+    /// Unit direction, robot frame (x forward, y left).
+    direction: [f64; 2],
+    /// Size of the impulse, N·s.
+    impulse_ns: f64,
+}
+
+impl PushAim {
+    /// Aimed as `teleop.push_impulse` is (sideways to the left by default).
+    #[must_use]
+    pub fn new(config: &TeleopConfig) -> Self {
+        let [x, y] = config.push_impulse;
+        let n = x.hypot(y);
+        Self {
+            direction: if n > 0.0 { [x / n, y / n] } else { [0.0, 1.0] },
+            impulse_ns: n,
+        }
+    }
+
+    /// Aims along `v` (robot frame; a zero vector keeps the aim).
+    pub fn aim(&mut self, v: [f64; 2]) {
+        let n = v[0].hypot(v[1]);
+        if n > 1e-9 {
+            self.direction = [v[0] / n, v[1] / n];
+        }
+    }
+
+    /// The impulse in the robot frame, N·s.
+    #[must_use]
+    pub fn impulse(&self) -> [f64; 2] {
+        [
+            self.impulse_ns * self.direction[0],
+            self.impulse_ns * self.direction[1],
+        ]
+    }
+
+    /// A robot-frame impulse turned into the world frame for a robot heading `heading_rad`.
+    #[must_use]
+    pub fn to_world(impulse: [f64; 2], heading_rad: f64) -> [f64; 2] {
+        crate::walking::geometry::Pose2::new(0.0, 0.0, heading_rad).rotate(impulse)
     }
 }

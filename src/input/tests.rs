@@ -288,3 +288,46 @@ fn driving_past_a_limit_is_held_with_a_notice() {
     );
     assert!((m.state.teleop.single_support_s - c.limits.min_single_support).abs() < 1e-12);
 }
+
+#[test]
+fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
+    let c = config();
+    let size = c.teleop.push_impulse[0].hypot(c.teleop.push_impulse[1]);
+    let mut k = KeyboardInput::new(QueuedKeys::of(&[]), &c);
+    for (code, dir) in [
+        (KeyCode::Up, [1.0, 0.0]),
+        (KeyCode::Down, [-1.0, 0.0]),
+        (KeyCode::Left, [0.0, 1.0]),
+        (KeyCode::Right, [0.0, -1.0]),
+    ] {
+        k.handle(key(code));
+        let Some(Action::Push(v)) = k.handle(key(KeyCode::Char('p'))) else {
+            panic!("p pushes");
+        };
+        assert!((v[0] - size * dir[0]).abs() < 1e-12 && (v[1] - size * dir[1]).abs() < 1e-12);
+    }
+    // The gamepad: along the left stick (forward and to the right here), kept after release.
+    let mut m = GamepadMapping::new(&c);
+    let stick = PadState::default()
+        .with_axis(c.gamepad.forward_axis, 1.0)
+        .with_axis(c.gamepad.side_axis, 1.0);
+    m.update(&stick, DT);
+    m.update(&PadState::default(), DT);
+    let push = PadState::default().with_button(c.gamepad.push, 1.0);
+    let actions = m.update(&push, DT);
+    let [Action::Push(v)] = actions.as_slice() else {
+        panic!("the push button pushes");
+    };
+    assert!(v[0] > 0.0 && v[1] < 0.0, "forward and right: {v:?}");
+    assert!((v[0].hypot(v[1]) - size).abs() < 1e-12);
+    // A robot turned 90° left: its forward is the world's +y.
+    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let mut last = controller.output().clone();
+    for f in &mut last.footholds {
+        f.yaw = std::f64::consts::FRAC_PI_2;
+    }
+    let Action::Push(w) = crate::input::push_in_world(Action::Push([1.0, 0.0]), &last) else {
+        panic!("a push stays a push");
+    };
+    assert!(w[0].abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
+}

@@ -190,6 +190,8 @@ struct Shown {
     robot_region: Option<[[f64; 2]; 4]>,
     support: Option<([bool; 2], [Pose2; 2])>,
     target: Option<Option<Pose2>>,
+    /// The commanded and the adjusted landing while a step adjustment is in force.
+    adjusted: Option<Option<(Pose2, Pose2)>>,
     curve: Option<([f64; 2], [f64; 2])>,
     footprints: [Vec<Pose2>; 2],
     /// MWPG P, Q, T, Tsw, λ; the command; the phase.
@@ -867,6 +869,32 @@ impl Recorder {
                 &strips,
                 style,
             )?;
+        }
+        let adjusted = match (out.swing, out.commanded_target, out.swing_target) {
+            (Some(_), Some(c), Some(a)) if c != a => Some((c, a)),
+            _ => None,
+        };
+        if shown.adjusted != Some(adjusted) {
+            shown.adjusted = Some(adjusted);
+            let side = out.swing.unwrap_or(Side::Left);
+            for (pose, world, top_path, color) in [
+                (
+                    adjusted.map(|a| a.0),
+                    paths::FOOTSTEPS_COMMANDED,
+                    paths::TOP_FOOTSTEPS_COMMANDED,
+                    Color::from_rgb(150, 150, 150),
+                ),
+                (
+                    adjusted.map(|a| a.1),
+                    paths::FOOTSTEPS_ADJUSTED,
+                    paths::TOP_FOOTSTEPS_ADJUSTED,
+                    Color::from_rgb(255, 60, 200),
+                ),
+            ] {
+                let strips: Vec<Vec<[f64; 2]>> =
+                    pose.map(|p| foot_strip(side, &p).to_vec()).into_iter().collect();
+                log_outlines(rec, world, top_path, &strips, (color, 0.0015, 0.003))?;
+            }
         }
         if shown.region != Some(out.region) {
             shown.region = Some(out.region);

@@ -31,6 +31,13 @@ pub const FOOTPRINTS_LEFT: &str = "world/footprints/left";
 pub const FOOTPRINTS_RIGHT: &str = "world/footprints/right";
 pub const FOOTPRINTS_SUPPORT: &str = "world/footprints/support";
 pub const FOOTPRINTS_TARGET: &str = "world/footprints/target";
+/// Extension (step adjustment): while a step's landing is adjusted, the landing the command asked
+/// for and the adjusted one (empty otherwise); `world/footprints/target` is the adjusted one.
+pub const FOOTSTEPS_COMMANDED: &str = "world/footsteps/commanded";
+pub const FOOTSTEPS_ADJUSTED: &str = "world/footsteps/adjusted";
+/// The same in the top view.
+pub const TOP_FOOTSTEPS_COMMANDED: &str = "top/footsteps/commanded";
+pub const TOP_FOOTSTEPS_ADJUSTED: &str = "top/footsteps/adjusted";
 pub const ZMP_REGION: &str = "world/zmp/region";
 /// The robot's allowable region (config `[region]`) where the scenario plans in another (the
 /// reduced region of scenario 2): the one the sole carries. Not logged when the two are the same.

@@ -6,6 +6,7 @@ use arrayvec::ArrayVec;
 use super::command::Placement;
 use super::geometry::Pose2;
 use super::manipulation::ZmpPlan;
+use super::step_adjustment::AdjustLimit;
 use crate::Side;
 
 /// Why a manipulation happened.
@@ -69,6 +70,59 @@ impl Manipulation {
     }
 }
 
+/// A step adjustment ([`super::step_adjustment`]): the landing moved (and the single support
+/// perhaps shortened) because the sole could not hold the CP. World frame, m and s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepAdjustment {
+    pub t_s: f64,
+    pub step: u32,
+    pub swing: Side,
+    /// Measured minus nominal CP when it was decided (world axes), m.
+    pub cp_error: [f64; 2],
+    /// The landing before and after.
+    pub before: Pose2,
+    pub after: Pose2,
+    /// Where the landing would have gone with nothing limiting it.
+    pub wanted: [f64; 2],
+    /// Single-support time left before and after, s.
+    pub remaining_before_s: f64,
+    pub remaining_after_s: f64,
+    /// What kept the landing short of `wanted` (none: it lands where it was wanted).
+    pub limit: Option<AdjustLimit>,
+}
+
+impl std::fmt::Display for StepAdjustment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (dx, dy) = (self.after.x - self.before.x, self.after.y - self.before.y);
+        write!(
+            f,
+            "step {} adjusted ({} swing): landing moved {:+.1} cm x, {:+.1} cm y (CP {:.1} cm off)",
+            self.step,
+            self.swing,
+            cm(dx),
+            cm(dy),
+            cm(self.cp_error[0].hypot(self.cp_error[1]))
+        )?;
+        if (self.remaining_after_s - self.remaining_before_s).abs() > 1e-9 {
+            write!(
+                f,
+                "; single support left {:.2} → {:.2} s",
+                self.remaining_before_s, self.remaining_after_s
+            )?;
+        }
+        if let Some(limit) = self.limit {
+            let short = (self.wanted[0] - self.after.x).hypot(self.wanted[1] - self.after.y);
+            let why = match limit {
+                AdjustLimit::Reach => "the reach box",
+                AdjustLimit::FootSpeed => "the swing foot's speed",
+                AdjustLimit::Ik => "the IK (refused: next best foothold)",
+            };
+            write!(f, "; {:.1} cm short, limited by {why}", cm(short))?;
+        }
+        Ok(())
+    }
+}
+
 /// An event of the walking method.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum WalkEvent {
@@ -78,6 +132,8 @@ pub enum WalkEvent {
         first_swing: Side,
     },
     Manipulation(Manipulation),
+    /// The landing moved to catch the CP (step adjustment).
+    StepAdjusted(StepAdjustment),
     /// A foot landed (world pose of the foot frame).
     Landing {
         t_s: f64,
@@ -135,6 +191,7 @@ impl WalkEvent {
     pub fn t_s(&self) -> f64 {
         match *self {
             WalkEvent::Manipulation(m) => m.t_s,
+            WalkEvent::StepAdjusted(a) => a.t_s,
             WalkEvent::Started { t_s, .. }
             | WalkEvent::Landing { t_s, .. }
             | WalkEvent::Stopping { t_s }
@@ -157,7 +214,8 @@ impl WalkEvent {
     pub fn is_warning(&self) -> bool {
         match self {
             WalkEvent::Manipulation(m) => !m.feasible(),
-            WalkEvent::StartImpossible { .. }
+            WalkEvent::StepAdjusted(_)
+            | WalkEvent::StartImpossible { .. }
             | WalkEvent::CommandRejected { .. }
             | WalkEvent::MeasurementRejected { .. }
             | WalkEvent::ZmpClipped { .. }
@@ -219,6 +277,7 @@ impl std::fmt::Display for WalkEvent {
                 write!(f, "walking starts: {first_swing} leg swings first")
             }
             WalkEvent::Manipulation(m) => write!(f, "{m}"),
+            WalkEvent::StepAdjusted(a) => write!(f, "{a}"),
             WalkEvent::Landing {
                 step, foot, pose, ..
             } => write!(

@@ -190,6 +190,9 @@ pub struct Situation {
     pub swing: Side,
     /// Single-support time already spent in this step, s.
     pub elapsed_s: f64,
+    /// Where the step adjustment moved this step's landing from the command's, support foot
+    /// frame, m: the desired end state moves with it (zero unless a push was caught).
+    pub landing_offset: [f64; 2],
 }
 
 impl Situation {
@@ -206,12 +209,12 @@ impl Situation {
 pub fn plan_for(lipm: &Lipm, situation: &Situation, command: &Command) -> Option<ZmpPlan> {
     let desired = DesiredStates::of(lipm, command)?;
     let remaining = command.timing.ss(situation.swing) - situation.elapsed_s;
-    manipulate(
-        lipm,
-        situation.state,
-        desired.end_of_swing(situation.swing),
-        remaining,
-    )
+    // The state the periodic gait has at the end of this single support, relative to the foot
+    // where it lands: shifted with an adjusted landing.
+    let mut end = desired.end_of_swing(situation.swing);
+    end.x.x += situation.landing_offset[0];
+    end.y.x += situation.landing_offset[1];
+    manipulate(lipm, situation.state, end, remaining)
 }
 
 /// The plan for `command` if it is feasible (SPEC §3.5): parameters exist, the ZMP values that

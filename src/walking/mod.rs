@@ -13,6 +13,7 @@
 //! | [`cp_control`] | §3.9 | CP tracking, ZMP controller |
 //! | [`ankle_damping`] | §3.9 (extension) | foot CoP control by tilting the support sole |
 //! | [`swing`] | §3.10 | re-plannable swing foot |
+//! | [`step_adjustment`] | (extension) | capture-point footstep and timing adjustment |
 
 pub mod ankle_damping;
 pub mod command;
@@ -25,5 +26,6 @@ pub mod lipm;
 pub mod manipulation;
 pub mod polygon;
 pub mod reference_cp;
+pub mod step_adjustment;
 pub mod swing;
 pub mod walker;

@@ -32,6 +32,11 @@ use super::reference_cp::{
     CubicReference, ExponentialReference, ReferenceAnchor, ReferenceMode, ReferenceZmp,
     landing_zmp, modifiable_zmp,
 };
+use super::events::StepAdjustment;
+use super::step_adjustment::{
+    AdjustLimit, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent, sole_offsets,
+    within_radius,
+};
 use super::swing::{SwingFoot, SwingShape};
 use crate::Side;
 
@@ -41,6 +46,12 @@ const DS_MARGIN_M: f64 = 0.005;
 const TIME_EPS_S: f64 = 1e-12;
 /// How many times a start double support is lengthened (×1.5) before giving up.
 const START_ATTEMPTS: u32 = 4;
+/// Remaining single-support times the step timing adaptation tries, from T down.
+const TIMING_CANDIDATES: usize = 8;
+/// A landing time changed by less than this is kept, s.
+const MIN_RETIME_S: f64 = 0.005;
+/// Bisections towards the current landing when the IK cannot reach an adjusted one.
+const IK_BISECTIONS: u32 = 8;
 
 /// Everything the walker needs to know that does not change while walking.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,6 +75,8 @@ pub struct WalkerParams {
     pub sole: Rect,
     /// Swing foot height at mid-swing and speed at landing.
     pub swing: SwingShape,
+    /// Capture-point step adjustment ([`Walker::adjust_step`]).
+    pub step_adjustment: StepAdjustmentConfig,
 }
 
 impl WalkerParams {
@@ -166,6 +179,18 @@ pub struct Walker {
     /// World poses of both feet's last ground placement (the swing foot's lift-off pose in SS).
     feet: [Pose2; 2],
     swing_foot: SwingFoot,
+    /// How far the step adjustment moved this step's landing from the command's, support foot
+    /// frame, m (zero outside single support and while nothing pushed).
+    landing_offset: [f64; 2],
+    /// The double support after an adjusted landing, s (`None`: the command's).
+    adjusted_ds: Option<f64>,
+    /// This step's landing is being adjusted.
+    adjusting: bool,
+    /// The last measured CP the step adjustment saw, support foot frame, m: the nominal is
+    /// re-seeded on it at an adjusted landing.
+    measured_cp: Option<[f64; 2]>,
+    /// The landing the last step-adjustment event reported (world).
+    reported_landing: Option<Pose2>,
     /// The foot whose frame the nominal state is expressed in.
     frame: Side,
     /// Nominal state while standing (the other phases carry their own), frame `frame`.
@@ -222,6 +247,11 @@ impl Walker {
             phase: Phase::Standing,
             feet,
             swing_foot: SwingFoot::at_rest(feet[params.first_swing.index()]),
+            landing_offset: [0.0; 2],
+            adjusted_ds: None,
+            adjusting: false,
+            measured_cp: None,
+            reported_landing: None,
             frame,
             rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
             applied,
@@ -373,8 +403,25 @@ impl Walker {
         self.swing().map(|swing| self.landing_target(swing))
     }
 
+    /// Where the command puts the swing foot (world), in single support: the landing before any
+    /// step adjustment.
+    #[must_use]
+    pub fn commanded_target(&self) -> Option<Pose2> {
+        self.swing()
+            .map(|swing| self.feet[swing.other().index()].compose(&self.applied.placement.landing(swing)))
+    }
+
+    /// How far the step adjustment moved this step's landing, support foot frame, m.
+    #[must_use]
+    pub fn landing_offset(&self) -> [f64; 2] {
+        self.landing_offset
+    }
+
     fn landing_target(&self, swing: Side) -> Pose2 {
-        self.feet[swing.other().index()].compose(&self.applied.placement.landing(swing))
+        let mut landing = self.applied.placement.landing(swing);
+        landing.x += self.landing_offset[0];
+        landing.y += self.landing_offset[1];
+        self.feet[swing.other().index()].compose(&landing)
     }
 
     /// The support polygon now (world): the support sole, or the hull of both.
@@ -775,9 +822,23 @@ impl Walker {
             pose: target,
         });
         let in_place = Placement::in_place(self.params.stance_width_m).landing(swing);
-        let landed_in_place = self.applied.placement.landing(swing) == in_place;
-        let (reference, rate) = self.reference_local();
-        let w0 = self.state();
+        let landed_in_place =
+            self.applied.placement.landing(swing) == in_place && self.landing_offset == [0.0; 2];
+        let (mut reference, mut rate) = self.reference_local();
+        let mut w0 = self.state();
+        if let (true, true, Some(xi)) = (
+            self.params.step_adjustment.reseed,
+            self.adjusting,
+            self.measured_cp,
+        ) {
+            // An adjusted landing: the nominal CP re-seeded on the measured one (the COM where it
+            // is, its velocity changed), and the reference with it.
+            let tc = self.params.lipm.tc();
+            w0.x.v = xi[0] - w0.x.x;
+            w0.y.v = xi[1] - w0.y.x;
+            reference = w0.cp();
+            rate = [w0.x.v / tc, w0.y.v / tc];
+        }
         if !self.walk_requested && landed_in_place {
             // The state stays in the old support frame, between the feet.
             if self.try_begin_stop(w0, (reference, rate), events) {
@@ -786,7 +847,7 @@ impl Walker {
             events.push(WalkEvent::StopDeferred { t_s: self.time_s });
         }
         let lipm = self.params.lipm;
-        let duration = self.applied.timing.ds(swing);
+        let duration = self.adjusted_ds.unwrap_or(self.applied.timing.ds(swing));
         let end = double_support(&lipm, w0, duration);
         let rate_end = [lipm.velocity(end.x), lipm.velocity(end.y)];
         self.phase = Phase::Double {
@@ -802,6 +863,11 @@ impl Walker {
     fn begin_single(&mut self, swing: Side, w: PlanarState, events: &mut Events) {
         self.step += 1;
         self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
+        self.landing_offset = [0.0; 2];
+        self.adjusted_ds = None;
+        self.adjusting = false;
+        self.measured_cp = None;
+        self.reported_landing = None;
         let plan = ZmpPlan {
             p: 0.0,
             p_switch_s: self.applied.timing.ss(swing),
@@ -841,6 +907,7 @@ impl Walker {
             state: w,
             swing,
             elapsed_s: elapsed,
+            landing_offset: self.landing_offset,
         };
         let remaining_before = self.phase_remaining_s();
         let previous = self.applied;
@@ -914,6 +981,204 @@ impl Walker {
         }));
     }
 
+    /// Capture-point step adjustment ([`super::step_adjustment`], module doc): in single support,
+    /// if the measured CP `measured_cp` (world, m) will not come back within what `sole_share` of
+    /// the sole can hold, this step's landing moves to where the CP goes (and, with
+    /// `step_adjustment.timing`, the foot lands sooner when that leaves less to reach). The
+    /// nominal is re-seeded on the measured CP at the landing. `reachable(support, landing)`
+    /// (world poses) says whether the legs' IK reaches a landing. Call it before
+    /// [`Walker::advance`], with the measurement of the same instant.
+    pub fn adjust_step(
+        &mut self,
+        measured_cp: [f64; 2],
+        sole_share: f64,
+        reachable: &mut dyn FnMut(Pose2, Pose2) -> bool,
+        events: &mut Events,
+    ) {
+        let Phase::Single {
+            swing,
+            elapsed,
+            since,
+            plan,
+            ..
+        } = self.phase
+        else {
+            return;
+        };
+        let config = self.params.step_adjustment;
+        if !config.enabled || !measured_cp.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let support = self.frame_pose();
+        let xi_c = support.inverse_transform_point(measured_cp);
+        self.measured_cp = Some(xi_c);
+        let remaining = self.phase_remaining_s();
+        if remaining < config.min_remaining {
+            return;
+        }
+        let lipm = self.params.lipm;
+        let tc = lipm.tc();
+        let w = self.state();
+        let e = [xi_c[0] - w.x.cp(), xi_c[1] - w.y.cp()];
+        let tau0 = elapsed - since;
+        let zmp = [used_range(plan.sagittal(), tau0), used_range(plan.lateral(), tau0)];
+        let sole = sole_extent(&self.params.sole_of(swing.other()));
+        let offsets =
+            [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
+        // The double support after an adjusted landing, through which the COM coasts (SPEC
+        // §3.7): the CP error at the landing, re-seeded into the nominal as a velocity, carries
+        // the CP on by Δ·T_ds/Tc.
+        let ds = self.applied.timing.ds(swing).min(config.double_support);
+        let coast = 1.0 + ds / tc;
+        // How far the landing must move from the command's if the foot lands in t, and the
+        // nominal CP error the plan itself leaves (a fallback plan may not reach the periodic
+        // state).
+        let Some(desired) = DesiredStates::of(&lipm, &self.applied) else {
+            return;
+        };
+        let periodic_cp = desired.end_of_swing(swing).cp();
+        let commanded = self.applied.placement.landing(swing);
+        let offset_for = |t: f64, plan: &ZmpPlan, w0: PlanarState| {
+            let growth = lipm.growth(t);
+            let end = plan.propagate(&lipm, w0, t).cp();
+            [0, 1].map(|i| {
+                let s = excess_error(e[i], offsets[i], growth);
+                (end[i] + s * growth - periodic_cp[i]) * coast
+            })
+        };
+        let rest = rest_of(&plan, tau0, remaining);
+        let d0 = offset_for(remaining, &rest, w);
+        let wanted_now = d0[0].hypot(d0[1]);
+        if !wanted_now.is_finite() || (!self.adjusting && wanted_now <= config.trigger) {
+            return;
+        }
+        let current = [commanded.x + self.landing_offset[0], commanded.y + self.landing_offset[1]];
+        let swing_now = support
+            .inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
+        let shortest = config.min_single_support.min(remaining);
+        // The landing time is chosen once, when the adjustment begins (re-choosing it every tick
+        // from an ever shorter remaining time cascades to the shortest).
+        let n = if config.timing && !self.adjusting && remaining - shortest > 1e-3 {
+            TIMING_CANDIDATES
+        } else {
+            1
+        };
+        let mut best: Option<(f64, [f64; 2], [f64; 2], Option<AdjustLimit>, f64)> = None;
+        for k in 0..n {
+            let t = if n == 1 {
+                remaining
+            } else {
+                remaining - (remaining - shortest) * k as f64 / (n - 1) as f64
+            };
+            let d = offset_for(t, &rest_of(&plan, tau0, t), w);
+            let wanted = [commanded.x + d[0], commanded.y + d[1]];
+            let (landing, limit) = self.reachable_landing(
+                &config,
+                swing,
+                current,
+                wanted,
+                swing_now,
+                t,
+                commanded.yaw,
+                reachable,
+            );
+            let residual = (landing[0] - wanted[0]).hypot(landing[1] - wanted[1]);
+            if best.is_none_or(|b| residual < b.4 - 1e-3) {
+                best = Some((t, wanted, landing, limit, residual));
+            }
+            if limit.is_none() {
+                break;
+            }
+        }
+        let Some((t, wanted, landing, limit, _)) = best else {
+            return;
+        };
+        let before = self.landing_target(swing);
+        self.adjusting = true;
+        self.adjusted_ds = Some(ds);
+        self.landing_offset = [landing[0] - commanded.x, landing[1] - commanded.y];
+        if (remaining - t).abs() > MIN_RETIME_S {
+            // Land sooner: the rest of the plan, cut to t, from now.
+            let rest = rest_of(&plan, tau0, t);
+            let xi0 = w.cp();
+            let end = rest.propagate(&lipm, w, t).cp();
+            let p_m = landing_zmp(tc, xi0, end, t, rest.zmp_at(0.0));
+            self.phase = Phase::Single {
+                swing,
+                elapsed,
+                since: elapsed,
+                w_m: w,
+                plan: rest,
+                reference: ExponentialReference { xi0, p_m },
+            };
+        }
+        // One event when the adjustment begins and one whenever the landing has moved by more
+        // than the trigger since the last one (it follows the measured CP every tick).
+        let after = self.landing_target(swing);
+        let reported = self.reported_landing.unwrap_or(before);
+        if self.reported_landing.is_none()
+            || (after.x - reported.x).hypot(after.y - reported.y) > config.trigger
+            || (remaining - t).abs() > MIN_RETIME_S
+        {
+            self.reported_landing = Some(after);
+            events.push(WalkEvent::StepAdjusted(StepAdjustment {
+                t_s: self.time_s,
+                step: self.step,
+                swing,
+                cp_error: support.rotate(e),
+                before: reported,
+                after,
+                wanted: support.transform_point(wanted),
+                remaining_before_s: remaining,
+                remaining_after_s: t,
+                limit,
+            }));
+        }
+    }
+
+    /// The landing nearest `wanted` (support foot frame, m) on the way from `current` that the box,
+    /// the swing foot's speed over `t_s` from `swing_now` and the IK allow, and what limited it.
+    #[allow(clippy::too_many_arguments)]
+    fn reachable_landing(
+        &self,
+        config: &StepAdjustmentConfig,
+        swing: Side,
+        current: [f64; 2],
+        wanted: [f64; 2],
+        swing_now: [f64; 2],
+        t_s: f64,
+        yaw: f64,
+        reachable: &mut dyn FnMut(Pose2, Pose2) -> bool,
+    ) -> ([f64; 2], Option<AdjustLimit>) {
+        let (p, boxed) = clamp_to_box(config, swing, wanted);
+        let (p, slow) = within_radius(swing_now, p, config.max_foot_speed * t_s);
+        let (p, reboxed) = clamp_to_box(config, swing, p);
+        let support = self.frame_pose();
+        let mut ik_ok = |q: [f64; 2]| reachable(support, support.compose(&Pose2::new(q[0], q[1], yaw)));
+        let mut limit = if slow {
+            Some(AdjustLimit::FootSpeed)
+        } else if boxed || reboxed {
+            Some(AdjustLimit::Reach)
+        } else {
+            None
+        };
+        if ik_ok(p) {
+            return (p, limit);
+        }
+        let along = |k: f64| [current[0] + k * (p[0] - current[0]), current[1] + k * (p[1] - current[1])];
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..IK_BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if ik_ok(along(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        limit = Some(AdjustLimit::Ik);
+        (along(lo), limit)
+    }
+
     /// At the start of a single support with no feasible blend: the previous command, inside the
     /// region if possible, else as it comes, else the ZMP at the foot origin.
     fn fallback(
@@ -937,6 +1202,29 @@ impl Walker {
             switch_s: 0.5 * t,
         };
         (*previous, plan, 0.0, Outcome::NoSolution)
+    }
+}
+
+/// The lowest and highest value a ZMP step function takes from `from_s` on, m.
+fn used_range(f: StepFunction, from_s: f64) -> [f64; 2] {
+    let first = (from_s < f.switch_s).then_some(f.centre + f.amplitude);
+    let second = (f.switch_s < f.duration_s).then_some(f.centre - f.amplitude);
+    match (first, second) {
+        (Some(a), Some(b)) => [a.min(b), a.max(b)],
+        (Some(v), None) | (None, Some(v)) => [v, v],
+        (None, None) => [f.centre + f.amplitude; 2],
+    }
+}
+
+/// The rest of `plan` from `tau0_s` after its manipulation instant, lasting `t_s`: its switch
+/// times counted from now (an elapsed switch at 0).
+fn rest_of(plan: &ZmpPlan, tau0_s: f64, t_s: f64) -> ZmpPlan {
+    ZmpPlan {
+        p: plan.p,
+        p_switch_s: (plan.p_switch_s - tau0_s).clamp(0.0, t_s),
+        q: plan.q,
+        duration_s: t_s,
+        switch_s: (plan.switch_s - tau0_s).clamp(0.0, t_s),
     }
 }
 
