@@ -442,12 +442,8 @@ impl Controller {
             let mut reachable = |support: Pose2, landing: Pose2| {
                 landing_reachable(body, height, pitch, swing, support, landing)
             };
-            self.walker.adjust_step(
-                measurement.cp,
-                share,
-                &mut reachable,
-                &mut events,
-            );
+            self.walker
+                .adjust_step(measurement.cp, share, &mut reachable, &mut events);
         }
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();

@@ -1134,7 +1134,10 @@ fn pushed_step(
     offset: [f64; 2],
 ) -> (
     Vec<capwalk::walking::events::StepAdjustment>,
-    Option<(capwalk::walking::geometry::Pose2, capwalk::walking::geometry::Pose2)>,
+    Option<(
+        capwalk::walking::geometry::Pose2,
+        capwalk::walking::geometry::Pose2,
+    )>,
     Option<capwalk::walking::geometry::Pose2>,
 ) {
     let mut c = config();

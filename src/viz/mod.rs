@@ -891,8 +891,10 @@ impl Recorder {
                     Color::from_rgb(255, 60, 200),
                 ),
             ] {
-                let strips: Vec<Vec<[f64; 2]>> =
-                    pose.map(|p| foot_strip(side, &p).to_vec()).into_iter().collect();
+                let strips: Vec<Vec<[f64; 2]>> = pose
+                    .map(|p| foot_strip(side, &p).to_vec())
+                    .into_iter()
+                    .collect();
                 log_outlines(rec, world, top_path, &strips, (color, 0.0015, 0.003))?;
             }
         }

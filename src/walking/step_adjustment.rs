@@ -86,18 +86,38 @@ impl StepAdjustmentConfig {
         check("step_adjustment.sole_share", self.sole_share, 0.0, 1.0)?;
         check("step_adjustment.sole_margin", self.sole_margin, 0.0, 0.05)?;
         check("step_adjustment.trigger", self.trigger, 0.0, 0.2)?;
-        check("step_adjustment.min_remaining", self.min_remaining, 0.0, 1.0)?;
+        check(
+            "step_adjustment.min_remaining",
+            self.min_remaining,
+            0.0,
+            1.0,
+        )?;
         check(
             "step_adjustment.min_single_support",
             self.min_single_support,
             0.02,
             1.0,
         )?;
-        check("step_adjustment.double_support", self.double_support, 0.0, 1.0)?;
+        check(
+            "step_adjustment.double_support",
+            self.double_support,
+            0.0,
+            1.0,
+        )?;
         check("step_adjustment.max_forward", self.max_forward, 0.0, 0.3)?;
         check("step_adjustment.min_side", self.min_side, 0.0, 0.3)?;
-        check("step_adjustment.max_side", self.max_side, self.min_side, 0.4)?;
-        check("step_adjustment.max_foot_speed", self.max_foot_speed, 0.01, 5.0)?;
+        check(
+            "step_adjustment.max_side",
+            self.max_side,
+            self.min_side,
+            0.4,
+        )?;
+        check(
+            "step_adjustment.max_foot_speed",
+            self.max_foot_speed,
+            0.01,
+            5.0,
+        )?;
         Ok(())
     }
 }
@@ -243,7 +263,10 @@ mod tests {
         let (p, moved) = within_radius([0.0, 0.0], [0.3, 0.4], 0.25);
         assert!(moved);
         assert!((p[0] - 0.15).abs() < 1e-15 && (p[1] - 0.2).abs() < 1e-15);
-        assert_eq!(within_radius([0.0, 0.0], [0.1, 0.0], 0.25), ([0.1, 0.0], false));
+        assert_eq!(
+            within_radius([0.0, 0.0], [0.1, 0.0], 0.25),
+            ([0.1, 0.0], false)
+        );
     }
 
     #[test]

@@ -20,6 +20,7 @@
 
 use super::command::{Change, Command, Placement};
 use super::desired_state::{DesiredStates, change_frame, double_support};
+use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
     Decision, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for,
@@ -32,7 +33,6 @@ use super::reference_cp::{
     CubicReference, ExponentialReference, ReferenceAnchor, ReferenceMode, ReferenceZmp,
     landing_zmp, modifiable_zmp,
 };
-use super::events::StepAdjustment;
 use super::step_adjustment::{
     AdjustLimit, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent, sole_offsets,
     within_radius,
@@ -407,8 +407,9 @@ impl Walker {
     /// step adjustment.
     #[must_use]
     pub fn commanded_target(&self) -> Option<Pose2> {
-        self.swing()
-            .map(|swing| self.feet[swing.other().index()].compose(&self.applied.placement.landing(swing)))
+        self.swing().map(|swing| {
+            self.feet[swing.other().index()].compose(&self.applied.placement.landing(swing))
+        })
     }
 
     /// How far the step adjustment moved this step's landing, support foot frame, m.
@@ -1021,10 +1022,12 @@ impl Walker {
         let w = self.state();
         let e = [xi_c[0] - w.x.cp(), xi_c[1] - w.y.cp()];
         let tau0 = elapsed - since;
-        let zmp = [used_range(plan.sagittal(), tau0), used_range(plan.lateral(), tau0)];
+        let zmp = [
+            used_range(plan.sagittal(), tau0),
+            used_range(plan.lateral(), tau0),
+        ];
         let sole = sole_extent(&self.params.sole_of(swing.other()));
-        let offsets =
-            [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
+        let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
         // The double support after an adjusted landing, through which the COM coasts (SPEC
         // §3.7): the CP error at the landing, re-seeded into the nominal as a velocity, carries
         // the CP on by Δ·T_ds/Tc.
@@ -1052,9 +1055,12 @@ impl Walker {
         if !wanted_now.is_finite() || (!self.adjusting && wanted_now <= config.trigger) {
             return;
         }
-        let current = [commanded.x + self.landing_offset[0], commanded.y + self.landing_offset[1]];
-        let swing_now = support
-            .inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
+        let current = [
+            commanded.x + self.landing_offset[0],
+            commanded.y + self.landing_offset[1],
+        ];
+        let swing_now =
+            support.inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
         let shortest = config.min_single_support.min(remaining);
         // The landing time is chosen once, when the adjustment begins (re-choosing it every tick
         // from an ever shorter remaining time cascades to the shortest).
@@ -1063,7 +1069,7 @@ impl Walker {
         } else {
             1
         };
-        let mut best: Option<(f64, [f64; 2], [f64; 2], Option<AdjustLimit>, f64)> = None;
+        let mut best: Option<Candidate> = None;
         for k in 0..n {
             let t = if n == 1 {
                 remaining
@@ -1154,7 +1160,8 @@ impl Walker {
         let (p, slow) = within_radius(swing_now, p, config.max_foot_speed * t_s);
         let (p, reboxed) = clamp_to_box(config, swing, p);
         let support = self.frame_pose();
-        let mut ik_ok = |q: [f64; 2]| reachable(support, support.compose(&Pose2::new(q[0], q[1], yaw)));
+        let mut ik_ok =
+            |q: [f64; 2]| reachable(support, support.compose(&Pose2::new(q[0], q[1], yaw)));
         let mut limit = if slow {
             Some(AdjustLimit::FootSpeed)
         } else if boxed || reboxed {
@@ -1165,7 +1172,12 @@ impl Walker {
         if ik_ok(p) {
             return (p, limit);
         }
-        let along = |k: f64| [current[0] + k * (p[0] - current[0]), current[1] + k * (p[1] - current[1])];
+        let along = |k: f64| {
+            [
+                current[0] + k * (p[0] - current[0]),
+                current[1] + k * (p[1] - current[1]),
+            ]
+        };
         let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..IK_BISECTIONS {
             let mid = 0.5 * (lo + hi);
@@ -1204,6 +1216,10 @@ impl Walker {
         (*previous, plan, 0.0, Outcome::NoSolution)
     }
 }
+
+/// A landing the step adjustment considered: remaining time (s), the landing wanted and the one
+/// reachable (support foot frame, m), what limited it, and how far short it is (m).
+type Candidate = (f64, [f64; 2], [f64; 2], Option<AdjustLimit>, f64);
 
 /// The lowest and highest value a ZMP step function takes from `from_s` on, m.
 fn used_range(f: StepFunction, from_s: f64) -> [f64; 2] {
