@@ -194,9 +194,11 @@ fn key_presses_change_the_drive_one_increment_each() {
     k.handle(key(KeyCode::Char(' ')));
     assert!(k.state().walk);
     assert_eq!(k.handle(key(KeyCode::Char('x'))), Some(Action::EStop));
+    // The push goes along the arrow last pressed (here ↑: forward), at the configured size.
+    let size = c.teleop.push_impulse[0].hypot(c.teleop.push_impulse[1]);
     assert_eq!(
         k.handle(key(KeyCode::Char('p'))),
-        Some(Action::Push(c.teleop.push_impulse))
+        Some(Action::Push([size, 0.0]))
     );
     assert_eq!(k.handle(key(KeyCode::Esc)), Some(Action::Quit));
     assert_eq!(
@@ -227,11 +229,10 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
     for _ in 0..4 {
         intents.push(keys.poll(&ctx));
     }
-    // A poll takes every key pressed since the last one.
-    assert_eq!(
-        intents[0].actions.as_slice(),
-        &[Action::Push(c.teleop.push_impulse)]
-    );
+    // A poll takes every key pressed since the last one; the push goes along the last arrow (↑:
+    // forward; the robot faces the world's +x).
+    let size = c.teleop.push_impulse[0].hypot(c.teleop.push_impulse[1]);
+    assert_eq!(intents[0].actions.as_slice(), &[Action::Push([size, 0.0])]);
     assert!(intents[1..].iter().all(|i| i.actions.is_empty()));
     let last = intents.last().unwrap();
     assert!(last.request.walk);
