@@ -432,12 +432,9 @@ impl Controller {
         self.walker
             .request(request.walk, &request.command, &mut events);
         if let Some(swing) = self.walker.swing() {
-            // Only the CP controller moves the ZMP off the nominal one; without it the sole holds
-            // nothing of a CP error.
-            let share = match self.stabilizer {
-                Stabilizer::Cp => self.sole_share,
-                Stabilizer::None => 0.0,
-            };
+            // The sole holds what it holds with or without the CP controller: a stiff robot on its
+            // sole moves its ZMP there too.
+            let share = self.sole_share;
             let (body, height, pitch) = (&self.body, self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {
                 landing_reachable(body, height, pitch, swing, support, landing)
@@ -729,8 +726,8 @@ impl TickOutput {
 
 /// The mean of two angles, rad (the torso faces between the feet).
 /// Whether the legs' IK reaches both feet, `support` and the `swing` foot's `landing` (world),
-/// with the torso at `torso_height_m` over their midpoint facing their mean yaw: the posture
-/// around the touchdown of an adjusted step (the step adjustment's IK check, a named
+/// with the torso at `torso_height_m` over their midpoint and over three quarters of the way to
+/// the landing, facing their mean yaw: the postures around the touchdown of an adjusted step (the step adjustment's IK check, a named
 /// approximation of where the whole-body IK will put the torso).
 fn landing_reachable(
     body: &WholeBodySolver,
@@ -741,28 +738,32 @@ fn landing_reachable(
     landing: Pose2,
 ) -> bool {
     let yaw = mean_angle(support.yaw, landing.yaw);
-    let torso = Isometry3::from_parts(
-        Vector3::new(
-            0.5 * (support.x + landing.x),
-            0.5 * (support.y + landing.y),
-            torso_height_m,
-        )
-        .into(),
-        UnitQuaternion::from_euler_angles(0.0, torso_pitch, yaw),
-    );
-    [(swing.other(), support), (swing, landing)]
-        .iter()
-        .all(|(side, pose)| {
-            let sole = Isometry3::from_parts(
-                Vector3::new(pose.x, pose.y, 0.0).into(),
-                UnitQuaternion::from_euler_angles(0.0, 0.0, pose.yaw),
-            );
-            !body
-                .model()
-                .leg_ik(*side, &(torso.inverse() * sole))
-                .clamp
-                .any()
-        })
+    // Over the midpoint, and three quarters of the way to the landing (where the double support
+    // after it takes the COM), both feet must be in reach.
+    [0.5, 0.75].iter().all(|&k| {
+        let torso = Isometry3::from_parts(
+            Vector3::new(
+                support.x + k * (landing.x - support.x),
+                support.y + k * (landing.y - support.y),
+                torso_height_m,
+            )
+            .into(),
+            UnitQuaternion::from_euler_angles(0.0, torso_pitch, yaw),
+        );
+        [(swing.other(), support), (swing, landing)]
+            .iter()
+            .all(|(side, pose)| {
+                let sole = Isometry3::from_parts(
+                    Vector3::new(pose.x, pose.y, 0.0).into(),
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, pose.yaw),
+                );
+                !body
+                    .model()
+                    .leg_ik(*side, &(torso.inverse() * sole))
+                    .clamp
+                    .any()
+            })
+    })
 }
 
 fn mean_angle(a: f64, b: f64) -> f64 {

@@ -975,10 +975,11 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
         .find(|(_, e)| e.starts_with("e-stop"))
         .expect("the e-stop is in the event log")
         .0;
+    // The push goes along the arrow last pressed: ↑, forward (the robot faces the world's +x).
     assert!(
         r.events
             .iter()
-            .any(|(_, e)| e.starts_with("push: (0.00, 1.00)"))
+            .any(|(_, e)| e.starts_with("push: (1.00, 0.00)"))
     );
     // Held: no controller tick after the e-stop (the plots end there), and the robot is up.
     let last_plot = r.series["plots/cp/error"].last().unwrap().0;

@@ -1180,7 +1180,8 @@ fn a_pushed_step_lands_where_the_cp_goes_in_each_direction() {
     let sa = c.step_adjustment;
     // Step 4 swings the left leg (the right one swings first): +y is towards the swing foot.
     for dir in [[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]] {
-        let offset = [0.03 * dir[0], 0.03 * dir[1]];
+        // 6 cm: beyond the sole's edge in every direction.
+        let offset = [0.06 * dir[0], 0.06 * dir[1]];
         let (adjustments, targets, landed) = pushed_step(true, offset);
         assert!(!adjustments.is_empty(), "{dir:?}: no adjustment");
         assert!(adjustments.iter().all(|a| a.step == 4));
@@ -1204,7 +1205,7 @@ fn a_pushed_step_lands_where_the_cp_goes_in_each_direction() {
         );
     }
     // Towards the support foot the swing foot can go no closer than min_side: the box says so.
-    let (adjustments, _, _) = pushed_step(true, [0.0, -0.06]);
+    let (adjustments, _, _) = pushed_step(true, [0.0, -0.1]);
     assert!(adjustments.iter().any(|a| a.limit.is_some()));
 }
 
@@ -1214,7 +1215,7 @@ fn without_a_push_or_with_adjustment_off_the_commanded_footsteps_stay() {
     assert!(adjustments.is_empty(), "{adjustments:?}");
     let (commanded, adjusted) = targets.unwrap();
     assert_eq!(commanded, adjusted);
-    let (adjustments, targets, landed) = pushed_step(false, [0.0, 0.03]);
+    let (adjustments, targets, landed) = pushed_step(false, [0.0, 0.06]);
     assert!(adjustments.is_empty());
     let (commanded, adjusted) = targets.unwrap();
     assert_eq!(commanded, adjusted);

@@ -343,6 +343,7 @@ impl StatusLine {
                         Outcome::KeptPrevious => "infeasible: previous kept".into(),
                         Outcome::PreviousOutsideRegion => "infeasible: outside region".into(),
                         Outcome::NoSolution => "no solution".into(),
+                        Outcome::Recovering => "recovering: the landing follows the CP".into(),
                     };
                 }
                 e if e.is_warning() => self.notice = Some(e.to_string()),

@@ -112,6 +112,7 @@ fn outcome_name(o: Outcome) -> &'static str {
         Outcome::KeptPrevious => "kept_previous",
         Outcome::PreviousOutsideRegion => "previous_outside_region",
         Outcome::NoSolution => "no_solution",
+        Outcome::Recovering => "recovering",
     }
 }
 

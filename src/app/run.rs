@@ -73,6 +73,8 @@ pub struct OutcomeCounts {
     pub kept_previous: u32,
     pub previous_outside_region: u32,
     pub no_solution: u32,
+    /// Capture-point plans of the step adjustment ([`Outcome::Recovering`]).
+    pub recovering: u32,
 }
 
 impl OutcomeCounts {
@@ -84,6 +86,7 @@ impl OutcomeCounts {
             Outcome::KeptPrevious => &mut self.kept_previous,
             Outcome::PreviousOutsideRegion => &mut self.previous_outside_region,
             Outcome::NoSolution => &mut self.no_solution,
+            Outcome::Recovering => &mut self.recovering,
         } += 1;
     }
 
@@ -94,6 +97,7 @@ impl OutcomeCounts {
         self.kept_previous += other.kept_previous;
         self.previous_outside_region += other.previous_outside_region;
         self.no_solution += other.no_solution;
+        self.recovering += other.recovering;
     }
 }
 

@@ -518,8 +518,13 @@ impl StressReport {
         let _ = writeln!(
             s,
             "  Algorithm 1: {} as commanded, {} modified, {} kept previous,\n    {} previous \
-             outside the region, {} without solution",
-            o.as_commanded, o.modified, o.kept_previous, o.previous_outside_region, o.no_solution
+             outside the region, {} without solution, {} capture plans",
+            o.as_commanded,
+            o.modified,
+            o.kept_previous,
+            o.previous_outside_region,
+            o.no_solution,
+            o.recovering
         );
         let _ = writeln!(
             s,

@@ -42,6 +42,10 @@ pub enum Outcome {
     PreviousOutsideRegion,
     /// The manipulation has no solution at all; the ZMP stays at the foot origin for T_ss.
     NoSolution,
+    /// Step adjustment on and no command fits: the ZMP is held, inside the region, where it takes
+    /// the CP closest to the command's periodic one at the landing, and the landing follows the
+    /// CP (a capture-point plan; src/walking/step_adjustment.rs).
+    Recovering,
 }
 
 /// One manipulation (SPEC §3.4) and the feasibility decision behind it (SPEC §3.6).
@@ -364,6 +368,10 @@ impl std::fmt::Display for Manipulation {
                 )
             }
             Outcome::NoSolution => write!(f, "; no solution: ZMP held at the foot origin"),
+            Outcome::Recovering => write!(
+                f,
+                "; infeasible: ZMP held in the region towards the CP, the landing follows it"
+            ),
         }
     }
 }

@@ -5,19 +5,21 @@
 //! Each tick of single support (support foot frame, x forward, y left, m):
 //! 1. the CP error e = ξ_c − ξ_nom (measured minus nominal CP) grows as e^{t/Tc} (SPEC §3.1);
 //! 2. the CP controller can hold a part of it by moving the ZMP off the nominal one by δ within
-//!    the sole: a constant δ for the remaining time T cancels e_keep = δ·(E − 1)/E, E = e^{T/Tc}
-//!    (the instantaneous capture point of Englsberger et al., "Bipedal walking control based on
-//!    Capture Point dynamics", IROS 2011, and its use for step adjustment in Englsberger et al.,
-//!    "Three-dimensional bipedal walking control based on Divergent Component of Motion", IEEE
-//!    T-RO 2015). Only `sole_share` of the room between the nominal ZMP (its extremes over the
-//!    rest of the plan) and the sole's edge less `sole_margin_m` is counted on;
-//! 3. the rest, s = e − clamp(e, e_keep range), cannot be held: the nominal CP is re-seeded by s
-//!    (the COM position kept, its velocity changed) and the landing moves by where the re-seeded
-//!    nominal CP ends, Δ = ξ'(T') − ξ_nom(T), so that at touchdown the CP stands off the new foot
-//!    as it would have off the old one (the DCM offset of the nominal gait is kept);
-//!    The landing also allows for the double support that follows: the COM coasts through it
-//!    (SPEC §3.7), and the CP with it, so Δ compares where the CP is at the end of that double
-//!    support (which an adjustment shortens to `double_support`);
+//!    the sole: as long as the CP error is within the room the sole leaves around the nominal ZMP
+//!    the robot can be stopped without a step (0-step capturability: the CP inside the support
+//!    polygon, Koolen et al., "Capturability-based analysis and control of legged locomotion,
+//!    Part 1", IJRR 2012; the instantaneous capture point of Englsberger et al., "Bipedal walking
+//!    control based on Capture Point dynamics", IROS 2011). Only `sole_share` of the room
+//!    between the nominal ZMP (its extremes over the rest of the plan) and the sole's edge less
+//!    `sole_margin` is counted on. (Asking the CP back by the landing, e_keep = δ·(E − 1)/E,
+//!    E = e^{T/Tc}, stepped at pushes the robot survives without stepping: docs/stepping.md);
+//! 3. the rest, s = e − clamp(e, δ range), cannot be held: the landing moves by where it takes
+//!    the CP, Δ = ξ_nom(T') + s·E' − ξ_periodic, so that at touchdown the CP stands off the new foot
+//!    as the command's periodic gait has it (its DCM offset is kept; a plan that misses the
+//!    periodic state, [`super::events::Outcome::Recovering`], counts too). The nominal is not
+//!    re-seeded: on a position-controlled robot the nominal COM is where the IK holds the body,
+//!    and a nominal that took the push's velocity drove the robot on after it (docs/stepping.md);
+//!    instead the double support after the landing brings it onto the new foothold's gait;
 //! 4. step timing (Khadiv et al., "Walking control based on step timing adaptation", IEEE T-RO
 //!    2020, whose variable is τ = e^{T/Tc}): landing sooner lets the error grow less. The
 //!    remaining time is tried from T down to `min_single_support_s` and the first (longest) one
@@ -30,9 +32,10 @@
 //!    the CP error it leaves is the next step's to take (N-step capturability, Koolen et al.,
 //!    "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012).
 //!
-//! An adjustment happens only when it moves the landing by more than `trigger_m`; afterwards the
-//! nominal follows the measured CP, so the next tick's error is small again: one event per push,
-//! not one per tick.
+//! An adjustment begins when the CP error the sole cannot hold exceeds `trigger`; from then on the
+//! landing follows the measured CP until touchdown (an event when it begins and whenever the
+//! landing has moved by more than `trigger` since the last one). A single support that no command
+//! fits after a push plans the CP, not the whole state ([`super::events::Outcome::Recovering`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -45,9 +48,6 @@ use crate::Side;
 pub struct StepAdjustmentConfig {
     /// Adjust footsteps at all (`--step-adjustment on|off`); off is the paper's method.
     pub enabled: bool,
-    /// Re-seed the nominal CP on the measured one at an adjusted landing (else the nominal goes
-    /// on from where it was and the CP controller takes the difference).
-    pub reseed: bool,
     /// Also shorten the remaining single support when that helps (step timing adaptation).
     pub timing: bool,
     /// Share of the sole between the nominal ZMP and the edge that the CP controller is counted
@@ -55,14 +55,16 @@ pub struct StepAdjustmentConfig {
     pub sole_share: f64,
     /// Distance from the sole's edge the ZMP is never counted on to reach, m.
     pub sole_margin: f64,
-    /// Adjust only when the landing would move by more than this, m.
+    /// Begin adjusting a step when the CP error the sole cannot hold exceeds this, m (or when no
+    /// plan reaches the periodic gait); once begun, the landing follows the CP until it lands.
     pub trigger: f64,
     /// No adjustment when less single support than this remains, s (the foot is about to land).
     pub min_remaining: f64,
     /// Shortest remaining single support the timing adaptation may set, s.
     pub min_single_support: f64,
-    /// Longest double support after an adjusted landing, s (the command's if shorter): the COM
-    /// coasts through a double support (SPEC §3.7), so a long one carries a pushed robot on.
+    /// Shortest double support after an adjusted landing, s (the command's if longer): a
+    /// step-function ZMP within both feet brings the COM onto the command's periodic gait of the
+    /// new foothold in it (lengthened ×1.5 up to three times while that ZMP would leave the feet).
     pub double_support: f64,
     /// Largest |forward| distance of the landing foot from the support foot, m.
     pub max_forward: f64,
@@ -85,7 +87,7 @@ impl StepAdjustmentConfig {
         };
         check("step_adjustment.sole_share", self.sole_share, 0.0, 1.0)?;
         check("step_adjustment.sole_margin", self.sole_margin, 0.0, 0.05)?;
-        check("step_adjustment.trigger", self.trigger, 0.0, 0.2)?;
+        check("step_adjustment.trigger", self.trigger, 0.0, 0.1)?;
         check(
             "step_adjustment.min_remaining",
             self.min_remaining,
@@ -145,13 +147,11 @@ impl AdjustLimit {
     }
 }
 
-/// The part of the CP error `e` (one axis, m) that the sole cannot hold over the remaining time:
-/// `e` minus its clamp to the range the ZMP offsets `[lo, hi]` (m, around the nominal ZMP)
-/// cancel, e_keep = δ·(E − 1)/E with `growth` E = e^{T/Tc} (module doc, step 2–3).
+/// The part of the CP error `e` (one axis, m) that the sole cannot hold: `e` minus its clamp to
+/// the ZMP offsets `[lo, hi]` (m, around the nominal ZMP) the sole allows (module doc, step 2).
 #[must_use]
-pub fn excess_error(e: f64, offsets: [f64; 2], growth: f64) -> f64 {
-    let k = (growth - 1.0) / growth;
-    let (mut lo, mut hi) = (k * offsets[0], k * offsets[1]);
+pub fn excess_error(e: f64, offsets: [f64; 2]) -> f64 {
+    let (mut lo, mut hi) = (offsets[0], offsets[1]);
     if lo > hi {
         // The nominal ZMP already leaves the sole: the best the ZMP can do is its middle.
         let mid = 0.5 * (lo + hi);
@@ -208,29 +208,25 @@ mod tests {
         StepAdjustmentConfig {
             enabled: true,
             timing: true,
-            reseed: true,
             sole_share: 0.5,
             sole_margin: 0.005,
             trigger: 0.01,
             min_remaining: 0.06,
             min_single_support: 0.12,
-            double_support: 0.1,
+            double_support: 0.3,
             max_forward: 0.1,
             min_side: 0.05,
-            max_side: 0.16,
+            max_side: 0.14,
             max_foot_speed: 0.5,
         }
     }
 
     #[test]
     fn the_sole_holds_small_errors_and_passes_on_the_rest() {
-        // E = 4: a ZMP offset of 2 cm cancels 1.5 cm of error now.
-        let offsets = [-0.02, 0.02];
-        assert_eq!(excess_error(0.01, offsets, 4.0), 0.0);
-        assert!((excess_error(0.025, offsets, 4.0) - 0.01).abs() < 1e-15);
-        assert!((excess_error(-0.025, offsets, 4.0) + 0.01).abs() < 1e-15);
-        // At the landing (E = 1) nothing can be held.
-        assert!((excess_error(0.004, offsets, 1.0) - 0.004).abs() < 1e-15);
+        let offsets = [-0.02, 0.015];
+        assert_eq!(excess_error(0.01, offsets), 0.0);
+        assert!((excess_error(0.025, offsets) - 0.01).abs() < 1e-15);
+        assert!((excess_error(-0.025, offsets) + 0.005).abs() < 1e-15);
     }
 
     #[test]
@@ -238,10 +234,10 @@ mod tests {
         // The nominal ZMP 1 cm beyond the sole's front edge: even no error needs a step.
         let offsets = sole_offsets([0.06, 0.06], [-0.05, 0.05], 0.0, 1.0);
         assert!(offsets[1] < 0.0);
-        assert!(excess_error(0.0, offsets, 2.0) > 0.0);
+        assert!(excess_error(0.0, offsets) > 0.0);
         // Wider than the sole on both sides: the middle is the best.
         let both = sole_offsets([-0.07, 0.07], [-0.05, 0.05], 0.0, 1.0);
-        assert_eq!(excess_error(0.0, both, 2.0), 0.0);
+        assert_eq!(excess_error(0.0, both), 0.0);
     }
 
     #[test]

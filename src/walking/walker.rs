@@ -169,6 +169,14 @@ enum Phase {
         elapsed: f64,
         shift: ShiftPlan,
     },
+    /// The double support after an adjusted landing (step adjustment): a step-function ZMP
+    /// within both feet brings the COM from where it is onto the command's periodic gait of the
+    /// new foothold, so that the next single support starts on it.
+    Catching {
+        landed: Side,
+        elapsed: f64,
+        shift: ShiftPlan,
+    },
 }
 
 /// The walking pattern generator.
@@ -182,13 +190,8 @@ pub struct Walker {
     /// How far the step adjustment moved this step's landing from the command's, support foot
     /// frame, m (zero outside single support and while nothing pushed).
     landing_offset: [f64; 2],
-    /// The double support after an adjusted landing, s (`None`: the command's).
-    adjusted_ds: Option<f64>,
     /// This step's landing is being adjusted.
     adjusting: bool,
-    /// The last measured CP the step adjustment saw, support foot frame, m: the nominal is
-    /// re-seeded on it at an adjusted landing.
-    measured_cp: Option<[f64; 2]>,
     /// The landing the last step-adjustment event reported (world).
     reported_landing: Option<Pose2>,
     /// The foot whose frame the nominal state is expressed in.
@@ -248,9 +251,7 @@ impl Walker {
             feet,
             swing_foot: SwingFoot::at_rest(feet[params.first_swing.index()]),
             landing_offset: [0.0; 2],
-            adjusted_ds: None,
             adjusting: false,
-            measured_cp: None,
             reported_landing: None,
             frame,
             rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
@@ -307,6 +308,7 @@ impl Walker {
             Phase::Single { .. } => PhaseKind::SingleSupport,
             Phase::Double { .. } => PhaseKind::DoubleSupport,
             Phase::Stopping { .. } => PhaseKind::Stopping,
+            Phase::Catching { .. } => PhaseKind::DoubleSupport,
         }
     }
 
@@ -327,7 +329,8 @@ impl Walker {
             Phase::Starting { elapsed, .. }
             | Phase::Single { elapsed, .. }
             | Phase::Double { elapsed, .. }
-            | Phase::Stopping { elapsed, .. } => elapsed,
+            | Phase::Stopping { elapsed, .. }
+            | Phase::Catching { elapsed, .. } => elapsed,
         }
     }
 
@@ -336,9 +339,9 @@ impl Walker {
     pub fn phase_remaining_s(&self) -> f64 {
         match self.phase {
             Phase::Standing => 0.0,
-            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
-                shift.duration() - elapsed
-            }
+            Phase::Starting { elapsed, shift }
+            | Phase::Stopping { elapsed, shift }
+            | Phase::Catching { elapsed, shift, .. } => shift.duration() - elapsed,
             Phase::Single {
                 elapsed,
                 since,
@@ -449,9 +452,9 @@ impl Walker {
         let lipm = &self.params.lipm;
         match self.phase {
             Phase::Standing => self.rest,
-            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
-                shift.state_at(lipm, elapsed)
-            }
+            Phase::Starting { elapsed, shift }
+            | Phase::Stopping { elapsed, shift }
+            | Phase::Catching { elapsed, shift, .. } => shift.state_at(lipm, elapsed),
             Phase::Single {
                 elapsed,
                 since,
@@ -467,9 +470,9 @@ impl Walker {
     fn zmp_local(&self) -> [f64; 2] {
         match self.phase {
             Phase::Standing | Phase::Double { .. } => self.state().position(),
-            Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift } => {
-                [shift.x.at(elapsed), shift.y.at(elapsed)]
-            }
+            Phase::Starting { elapsed, shift }
+            | Phase::Stopping { elapsed, shift }
+            | Phase::Catching { elapsed, shift, .. } => [shift.x.at(elapsed), shift.y.at(elapsed)],
             Phase::Single {
                 elapsed,
                 since,
@@ -508,9 +511,12 @@ impl Walker {
                 },
                 _,
             ) => reference.at(elapsed),
-            (Phase::Starting { elapsed, shift } | Phase::Stopping { elapsed, shift }, _) => {
-                shift.reference.at(elapsed)
-            }
+            (
+                Phase::Starting { elapsed, shift }
+                | Phase::Stopping { elapsed, shift }
+                | Phase::Catching { elapsed, shift, .. },
+                _,
+            ) => shift.reference.at(elapsed),
         }
     }
 
@@ -564,7 +570,8 @@ impl Walker {
             Phase::Starting { elapsed, .. }
             | Phase::Single { elapsed, .. }
             | Phase::Double { elapsed, .. }
-            | Phase::Stopping { elapsed, .. } => *elapsed = t,
+            | Phase::Stopping { elapsed, .. }
+            | Phase::Catching { elapsed, .. } => *elapsed = t,
         }
     }
 
@@ -654,6 +661,16 @@ impl Walker {
                 ..
             } => {
                 let w = double_support(&lipm, w0, duration);
+                let landing = self
+                    .frame_pose()
+                    .inverse()
+                    .compose(&self.feet[landed.index()]);
+                let w = change_frame(w, &landing);
+                self.frame = landed;
+                self.begin_single(landed.other(), w, events);
+            }
+            Phase::Catching { landed, shift, .. } => {
+                let w = shift.state_at(&lipm, shift.duration());
                 let landing = self
                     .frame_pose()
                     .inverse()
@@ -825,21 +842,8 @@ impl Walker {
         let in_place = Placement::in_place(self.params.stance_width_m).landing(swing);
         let landed_in_place =
             self.applied.placement.landing(swing) == in_place && self.landing_offset == [0.0; 2];
-        let (mut reference, mut rate) = self.reference_local();
-        let mut w0 = self.state();
-        if let (true, true, Some(xi)) = (
-            self.params.step_adjustment.reseed,
-            self.adjusting,
-            self.measured_cp,
-        ) {
-            // An adjusted landing: the nominal CP re-seeded on the measured one (the COM where it
-            // is, its velocity changed), and the reference with it.
-            let tc = self.params.lipm.tc();
-            w0.x.v = xi[0] - w0.x.x;
-            w0.y.v = xi[1] - w0.y.x;
-            reference = w0.cp();
-            rate = [w0.x.v / tc, w0.y.v / tc];
-        }
+        let (reference, rate) = self.reference_local();
+        let w0 = self.state();
         if !self.walk_requested && landed_in_place {
             // The state stays in the old support frame, between the feet.
             if self.try_begin_stop(w0, (reference, rate), events) {
@@ -847,8 +851,11 @@ impl Walker {
             }
             events.push(WalkEvent::StopDeferred { t_s: self.time_s });
         }
+        if self.adjusting && self.try_begin_catching(swing, w0, (reference, rate)) {
+            return;
+        }
         let lipm = self.params.lipm;
-        let duration = self.adjusted_ds.unwrap_or(self.applied.timing.ds(swing));
+        let duration = self.applied.timing.ds(swing);
         let end = double_support(&lipm, w0, duration);
         let rate_end = [lipm.velocity(end.x), lipm.velocity(end.y)];
         self.phase = Phase::Double {
@@ -860,14 +867,52 @@ impl Walker {
         };
     }
 
+    /// After an adjusted landing of `landed`: the double support that brings the COM from `w0`
+    /// (frame `self.frame`) onto the command's periodic gait of the new foothold, at least
+    /// `step_adjustment.double_support` long (×1.5 up to [`START_ATTEMPTS`] times while its ZMP
+    /// would leave the feet). Returns whether it began.
+    fn try_begin_catching(
+        &mut self,
+        landed: Side,
+        w0: PlanarState,
+        reference_start: ([f64; 2], [f64; 2]),
+    ) -> bool {
+        let lipm = self.params.lipm;
+        let Some(desired) = DesiredStates::of(&lipm, &self.applied) else {
+            return false;
+        };
+        // The periodic state at the start of the next single support, in the new foot's frame,
+        // then in the frame of the support foot the state is in.
+        let target_new = desired.start_of_swing(&lipm, &self.applied, landed.other());
+        let new_from_old = self.feet[landed.index()]
+            .inverse()
+            .compose(&self.frame_pose());
+        let target = change_frame(target_new, &new_from_old);
+        let mut duration = self
+            .params
+            .step_adjustment
+            .double_support
+            .max(self.applied.timing.ds(landed));
+        for _ in 0..START_ATTEMPTS {
+            if let Some(shift) = self.shift_plan(w0, target, duration, Some(reference_start)) {
+                self.phase = Phase::Catching {
+                    landed,
+                    elapsed: 0.0,
+                    shift,
+                };
+                return true;
+            }
+            duration *= 1.5;
+        }
+        false
+    }
+
     /// A new single support of `swing` from state `w` (frame `self.frame`, the support foot).
     fn begin_single(&mut self, swing: Side, w: PlanarState, events: &mut Events) {
         self.step += 1;
         self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
         self.landing_offset = [0.0; 2];
-        self.adjusted_ds = None;
         self.adjusting = false;
-        self.measured_cp = None;
         self.reported_landing = None;
         let plan = ZmpPlan {
             p: 0.0,
@@ -1012,7 +1057,6 @@ impl Walker {
         }
         let support = self.frame_pose();
         let xi_c = support.inverse_transform_point(measured_cp);
-        self.measured_cp = Some(xi_c);
         let remaining = self.phase_remaining_s();
         if remaining < config.min_remaining {
             return;
@@ -1028,11 +1072,6 @@ impl Walker {
         ];
         let sole = sole_extent(&self.params.sole_of(swing.other()));
         let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
-        // The double support after an adjusted landing, through which the COM coasts (SPEC
-        // §3.7): the CP error at the landing, re-seeded into the nominal as a velocity, carries
-        // the CP on by Δ·T_ds/Tc.
-        let ds = self.applied.timing.ds(swing).min(config.double_support);
-        let coast = 1.0 + ds / tc;
         // How far the landing must move from the command's if the foot lands in t, and the
         // nominal CP error the plan itself leaves (a fallback plan may not reach the periodic
         // state).
@@ -1045,14 +1084,17 @@ impl Walker {
             let growth = lipm.growth(t);
             let end = plan.propagate(&lipm, w0, t).cp();
             [0, 1].map(|i| {
-                let s = excess_error(e[i], offsets[i], growth);
-                (end[i] + s * growth - periodic_cp[i]) * coast
+                let s = excess_error(e[i], offsets[i]);
+                end[i] + s * growth - periodic_cp[i]
             })
         };
-        let rest = rest_of(&plan, tau0, remaining);
-        let d0 = offset_for(remaining, &rest, w);
-        let wanted_now = d0[0].hypot(d0[1]);
-        if !wanted_now.is_finite() || (!self.adjusting && wanted_now <= config.trigger) {
+        // Begin when the CP error the sole cannot hold exceeds the trigger, or when the plan itself
+        // cannot reach the periodic gait (a capture plan: the landing must follow the CP).
+        let s0 = [0, 1].map(|i| excess_error(e[i], offsets[i]));
+        let excess = s0[0].hypot(s0[1]);
+        if !excess.is_finite()
+            || (!self.adjusting && excess <= config.trigger && self.outcome != Outcome::Recovering)
+        {
             return;
         }
         let current = [
@@ -1062,9 +1104,7 @@ impl Walker {
         let swing_now =
             support.inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
         let shortest = config.min_single_support.min(remaining);
-        // The landing time is chosen once, when the adjustment begins (re-choosing it every tick
-        // from an ever shorter remaining time cascades to the shortest).
-        let n = if config.timing && !self.adjusting && remaining - shortest > 1e-3 {
+        let n = if config.timing && remaining - shortest > 1e-3 {
             TIMING_CANDIDATES
         } else {
             1
@@ -1089,7 +1129,9 @@ impl Walker {
                 reachable,
             );
             let residual = (landing[0] - wanted[0]).hypot(landing[1] - wanted[1]);
-            if best.is_none_or(|b| residual < b.4 - 1e-3) {
+            // A sooner landing only if it leaves the CP a trigger's worth closer to where it
+            // should be (else every tick shortens a little more, down to the shortest).
+            if best.is_none_or(|b| residual < b.4 - config.trigger.max(1e-3)) {
                 best = Some((t, wanted, landing, limit, residual));
             }
             if limit.is_none() {
@@ -1101,7 +1143,6 @@ impl Walker {
         };
         let before = self.landing_target(swing);
         self.adjusting = true;
-        self.adjusted_ds = Some(ds);
         self.landing_offset = [landing[0] - commanded.x, landing[1] - commanded.y];
         if (remaining - t).abs() > MIN_RETIME_S {
             // Land sooner: the rest of the plan, cut to t, from now.
@@ -1191,8 +1232,41 @@ impl Walker {
         (along(lo), limit)
     }
 
+    /// The step adjustment's plan for a single support that no command fits (after a push):
+    /// each axis holds a constant ZMP, clamped into the region, that takes the CP from where it
+    /// is to the command's periodic CP at the landing in the commanded time (SPEC §3.8's eq. 8
+    /// solved for the ZMP, [`landing_zmp`]). Unlike the manipulation it leaves the COM free: the
+    /// CP is what diverges, the COM follows it. What the region cannot do, the landing does
+    /// ([`Walker::adjust_step`] compares the CP with the periodic one).
+    fn capture_plan(&self, situation: &Situation, previous: &Command) -> Option<ZmpPlan> {
+        let lipm = &self.params.lipm;
+        let desired = DesiredStates::of(lipm, previous)?;
+        let t = previous.timing.ss(situation.swing) - situation.elapsed_s;
+        if t <= TIME_EPS_S {
+            return None;
+        }
+        let mut end = desired.end_of_swing(situation.swing).cp();
+        end[0] += situation.landing_offset[0];
+        end[1] += situation.landing_offset[1];
+        let p = landing_zmp(lipm.tc(), situation.state.cp(), end, t, [0.0; 2]);
+        let corners = self.params.limits.region.corners(situation.support());
+        let (lo, hi) = (corners[0], corners[2]);
+        let plan = ZmpPlan {
+            p: p[0].clamp(lo[0], hi[0]),
+            p_switch_s: t,
+            q: p[1].clamp(lo[1], hi[1]),
+            duration_s: t,
+            switch_s: t,
+        };
+        plan.p
+            .is_finite()
+            .then_some(plan)
+            .filter(|p| p.q.is_finite())
+    }
+
     /// At the start of a single support with no feasible blend: the previous command, inside the
-    /// region if possible, else as it comes, else the ZMP at the foot origin.
+    /// region if possible, else (step adjustment on) its capture plan, else as it comes, else the
+    /// ZMP at the foot origin.
     fn fallback(
         &self,
         situation: &Situation,
@@ -1201,6 +1275,11 @@ impl Walker {
         let lipm = &self.params.lipm;
         if let Some(plan) = feasible_plan(lipm, &self.params.limits, situation, previous) {
             return (*previous, plan, 0.0, Outcome::KeptPrevious);
+        }
+        if self.params.step_adjustment.enabled
+            && let Some(plan) = self.capture_plan(situation, previous)
+        {
+            return (*previous, plan, 0.0, Outcome::Recovering);
         }
         if let Some(plan) = plan_for(lipm, situation, previous) {
             return (*previous, plan, 0.0, Outcome::PreviousOutsideRegion);
