@@ -431,9 +431,9 @@ impl Controller {
         };
         self.walker
             .request(request.walk, &request.command, &mut events);
-        if let Some(swing) = self.walker.swing() {
-            // The sole holds what it holds with or without the CP controller: a stiff robot on its
-            // sole moves its ZMP there too.
+        // Step adjustment is feedback: with `--stabilizer none` nothing measured reaches the
+        // walker (the bare MWPG).
+        if let (Some(swing), Stabilizer::Cp) = (self.walker.swing(), self.stabilizer) {
             let share = self.sole_share;
             let (body, height, pitch) = (&self.body, self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {

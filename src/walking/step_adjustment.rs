@@ -48,6 +48,10 @@ use crate::Side;
 pub struct StepAdjustmentConfig {
     /// Adjust footsteps at all (`--step-adjustment on|off`); off is the paper's method.
     pub enabled: bool,
+    /// The catching double support starts from the measured CP (the nominal COM with the
+    /// velocity that puts its CP there), so that it brakes what the push left; else from the
+    /// nominal state.
+    pub reseed: bool,
     /// Also shorten the remaining single support when that helps (step timing adaptation).
     pub timing: bool,
     /// Share of the sole between the nominal ZMP and the edge that the CP controller is counted
@@ -208,6 +212,7 @@ mod tests {
         StepAdjustmentConfig {
             enabled: true,
             timing: true,
+            reseed: true,
             sole_share: 0.5,
             sole_margin: 0.005,
             trigger: 0.01,

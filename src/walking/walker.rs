@@ -192,6 +192,9 @@ pub struct Walker {
     landing_offset: [f64; 2],
     /// This step's landing is being adjusted.
     adjusting: bool,
+    /// The measured CP the step adjustment saw last, support foot frame, m (the catching double
+    /// support starts from it with `step_adjustment.reseed`).
+    measured_cp: Option<[f64; 2]>,
     /// The landing the last step-adjustment event reported (world).
     reported_landing: Option<Pose2>,
     /// The foot whose frame the nominal state is expressed in.
@@ -252,6 +255,7 @@ impl Walker {
             swing_foot: SwingFoot::at_rest(feet[params.first_swing.index()]),
             landing_offset: [0.0; 2],
             adjusting: false,
+            measured_cp: None,
             reported_landing: None,
             frame,
             rest: PlanarState::from_array([mid[0], 0.0, mid[1], 0.0]),
@@ -888,6 +892,13 @@ impl Walker {
             .inverse()
             .compose(&self.frame_pose());
         let target = change_frame(target_new, &new_from_old);
+        // From the measured CP (the COM where the nominal has it, its velocity the push's): the
+        // double support then brakes what the push left.
+        let mut w0 = w0;
+        if let (true, Some(xi)) = (self.params.step_adjustment.reseed, self.measured_cp) {
+            w0.x.v = xi[0] - w0.x.x;
+            w0.y.v = xi[1] - w0.y.x;
+        }
         let mut duration = self
             .params
             .step_adjustment
@@ -913,6 +924,7 @@ impl Walker {
         self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
         self.landing_offset = [0.0; 2];
         self.adjusting = false;
+        self.measured_cp = None;
         self.reported_landing = None;
         let plan = ZmpPlan {
             p: 0.0,
@@ -1057,6 +1069,7 @@ impl Walker {
         }
         let support = self.frame_pose();
         let xi_c = support.inverse_transform_point(measured_cp);
+        self.measured_cp = Some(xi_c);
         let remaining = self.phase_remaining_s();
         if remaining < config.min_remaining {
             return;
