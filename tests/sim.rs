@@ -529,6 +529,37 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
     assert!(none.fall.is_some(), "the bare MWPG survived a 0.7 N·s push");
 }
 
+/// Issue 13: a push towards the swing foot harder than the sole alone catches (0.8 N·s with the
+/// step adjustment off, 1.0 N·s with it on: README) is caught by stepping out; without a push no
+/// step is adjusted.
+#[test]
+fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
+    let scenario =
+        stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 0.9], 8);
+    let on = Config::default_config().unwrap();
+    assert!(on.step_adjustment.enabled, "on by default");
+    let mut off = on;
+    off.step_adjustment.enabled = false;
+    let options = options(capwalk::controller::Stabilizer::Cp, None);
+    let caught = capwalk::app::run::run_sim(&on, &scenario, &options).unwrap();
+    let fell = capwalk::app::run::run_sim(&off, &scenario, &options).unwrap();
+    assert!(
+        caught.fall.is_none() && caught.finished,
+        "with step adjustment: {:?}",
+        caught.fall
+    );
+    assert!(caught.adjusted_steps >= 1);
+    assert!(fell.fall.is_some(), "the sole alone caught 0.9 N·s");
+    assert_eq!(fell.adjusted_steps, 0);
+    let quiet = stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 0.0], 8);
+    let walked = capwalk::app::run::run_sim(&on, &quiet, &options).unwrap();
+    assert!(walked.finished && walked.fall.is_none());
+    assert_eq!(
+        walked.adjusted_steps, 0,
+        "it must not step when nothing pushes"
+    );
+}
+
 /// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
 /// the ZMP controller alone towards a desired ZMP 1 cm ahead of (or behind) where it stands; the
 /// measured ZMP must move the same way.

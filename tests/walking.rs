@@ -1221,3 +1221,47 @@ fn without_a_push_or_with_adjustment_off_the_commanded_footsteps_stay() {
     assert_eq!(commanded, adjusted);
     assert_eq!(landed.unwrap(), commanded);
 }
+
+#[test]
+fn an_adjustment_the_ik_cannot_reach_is_refused_for_the_next_best_foothold() {
+    let c = config();
+    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let mut walker = controller.walker().clone();
+    let command = c.initial_command();
+    let mut events = Events::default();
+    while !(walker.phase() == PhaseKind::SingleSupport && walker.phase_elapsed_s() >= 0.1) {
+        walker.request(true, &command, &mut events);
+        walker.advance(c.control.dt, &mut events);
+    }
+    events.clear();
+    // The CP 10 cm ahead of the nominal one; the "IK" reaches no more than 2 cm ahead of the
+    // support foot.
+    let cp = walker.nominal().cp;
+    let support = walker.frame_pose();
+    let mut reachable = |s: capwalk::walking::geometry::Pose2,
+                         l: capwalk::walking::geometry::Pose2| {
+        s.inverse_transform_point([l.x, l.y])[0] <= 0.02
+    };
+    walker.adjust_step([cp[0] + 0.1, cp[1]], 0.8, &mut reachable, &mut events);
+    let adjusted: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            WalkEvent::StepAdjusted(a) => Some(*a),
+            _ => None,
+        })
+        .collect();
+    let [a] = adjusted.as_slice() else {
+        panic!("one adjustment: {adjusted:?}");
+    };
+    assert_eq!(
+        a.limit,
+        Some(capwalk::walking::step_adjustment::AdjustLimit::Ik)
+    );
+    assert!(a.to_string().contains("refused: next best foothold"), "{a}");
+    let ahead = support.inverse_transform_point([a.after.x, a.after.y])[0];
+    assert!(
+        ahead > 0.0 && ahead <= 0.02,
+        "the next best foothold: {ahead} m ahead"
+    );
+    assert_eq!(walker.swing_target(), Some(a.after));
+}

@@ -166,6 +166,8 @@ pub struct RunSummary {
     pub outcomes: OutcomeCounts,
     /// Times the IK clamped a leg target (beyond reach or a joint at its limit; each episode once).
     pub ik_clamps: u32,
+    /// Steps whose landing the step adjustment moved.
+    pub adjusted_steps: u32,
     /// Times the desired ZMP left the support polygon and was clipped (each episode once).
     pub zmp_clips: u32,
     /// Largest torso tilt from upright over the run (the estimate's), rad.

@@ -71,6 +71,9 @@ struct Stats {
     modifications: Vec<String>,
     outcomes: OutcomeCounts,
     ik_clamps: u32,
+    /// The last step the step adjustment moved, and how many it moved.
+    last_adjusted_step: Option<u32>,
+    adjusted_steps: u32,
     zmp_clips: u32,
     tilt_max: f64,
 }
@@ -361,6 +364,10 @@ impl Session {
                     }
                 }
                 WalkEvent::IkClamped { .. } => stats.ik_clamps += 1,
+                WalkEvent::StepAdjusted(a) if stats.last_adjusted_step != Some(a.step) => {
+                    stats.last_adjusted_step = Some(a.step);
+                    stats.adjusted_steps += 1;
+                }
                 WalkEvent::ZmpClipped { .. } => stats.zmp_clips += 1,
                 _ => {}
             }
@@ -572,6 +579,7 @@ impl Session {
             modifications: s.modifications.clone(),
             outcomes: s.outcomes,
             ik_clamps: s.ik_clamps,
+            adjusted_steps: s.adjusted_steps,
             zmp_clips: s.zmp_clips,
             torso_tilt_max_rad: s.tilt_max,
             real_time_factor: self.ticks as f64 * self.controller.dt_s()
