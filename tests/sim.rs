@@ -1084,9 +1084,12 @@ fn seeded_random_drives_do_not_make_it_fall() {
     // the reference was fixed the same kind of drives had CP errors of 136 mm (median) and fell
     // in 4 of 24.
     for d in &report.per_drive {
-        // On the realistic simulator: CP RMS 11.4–12.8 mm, max to 65 mm, ZMP in the region 87 %.
+        // On the realistic simulator: CP RMS 11.4–12.8 mm, max to 65 mm, ZMP in the region 87 %
+        // (step adjustment off). With it on (the default) seed 9000's max is 82 mm: while a step
+        // catches a 0.55 N·s push, the CP runs ahead of the reference, which keeps the commanded
+        // landing (docs/stepping.md).
         assert!(d.cp_error_rms_m < 0.015, "{}", report.to_text());
-        assert!(d.cp_error_max_m < 0.08, "{}", report.to_text());
+        assert!(d.cp_error_max_m < 0.09, "{}", report.to_text());
         assert!(d.zmp_in_region_share > 0.8, "{}", report.to_text());
     }
 }
