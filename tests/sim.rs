@@ -540,8 +540,12 @@ fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
     assert!(on.step_adjustment.enabled, "on by default");
     let mut off = on;
     off.step_adjustment.enabled = false;
+    let dir = std::env::temp_dir().join(format!("capwalk-step-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rrd = dir.join("step.rrd");
+    let recorded = options(capwalk::controller::Stabilizer::Cp, Some(rrd.clone()));
+    let caught = capwalk::app::run::run_sim(&on, &scenario, &recorded).unwrap();
     let options = options(capwalk::controller::Stabilizer::Cp, None);
-    let caught = capwalk::app::run::run_sim(&on, &scenario, &options).unwrap();
     let fell = capwalk::app::run::run_sim(&off, &scenario, &options).unwrap();
     assert!(
         caught.fall.is_none() && caught.finished,
@@ -549,6 +553,25 @@ fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
         caught.fall
     );
     assert!(caught.adjusted_steps >= 1);
+    // The recording has it: the events `inspect` lists, the commanded and adjusted footholds.
+    let report = capwalk::app::inspect::inspect(&rrd).unwrap();
+    assert!(!report.step_adjustments.is_empty());
+    assert!(
+        report.step_adjustments[0]
+            .text
+            .starts_with("step 4 adjusted (left swing)")
+    );
+    assert_eq!(report.pushes.len(), 1);
+    let r = read_back(&rrd);
+    for path in [
+        "world/footsteps/commanded",
+        "world/footsteps/adjusted",
+        "top/footsteps/commanded",
+        "top/footsteps/adjusted",
+    ] {
+        assert!(r.timed.contains(path), "{path} not in the recording");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
     assert!(fell.fall.is_some(), "the sole alone caught 0.9 N·s");
     assert_eq!(fell.adjusted_steps, 0);
     let quiet = stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 0.0], 8);

@@ -1040,12 +1040,13 @@ impl Walker {
     }
 
     /// Capture-point step adjustment ([`super::step_adjustment`], module doc): in single support,
-    /// if the measured CP `measured_cp` (world, m) will not come back within what `sole_share` of
-    /// the sole can hold, this step's landing moves to where the CP goes (and, with
-    /// `step_adjustment.timing`, the foot lands sooner when that leaves less to reach). The
-    /// nominal is re-seeded on the measured CP at the landing. `reachable(support, landing)`
-    /// (world poses) says whether the legs' IK reaches a landing. Call it before
-    /// [`Walker::advance`], with the measurement of the same instant.
+    /// once the measured CP `measured_cp` (world, m) leaves the room `sole_share` of the sole
+    /// leaves around the nominal ZMP, this step's landing follows where the CP goes (and, with
+    /// `step_adjustment.timing`, the foot lands sooner when that leaves less to reach); the
+    /// double support after the landing then brings the COM onto the new foothold's gait
+    /// (`Phase::Catching`, from the measured CP with `step_adjustment.reseed`).
+    /// `reachable(support, landing)` (world poses) says whether the legs' IK reaches a landing.
+    /// Call it before [`Walker::advance`], with the measurement of the same instant.
     pub fn adjust_step(
         &mut self,
         measured_cp: [f64; 2],
