@@ -1265,3 +1265,28 @@ fn an_adjustment_the_ik_cannot_reach_is_refused_for_the_next_best_foothold() {
     );
     assert_eq!(walker.swing_target(), Some(a.after));
 }
+
+#[test]
+fn the_rest_of_a_plan_continues_it_exactly() {
+    let lipm = lipm();
+    let plan = ZmpPlan {
+        p: 0.01,
+        p_switch_s: 0.3,
+        q: 0.02,
+        duration_s: 0.4,
+        switch_s: 0.15,
+    };
+    let w0 = PlanarState::from_array([0.0, 0.01, 0.02, -0.01]);
+    let tau0 = 0.2;
+    let rest = plan.rest_from(tau0, 0.2);
+    let whole = plan.propagate(&lipm, w0, 0.4).to_array();
+    let split = rest
+        .propagate(&lipm, plan.propagate(&lipm, w0, tau0), 0.2)
+        .to_array();
+    for (a, b) in whole.iter().zip(split) {
+        assert!((a - b).abs() < 1e-12, "{whole:?} vs {split:?}");
+    }
+    // From 0.2 s on: the sagittal P then −P; the lateral switch is past, only −Q is left.
+    assert_eq!(plan.sagittal().range_from(tau0), [-0.01, 0.01]);
+    assert_eq!(plan.lateral().range_from(tau0), [-0.02, -0.02]);
+}

@@ -54,6 +54,18 @@ impl StepFunction {
         }
     }
 
+    /// The lowest and highest value it takes from `from_s` on, m.
+    #[must_use]
+    pub fn range_from(&self, from_s: f64) -> [f64; 2] {
+        let first = (from_s < self.switch_s).then_some(self.centre + self.amplitude);
+        let second = (self.switch_s < self.duration_s).then_some(self.centre - self.amplitude);
+        match (first, second) {
+            (Some(a), Some(b)) => [a.min(b), a.max(b)],
+            (Some(v), None) | (None, Some(v)) => [v, v],
+            (None, None) => [self.centre + self.amplitude; 2],
+        }
+    }
+
     /// The state after `t_s` seconds (exact, `t_s` may exceed the switch time).
     #[must_use]
     pub fn propagate(&self, lipm: &Lipm, w0: AxisState, t_s: f64) -> AxisState {
@@ -107,6 +119,19 @@ impl ZmpPlan {
             amplitude: self.q,
             switch_s: self.switch_s,
             duration_s: self.duration_s,
+        }
+    }
+
+    /// The rest of the plan from `tau0_s` after its manipulation instant, lasting `t_s`: its
+    /// switch times counted from then (a switch already past at 0).
+    #[must_use]
+    pub fn rest_from(&self, tau0_s: f64, t_s: f64) -> ZmpPlan {
+        ZmpPlan {
+            p: self.p,
+            p_switch_s: (self.p_switch_s - tau0_s).clamp(0.0, t_s),
+            q: self.q,
+            duration_s: t_s,
+            switch_s: (self.switch_s - tau0_s).clamp(0.0, t_s),
         }
     }
 

@@ -1081,8 +1081,8 @@ impl Walker {
         let e = [xi_c[0] - w.x.cp(), xi_c[1] - w.y.cp()];
         let tau0 = elapsed - since;
         let zmp = [
-            used_range(plan.sagittal(), tau0),
-            used_range(plan.lateral(), tau0),
+            plan.sagittal().range_from(tau0),
+            plan.lateral().range_from(tau0),
         ];
         let sole = sole_extent(&self.params.sole_of(swing.other()));
         let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
@@ -1130,7 +1130,7 @@ impl Walker {
             } else {
                 remaining - (remaining - shortest) * k as f64 / (n - 1) as f64
             };
-            let d = offset_for(t, &rest_of(&plan, tau0, t), w);
+            let d = offset_for(t, &plan.rest_from(tau0, t), w);
             let wanted = [commanded.x + d[0], commanded.y + d[1]];
             let (landing, limit) = self.reachable_landing(
                 &config,
@@ -1160,7 +1160,7 @@ impl Walker {
         self.landing_offset = [landing[0] - commanded.x, landing[1] - commanded.y];
         if (remaining - t).abs() > MIN_RETIME_S {
             // Land sooner: the rest of the plan, cut to t, from now.
-            let rest = rest_of(&plan, tau0, t);
+            let rest = plan.rest_from(tau0, t);
             let xi0 = w.cp();
             let end = rest.propagate(&lipm, w, t).cp();
             let p_m = landing_zmp(tc, xi0, end, t, rest.zmp_at(0.0));
@@ -1313,29 +1313,6 @@ impl Walker {
 /// A landing the step adjustment considered: remaining time (s), the landing wanted and the one
 /// reachable (support foot frame, m), what limited it, and how far short it is (m).
 type Candidate = (f64, [f64; 2], [f64; 2], Option<AdjustLimit>, f64);
-
-/// The lowest and highest value a ZMP step function takes from `from_s` on, m.
-fn used_range(f: StepFunction, from_s: f64) -> [f64; 2] {
-    let first = (from_s < f.switch_s).then_some(f.centre + f.amplitude);
-    let second = (f.switch_s < f.duration_s).then_some(f.centre - f.amplitude);
-    match (first, second) {
-        (Some(a), Some(b)) => [a.min(b), a.max(b)],
-        (Some(v), None) | (None, Some(v)) => [v, v],
-        (None, None) => [f.centre + f.amplitude; 2],
-    }
-}
-
-/// The rest of `plan` from `tau0_s` after its manipulation instant, lasting `t_s`: its switch
-/// times counted from now (an elapsed switch at 0).
-fn rest_of(plan: &ZmpPlan, tau0_s: f64, t_s: f64) -> ZmpPlan {
-    ZmpPlan {
-        p: plan.p,
-        p_switch_s: (plan.p_switch_s - tau0_s).clamp(0.0, t_s),
-        q: plan.q,
-        duration_s: t_s,
-        switch_s: (plan.switch_s - tau0_s).clamp(0.0, t_s),
-    }
-}
 
 /// Whether `p` keeps [`DS_MARGIN_M`] from every edge of `hull`.
 fn deep_inside(hull: &ConvexPolygon, p: [f64; 2]) -> bool {
