@@ -224,8 +224,6 @@ pub struct Controller {
     region: ZmpRegion,
     robot_region: ZmpRegion,
     stabilizer: Stabilizer,
-    /// The step adjustment's `sole_share`.
-    sole_share: f64,
     /// Torso origin above the soles in the walking posture, m (the step adjustment's IK check).
     torso_height_m: f64,
     cp_horizon_s: f64,
@@ -323,7 +321,6 @@ impl Controller {
             region: setup.region,
             robot_region: config.region,
             stabilizer: setup.stabilizer,
-            sole_share: config.step_adjustment.sole_share,
             torso_height_m: config.posture.torso_height,
             cp_horizon_s: config.zmp_control.cp_horizon_s.max(config.control.dt),
             torso_guess,
@@ -434,13 +431,12 @@ impl Controller {
         // Step adjustment is feedback: with `--stabilizer none` nothing measured reaches the
         // walker (the bare MWPG).
         if let (Some(swing), Stabilizer::Cp) = (self.walker.swing(), self.stabilizer) {
-            let share = self.sole_share;
             let (body, height, pitch) = (&self.body, self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {
                 landing_reachable(body, height, pitch, swing, support, landing)
             };
             self.walker
-                .adjust_step(measurement.cp, share, &mut reachable, &mut events);
+                .adjust_step(measurement.cp, &mut reachable, &mut events);
         }
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();
@@ -724,11 +720,11 @@ impl TickOutput {
     }
 }
 
-/// The mean of two angles, rad (the torso faces between the feet).
 /// Whether the legs' IK reaches both feet, `support` and the `swing` foot's `landing` (world),
 /// with the torso at `torso_height_m` over their midpoint and over three quarters of the way to
-/// the landing, facing their mean yaw: the postures around the touchdown of an adjusted step (the step adjustment's IK check, a named
-/// approximation of where the whole-body IK will put the torso).
+/// the landing, facing their mean yaw: the postures around the touchdown of an adjusted step
+/// (the step adjustment's IK check, a named approximation of where the whole-body IK will put
+/// the torso).
 fn landing_reachable(
     body: &WholeBodySolver,
     torso_height_m: f64,
@@ -766,6 +762,7 @@ fn landing_reachable(
     })
 }
 
+/// The mean of two angles, rad (the torso faces between the feet).
 fn mean_angle(a: f64, b: f64) -> f64 {
     crate::walking::geometry::lerp_angle(a, b, 0.5)
 }

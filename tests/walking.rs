@@ -1206,7 +1206,12 @@ fn a_pushed_step_lands_where_the_cp_goes_in_each_direction() {
     }
     // Towards the support foot the swing foot can go no closer than min_side: the box says so.
     let (adjustments, _, _) = pushed_step(true, [0.0, -0.1]);
-    assert!(adjustments.iter().any(|a| a.limit.is_some()));
+    assert!(
+        adjustments
+            .iter()
+            .any(|a| a.limit == Some(capwalk::walking::step_adjustment::AdjustLimit::Reach)),
+        "{adjustments:?}"
+    );
 }
 
 #[test]
@@ -1242,7 +1247,7 @@ fn an_adjustment_the_ik_cannot_reach_is_refused_for_the_next_best_foothold() {
                          l: capwalk::walking::geometry::Pose2| {
         s.inverse_transform_point([l.x, l.y])[0] <= 0.02
     };
-    walker.adjust_step([cp[0] + 0.1, cp[1]], 0.8, &mut reachable, &mut events);
+    walker.adjust_step([cp[0] + 0.1, cp[1]], &mut reachable, &mut events);
     let adjusted: Vec<_> = events
         .iter()
         .filter_map(|e| match e {

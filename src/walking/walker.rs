@@ -44,7 +44,7 @@ use crate::Side;
 const DS_MARGIN_M: f64 = 0.005;
 /// Times below this are treated as elapsed, s.
 const TIME_EPS_S: f64 = 1e-12;
-/// How many times a start double support is lengthened (×1.5) before giving up.
+/// How many times a start or catching double support is lengthened (×1.5) before giving up.
 const START_ATTEMPTS: u32 = 4;
 /// Remaining single-support times the step timing adaptation tries, from T down.
 const TIMING_CANDIDATES: usize = 8;
@@ -190,12 +190,11 @@ pub struct Walker {
     /// How far the step adjustment moved this step's landing from the command's, support foot
     /// frame, m (zero outside single support and while nothing pushed).
     landing_offset: [f64; 2],
-    /// This step's landing is being adjusted.
-    adjusting: bool,
     /// The measured CP the step adjustment saw last, support foot frame, m (the catching double
     /// support starts from it with `step_adjustment.reseed`).
     measured_cp: Option<[f64; 2]>,
-    /// The landing the last step-adjustment event reported (world).
+    /// The landing the last step-adjustment event reported (world); `Some` while this step's
+    /// landing is adjusted.
     reported_landing: Option<Pose2>,
     /// The foot whose frame the nominal state is expressed in.
     frame: Side,
@@ -254,7 +253,6 @@ impl Walker {
             feet,
             swing_foot: SwingFoot::at_rest(feet[params.first_swing.index()]),
             landing_offset: [0.0; 2],
-            adjusting: false,
             measured_cp: None,
             reported_landing: None,
             frame,
@@ -419,17 +417,17 @@ impl Walker {
         })
     }
 
-    /// How far the step adjustment moved this step's landing, support foot frame, m.
-    #[must_use]
-    pub fn landing_offset(&self) -> [f64; 2] {
-        self.landing_offset
-    }
-
-    fn landing_target(&self, swing: Side) -> Pose2 {
+    /// Where `swing` lands, support foot frame: the command's landing moved by the step
+    /// adjustment's offset.
+    fn landing_local(&self, swing: Side) -> Pose2 {
         let mut landing = self.applied.placement.landing(swing);
         landing.x += self.landing_offset[0];
         landing.y += self.landing_offset[1];
-        self.feet[swing.other().index()].compose(&landing)
+        landing
+    }
+
+    fn landing_target(&self, swing: Side) -> Pose2 {
+        self.feet[swing.other().index()].compose(&self.landing_local(swing))
     }
 
     /// The support polygon now (world): the support sole, or the hull of both.
@@ -663,25 +661,10 @@ impl Walker {
                 duration,
                 w0,
                 ..
-            } => {
-                let w = double_support(&lipm, w0, duration);
-                let landing = self
-                    .frame_pose()
-                    .inverse()
-                    .compose(&self.feet[landed.index()]);
-                let w = change_frame(w, &landing);
-                self.frame = landed;
-                self.begin_single(landed.other(), w, events);
-            }
+            } => self.exchange_support(landed, double_support(&lipm, w0, duration), events),
             Phase::Catching { landed, shift, .. } => {
                 let w = shift.state_at(&lipm, shift.duration());
-                let landing = self
-                    .frame_pose()
-                    .inverse()
-                    .compose(&self.feet[landed.index()]);
-                let w = change_frame(w, &landing);
-                self.frame = landed;
-                self.begin_single(landed.other(), w, events);
+                self.exchange_support(landed, w, events);
             }
             Phase::Stopping { shift, .. } => {
                 self.rest = shift.state_at(&lipm, shift.duration());
@@ -694,6 +677,18 @@ impl Walker {
                 }
             }
         }
+    }
+
+    /// The end of a double support: the state `w` (frame `self.frame`) moves into the frame of
+    /// the foot that `landed`, which becomes the support of the other leg's single support.
+    fn exchange_support(&mut self, landed: Side, w: PlanarState, events: &mut Events) {
+        let landing = self
+            .frame_pose()
+            .inverse()
+            .compose(&self.feet[landed.index()]);
+        let w = change_frame(w, &landing);
+        self.frame = landed;
+        self.begin_single(landed.other(), w, events);
     }
 
     /// The start double support: from standing to the in-place gait's state at the start of the
@@ -718,26 +713,43 @@ impl Walker {
         };
         let old_frame = self.frame;
         self.frame = support;
-        let mut duration = self.params.start_duration_s;
-        for _ in 0..START_ATTEMPTS {
-            if let Some(shift) = self.shift_plan(w0, target, duration, None) {
-                self.applied = in_place;
-                self.stepped = [in_place; 2];
-                self.before_change = in_place;
-                self.phase = Phase::Starting {
-                    elapsed: 0.0,
-                    shift,
-                };
-                events.push(WalkEvent::Started {
-                    t_s: self.time_s,
-                    first_swing: first,
-                });
-                return;
-            }
-            duration *= 1.5;
+        if let Some(shift) =
+            self.lengthened_shift_plan(w0, target, self.params.start_duration_s, None)
+        {
+            self.applied = in_place;
+            self.stepped = [in_place; 2];
+            self.before_change = in_place;
+            self.phase = Phase::Starting {
+                elapsed: 0.0,
+                shift,
+            };
+            events.push(WalkEvent::Started {
+                t_s: self.time_s,
+                first_swing: first,
+            });
+            return;
         }
         self.frame = old_frame;
         events.push(WalkEvent::StartImpossible { t_s: self.time_s });
+    }
+
+    /// [`Walker::shift_plan`] of at least `duration`, lengthened ×1.5 up to [`START_ATTEMPTS`]
+    /// times while its ZMP would leave the feet.
+    fn lengthened_shift_plan(
+        &self,
+        w0: PlanarState,
+        target: PlanarState,
+        duration: f64,
+        reference_start: Option<([f64; 2], [f64; 2])>,
+    ) -> Option<ShiftPlan> {
+        let mut duration = duration;
+        for _ in 0..START_ATTEMPTS {
+            if let Some(shift) = self.shift_plan(w0, target, duration, reference_start) {
+                return Some(shift);
+            }
+            duration *= 1.5;
+        }
+        None
     }
 
     /// A double support from `w0` to `target` (frame `self.frame`) with a step-function ZMP around
@@ -855,7 +867,8 @@ impl Walker {
             }
             events.push(WalkEvent::StopDeferred { t_s: self.time_s });
         }
-        if self.adjusting && self.try_begin_catching(swing, w0, (reference, rate)) {
+        if self.reported_landing.is_some() && self.try_begin_catching(swing, w0, (reference, rate))
+        {
             return;
         }
         let lipm = self.params.lipm;
@@ -899,23 +912,22 @@ impl Walker {
             w0.x.v = xi[0] - w0.x.x;
             w0.y.v = xi[1] - w0.y.x;
         }
-        let mut duration = self
+        let duration = self
             .params
             .step_adjustment
             .double_support
             .max(self.applied.timing.ds(landed));
-        for _ in 0..START_ATTEMPTS {
-            if let Some(shift) = self.shift_plan(w0, target, duration, Some(reference_start)) {
+        match self.lengthened_shift_plan(w0, target, duration, Some(reference_start)) {
+            Some(shift) => {
                 self.phase = Phase::Catching {
                     landed,
                     elapsed: 0.0,
                     shift,
                 };
-                return true;
+                true
             }
-            duration *= 1.5;
+            None => false,
         }
-        false
     }
 
     /// A new single support of `swing` from state `w` (frame `self.frame`, the support foot).
@@ -923,7 +935,6 @@ impl Walker {
         self.step += 1;
         self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
         self.landing_offset = [0.0; 2];
-        self.adjusting = false;
         self.measured_cp = None;
         self.reported_landing = None;
         let plan = ZmpPlan {
@@ -1040,8 +1051,8 @@ impl Walker {
     }
 
     /// Capture-point step adjustment ([`super::step_adjustment`], module doc): in single support,
-    /// once the measured CP `measured_cp` (world, m) leaves the room `sole_share` of the sole
-    /// leaves around the nominal ZMP, this step's landing follows where the CP goes (and, with
+    /// once the measured CP `measured_cp` (world, m) leaves the room `step_adjustment.sole_share`
+    /// of the sole leaves around the nominal ZMP, this step's landing follows where the CP goes (and, with
     /// `step_adjustment.timing`, the foot lands sooner when that leaves less to reach); the
     /// double support after the landing then brings the COM onto the new foothold's gait
     /// (`Phase::Catching`, from the measured CP with `step_adjustment.reseed`).
@@ -1050,7 +1061,6 @@ impl Walker {
     pub fn adjust_step(
         &mut self,
         measured_cp: [f64; 2],
-        sole_share: f64,
         reachable: &mut dyn FnMut(Pose2, Pose2) -> bool,
         events: &mut Events,
     ) {
@@ -1085,7 +1095,10 @@ impl Walker {
             plan.lateral().range_from(tau0),
         ];
         let sole = sole_extent(&self.params.sole_of(swing.other()));
-        let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, sole_share));
+        let offsets =
+            [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, config.sole_share));
+        // The CP error the sole cannot hold.
+        let s = [0, 1].map(|i| excess_error(e[i], offsets[i]));
         // How far the landing must move from the command's if the foot lands in t, and the
         // nominal CP error the plan itself leaves (a fallback plan may not reach the periodic
         // state).
@@ -1094,27 +1107,22 @@ impl Walker {
         };
         let periodic_cp = desired.end_of_swing(swing).cp();
         let commanded = self.applied.placement.landing(swing);
-        let offset_for = |t: f64, plan: &ZmpPlan, w0: PlanarState| {
+        let offset_for = |t: f64| {
             let growth = lipm.growth(t);
-            let end = plan.propagate(&lipm, w0, t).cp();
-            [0, 1].map(|i| {
-                let s = excess_error(e[i], offsets[i]);
-                end[i] + s * growth - periodic_cp[i]
-            })
+            let end = plan.rest_from(tau0, t).propagate(&lipm, w, t).cp();
+            [0, 1].map(|i| end[i] + s[i] * growth - periodic_cp[i])
         };
         // Begin when the CP error the sole cannot hold exceeds the trigger, or when the plan itself
         // cannot reach the periodic gait (a capture plan: the landing must follow the CP).
-        let s0 = [0, 1].map(|i| excess_error(e[i], offsets[i]));
-        let excess = s0[0].hypot(s0[1]);
+        let adjusting = self.reported_landing.is_some();
+        let excess = s[0].hypot(s[1]);
         if !excess.is_finite()
-            || (!self.adjusting && excess <= config.trigger && self.outcome != Outcome::Recovering)
+            || (!adjusting && excess <= config.trigger && self.outcome != Outcome::Recovering)
         {
             return;
         }
-        let current = [
-            commanded.x + self.landing_offset[0],
-            commanded.y + self.landing_offset[1],
-        ];
+        let current = self.landing_local(swing);
+        let current = [current.x, current.y];
         let swing_now =
             support.inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
         let shortest = config.min_single_support.min(remaining);
@@ -1125,12 +1133,14 @@ impl Walker {
         };
         let mut best: Option<Candidate> = None;
         for k in 0..n {
-            let t = if n == 1 {
+            let t = remaining - (remaining - shortest) * k as f64 / (n - 1).max(1) as f64;
+            // A landing time within MIN_RETIME_S of the planned one is the planned one.
+            let t = if remaining - t <= MIN_RETIME_S {
                 remaining
             } else {
-                remaining - (remaining - shortest) * k as f64 / (n - 1) as f64
+                t
             };
-            let d = offset_for(t, &plan.rest_from(tau0, t), w);
+            let d = offset_for(t);
             let wanted = [commanded.x + d[0], commanded.y + d[1]];
             let (landing, limit) = self.reachable_landing(
                 &config,
@@ -1145,20 +1155,32 @@ impl Walker {
             let residual = (landing[0] - wanted[0]).hypot(landing[1] - wanted[1]);
             // A sooner landing only if it leaves the CP a trigger's worth closer to where it
             // should be (else every tick shortens a little more, down to the shortest).
-            if best.is_none_or(|b| residual < b.4 - config.trigger.max(1e-3)) {
-                best = Some((t, wanted, landing, limit, residual));
+            if best.is_none_or(|b| residual < b.residual - config.trigger.max(1e-3)) {
+                best = Some(Candidate {
+                    t,
+                    wanted,
+                    landing,
+                    limit,
+                    residual,
+                });
             }
             if limit.is_none() {
                 break;
             }
         }
-        let Some((t, wanted, landing, limit, _)) = best else {
+        let Some(Candidate {
+            t,
+            wanted,
+            landing,
+            limit,
+            ..
+        }) = best
+        else {
             return;
         };
         let before = self.landing_target(swing);
-        self.adjusting = true;
         self.landing_offset = [landing[0] - commanded.x, landing[1] - commanded.y];
-        if (remaining - t).abs() > MIN_RETIME_S {
+        if t < remaining {
             // Land sooner: the rest of the plan, cut to t, from now.
             let rest = plan.rest_from(tau0, t);
             let xi0 = w.cp();
@@ -1179,7 +1201,7 @@ impl Walker {
         let reported = self.reported_landing.unwrap_or(before);
         if self.reported_landing.is_none()
             || (after.x - reported.x).hypot(after.y - reported.y) > config.trigger
-            || (remaining - t).abs() > MIN_RETIME_S
+            || t < remaining
         {
             self.reported_landing = Some(after);
             events.push(WalkEvent::StepAdjusted(StepAdjustment {
@@ -1259,9 +1281,8 @@ impl Walker {
         if t <= TIME_EPS_S {
             return None;
         }
-        let mut end = desired.end_of_swing(situation.swing).cp();
-        end[0] += situation.landing_offset[0];
-        end[1] += situation.landing_offset[1];
+        // At the start of a single support: no landing offset yet.
+        let end = desired.end_of_swing(situation.swing).cp();
         let p = landing_zmp(lipm.tc(), situation.state.cp(), end, t, [0.0; 2]);
         let corners = self.params.limits.region.corners(situation.support());
         let (lo, hi) = (corners[0], corners[2]);
@@ -1272,10 +1293,7 @@ impl Walker {
             duration_s: t,
             switch_s: t,
         };
-        plan.p
-            .is_finite()
-            .then_some(plan)
-            .filter(|p| p.q.is_finite())
+        (plan.p.is_finite() && plan.q.is_finite()).then_some(plan)
     }
 
     /// At the start of a single support with no feasible blend: the previous command, inside the
@@ -1310,9 +1328,19 @@ impl Walker {
     }
 }
 
-/// A landing the step adjustment considered: remaining time (s), the landing wanted and the one
-/// reachable (support foot frame, m), what limited it, and how far short it is (m).
-type Candidate = (f64, [f64; 2], [f64; 2], Option<AdjustLimit>, f64);
+/// A landing the step adjustment considered (support foot frame).
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    /// Single-support time left until it, s.
+    t: f64,
+    /// The landing wanted and the one reachable, m.
+    wanted: [f64; 2],
+    landing: [f64; 2],
+    /// What kept it short of `wanted`.
+    limit: Option<AdjustLimit>,
+    /// How far short, m.
+    residual: f64,
+}
 
 /// Whether `p` keeps [`DS_MARGIN_M`] from every edge of `hull`.
 fn deep_inside(hull: &ConvexPolygon, p: [f64; 2]) -> bool {
