@@ -7,8 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/capwalk-bin.sh
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
+. scripts/push-bisect.sh
 survives() { # x y phase extra...
   local x=$1 y=$2 phase=$3; shift 3
   local f="$tmp/push-$x-$y-$phase.toml"
@@ -28,27 +27,13 @@ impulse = [$x, $y]
 TOML
   "$bin" run --input script --scenario "$f" --fast --no-save "$@" > /dev/null 2>&1
 }
-largest() { # dx dy phase extra...
-  local dx=$1 dy=$2 phase=$3; shift 3
-  local lo=0 hi=25 # tenths of N·s
-  while [ $((hi - lo)) -gt 1 ]; do
-    local mid=$(((lo + hi) / 2))
-    local v; v=$(awk "BEGIN{printf \"%.1f\", $mid/10}")
-    if survives "$(awk "BEGIN{print $dx*$v}")" "$(awk "BEGIN{print $dy*$v}")" "$phase" "$@"; then
-      lo=$mid
-    else
-      hi=$mid
-    fi
-  done
-  awk "BEGIN{printf \"%.1f\", $lo/10}"
-}
 echo "| direction | early SS (0.05 s) | mid SS (0.2 s) | late SS (0.35 s) | DS (0.1 s) |"
 echo "|---|---|---|---|---|"
 for d in "0 1 +y (left)" "0 -1 −y (right)" "1 0 +x (forwards)" "-1 0 −x (backwards)"; do
   read -r dx dy label <<< "$d"
   row="| $label"
   for phase in 0.05 0.2 0.35 0.5; do
-    row="$row | $(largest "$dx" "$dy" "$phase" "$@")"
+    row="$row | $(largest 25 "$dx" "$dy" survives "$phase" "$@")"
   done
   echo "$row |"
 done

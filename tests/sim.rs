@@ -218,19 +218,28 @@ fn a_physics_blow_up_is_an_error_that_names_it() {
 #[test]
 fn bad_parameters_are_named() {
     let model = RobotModel::darwin_op().unwrap();
-    let params = SimParams {
-        physics_dt: 0.003,
-        ..SimParams::default()
+    // The error a simulator refuses to be built with, as text.
+    let refused = |params: SimParams, servo: ServoConfig, period: f64| {
+        Simulator::new(&model, params, servo, period)
+            .err()
+            .unwrap()
+            .to_string()
     };
-    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("physics_dt"), "{err}");
+    let servo = ServoConfig::default();
+    let err = refused(
+        SimParams {
+            physics_dt: 0.003,
+            ..SimParams::default()
+        },
+        servo,
+        0.005,
+    );
+    assert!(err.contains("physics_dt"), "{err}");
     let params = SimParams {
         mass_scale: 1.2,
         ..SimParams::default()
     };
-    let mut heavy = Simulator::new(&model, params, ServoConfig::default(), 0.005).unwrap();
+    let mut heavy = Simulator::new(&model, params, servo, 0.005).unwrap();
     heavy.step_period(&Joints::default()).unwrap(); // rapier computes masses on the first step
     assert!(
         (heavy.mass() - 1.2 * model.total_mass()).abs() < 1e-3,
@@ -239,34 +248,26 @@ fn bad_parameters_are_named() {
     );
     let mut frozen = SimParams::default();
     frozen.legs.max_speed = 0.0;
-    let err = Simulator::new(&model, frozen, ServoConfig::default(), 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("legs"), "{err}");
+    let err = refused(frozen, servo, 0.005);
+    assert!(err.contains("legs"), "{err}");
     // A control period that is not whole physics steps is refused.
     for bad in [0.0, 0.0043, f64::NAN] {
-        let err = Simulator::new(&model, SimParams::default(), ServoConfig::default(), bad)
-            .err()
-            .unwrap();
-        assert!(
-            err.to_string().contains("period") || err.to_string().contains("dt"),
-            "{err}"
-        );
+        let err = refused(SimParams::default(), servo, bad);
+        assert!(err.contains("period") || err.contains("dt"), "{err}");
     }
-    let params = SimParams {
-        friction: -1.0,
-        ..SimParams::default()
-    };
-    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("friction"), "{err}");
+    let err = refused(
+        SimParams {
+            friction: -1.0,
+            ..SimParams::default()
+        },
+        servo,
+        0.005,
+    );
+    assert!(err.contains("friction"), "{err}");
     let mut params = SimParams::default();
     params.mx28.backlash_rad = f64::NAN;
-    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("backlash_rad"), "{err}");
+    let err = refused(params, servo, 0.005);
+    assert!(err.contains("backlash_rad"), "{err}");
     let params = SimParams {
         mismatch: ModelMismatch {
             torso_com_offset_m: [0.5, 0.0, 0.0],
@@ -274,18 +275,14 @@ fn bad_parameters_are_named() {
         },
         ..SimParams::default()
     };
-    let err = Simulator::new(&model, params, ServoConfig::default(), 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("torso_com_offset"), "{err}");
-    let servo = ServoConfig {
+    let err = refused(params, servo, 0.005);
+    assert!(err.contains("torso_com_offset"), "{err}");
+    let flat = ServoConfig {
         battery_voltage: 0.0,
         ..ServoConfig::default()
     };
-    let err = Simulator::new(&model, SimParams::default(), servo, 0.005)
-        .err()
-        .unwrap();
-    assert!(err.to_string().contains("battery_voltage"), "{err}");
+    let err = refused(SimParams::default(), flat, 0.005);
+    assert!(err.contains("battery_voltage"), "{err}");
 }
 
 /// `capwalk calibrate` on the simulator finds a displaced torso COM: the offsets it finds with
