@@ -240,7 +240,10 @@ impl GamepadMapping {
     /// rates and turns button presses (not holds) into actions.
     pub fn update(&mut self, s: &PadState, dt_s: f64) -> arrayvec::ArrayVec<Action, 8> {
         let (forward, side, turn) = self.targets(s);
-        self.aim.aim([forward, side]);
+        // The push follows the stick's own direction (not the drive's, whose axes scale apart).
+        let axis = |a| dead_zone(s.axis(a), self.pad.dead_zone);
+        self.aim
+            .aim([axis(self.pad.forward_axis), -axis(self.pad.side_axis)]);
         let t = &self.teleop;
         let d = &mut self.state.teleop;
         d.forward_m = TeleopState::approach(d.forward_m, forward, t.forward_rate, dt_s);

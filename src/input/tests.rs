@@ -320,6 +320,7 @@ fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
         panic!("the push button pushes");
     };
     assert!(v[0] > 0.0 && v[1] < 0.0, "forward and right: {v:?}");
+    assert!((v[0] + v[1]).abs() < 1e-12, "along the stick, 45°: {v:?}");
     assert!((v[0].hypot(v[1]) - size).abs() < 1e-12);
     // A robot turned 90° left: its forward is the world's +y.
     let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
