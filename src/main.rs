@@ -100,11 +100,8 @@ struct RunArgs {
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
     #[arg(long, value_enum, default_value = "cp")]
     stabilizer: StabilizerKind,
-    /// Capture-point step adjustment: `on` moves the landing (and its time) when the sole cannot
-    /// hold the CP, `off` keeps the commanded footsteps (the paper); the configuration's
-    /// `step_adjustment.enabled` if not given.
-    #[arg(long, value_enum)]
-    step_adjustment: Option<OnOff>,
+    #[command(flatten)]
+    step_adjustment: StepAdjustmentArg,
     /// Reference CP; the configuration's if not given.
     #[arg(long, value_enum)]
     reference: Option<Reference>,
@@ -153,11 +150,8 @@ struct StressArgs {
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
     #[arg(long, value_enum, default_value = "cp")]
     stabilizer: StabilizerKind,
-    /// Capture-point step adjustment: `on` moves the landing (and its time) when the sole cannot
-    /// hold the CP, `off` keeps the commanded footsteps (the paper); the configuration's
-    /// `step_adjustment.enabled` if not given.
-    #[arg(long, value_enum)]
-    step_adjustment: Option<OnOff>,
+    #[command(flatten)]
+    step_adjustment: StepAdjustmentArg,
     /// Reference CP; the configuration's if not given.
     #[arg(long, value_enum)]
     reference: Option<Reference>,
@@ -293,13 +287,25 @@ enum OnOff {
     Off,
 }
 
-/// The configuration with a command line's `--step-adjustment` laid over it.
-fn with_step_adjustment(config: &Config, flag: Option<OnOff>) -> Config {
-    let mut config = *config;
-    if let Some(flag) = flag {
-        config.step_adjustment.enabled = flag == OnOff::On;
+/// `--step-adjustment` of `run` and `stress`.
+#[derive(clap::Args)]
+struct StepAdjustmentArg {
+    /// Capture-point step adjustment: `on` moves the landing (and its time) when the sole cannot
+    /// hold the CP, `off` keeps the commanded footsteps (the paper); the configuration's
+    /// `step_adjustment.enabled` if not given.
+    #[arg(long, value_enum)]
+    step_adjustment: Option<OnOff>,
+}
+
+impl StepAdjustmentArg {
+    /// The configuration with this flag laid over it.
+    fn over(&self, config: &Config) -> Config {
+        let mut config = *config;
+        if let Some(flag) = self.step_adjustment {
+            config.step_adjustment.enabled = flag == OnOff::On;
+        }
+        config
     }
-    config
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -435,7 +441,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Commands::Run(args) => {
-            run_command(&with_step_adjustment(&config, args.step_adjustment), args)?;
+            run_command(&args.step_adjustment.over(&config), args)?;
         }
         Commands::Emulate {
             sim,
@@ -451,7 +457,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             seed,
         )?,
         Commands::Stress(args) => {
-            stress_command(&with_step_adjustment(&config, args.step_adjustment), &args)?;
+            stress_command(&args.step_adjustment.over(&config), &args)?;
         }
         Commands::Calibrate(args) => calibrate_command(&config, cli.config.as_deref(), &args)?,
         Commands::Inspect { file, json, events } => {

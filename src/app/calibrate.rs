@@ -98,7 +98,7 @@ pub fn calibrate(
 ) -> Result<Calibration, CalibrateError> {
     let setup = Setup::from_config(config);
     let controller = Controller::new(config, &setup).map_err(RunError::from)?;
-    let model = config.model.robot_model().map_err(RunError::from)?;
+    let model = controller.model().clone();
     let mut backend = backends::open(backend, &model, config)?;
     backend
         .prepare(&controller.output().joints)
@@ -108,7 +108,7 @@ pub fn calibrate(
     stand_still(backend.as_mut(), &controller, &mut estimator, SETTLE_TICKS)?;
     let weight_n = model.total_mass() * GRAVITY;
     let ticks = (duration_s / controller.dt_s()).round().max(1.0) as u32;
-    let feet = controller.output().feet.map(|(pose, _)| pose);
+    let feet = super::session::planned_feet(controller.output());
     let (mut sum, mut sum_sq, mut load) = ([0.0; 2], [0.0; 2], 0.0);
     let mut yaw = 0.0;
     for _ in 0..ticks {

@@ -144,7 +144,7 @@ impl Session {
         name: &str,
     ) -> Result<Self, RunError> {
         let controller = Controller::new(config, setup)?;
-        let model = config.model.robot_model()?;
+        let model = controller.model().clone();
         backend.prepare(&controller.output().joints)?;
         let mut estimator =
             Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
@@ -654,8 +654,6 @@ fn robot_poses(
     }
 }
 
-/// Where the plan has the feet now (the swing foot on its trajectory): the estimator anchors a
-/// loaded foot there, so a swing foot that touches down early is anchored near where it is.
 /// Whether a support FSR reads 0 (its corner has lifted): on the simulator by what exact sensors
 /// would read (so that a sensor's offset or scale error is not taken for tipping), else by the
 /// sensors.
@@ -672,7 +670,9 @@ fn support_reads_zero(
     }
 }
 
-fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
+/// Where the plan has the feet now (the swing foot on its trajectory): the estimator anchors a
+/// loaded foot there, so a swing foot that touches down early is anchored near where it is.
+pub(super) fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
     out.feet.map(|(pose, _)| pose)
 }
 

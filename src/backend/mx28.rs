@@ -14,7 +14,7 @@
 //! - motor (MX-28 datasheet, darwin-op.md §1.4, §2.10): `τ = τ_stall(V)·duty − (τ_stall/ω_0)·ω`,
 //!   the torque–speed line of a DC motor, with stall torque 2.5 N·m and no-load speed 55 rpm at
 //!   12 V, both proportional to the battery voltage (the datasheet's 2.3 N·m / 50 rpm at 11.1 V
-//!   agree to 1 %). At full duty the servo cannot pass its no-load speed; at any duty the back-EMF
+//!   agree to 2 %). At full duty the servo cannot pass its no-load speed; at any duty the back-EMF
 //!   term damps it with τ_stall/ω_0 = 0.43 N·m·s/rad;
 //! - gearbox: Coulomb friction 0.04 N·m (the ≈ 0.1 N·m identified on the MX-64/106 by MuJoCo
 //!   Menagerie's `dynamixel_2r`, scaled by stall torque 2.5/6; Webots' DARwIn-OP uses 0.025),
@@ -23,8 +23,9 @@
 //! - encoder: 4096 ticks per turn on the output shaft; the firmware sees whole ticks.
 //!
 //! Named simplifications: backlash is a dead band of ±10 arcmin around the goal in the error the
-//! position loop acts on (the output hangs free there), not a two-mass gear; the D term is left
-//! out of the duty saturation; the integral is bounded so its duty stays within ±100 %.
+//! position loop acts on (the output hangs free there), not a two-mass gear; the P and D terms
+//! saturate together (one duty, bounded at ±100 %); the integral is bounded so its duty stays
+//! within ±100 %.
 //! In the simulator the motor term is rapier's implicit joint motor (stiffness, damping, force
 //! bound = τ_stall), the back-EMF damping, the friction and the armature are the multibody's
 //! per-joint damping, dry friction and armature (all implicit, so the soft springs stay stable at

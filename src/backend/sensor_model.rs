@@ -8,7 +8,7 @@
 //!
 //! The magnitudes are named assumptions, not measurements of one robot: FSR scale ±10 % and
 //! offset ±0.1 N (1σ) are the part-to-part spread the FSR 402's datasheet gives (±6–25 %), noise
-//! 0.05 N; gyro bias 0.02 rad/s and noise 0.05 rad/s (about half a count of ±1600 °/s over 10
+//! 0.05 N; gyro bias 0.02 rad/s and noise 0.05 rad/s (about one count of ±1600 °/s over 10
 //! bits); accelerometer bias 0.1 m/s² (0.6° of apparent tilt) and noise 0.1 m/s² (a count and a
 //! half). All are drawn from the run's seed, so a run repeats; [`SensorModel::ideal`] turns them
 //! off.

@@ -352,7 +352,7 @@ pub struct Simulator {
     servo: ServoConfig,
     /// Each MX-28's firmware state.
     loops: Joints<LoopState>,
-    /// Each servo's motor setting in the physics step just taken (in the servo's own reading).
+    /// Each servo's motor setting in the physics step just taken (in true joint angles).
     settings: Joints<MotorSetting>,
     /// Each joint's zero offset: the encoder reads the true angle plus this, rad.
     joint_offset: Joints<f64>,
@@ -591,7 +591,8 @@ impl Simulator {
 
     /// The joints' own dynamics: for the MX-28, the back-EMF damping, the gearbox friction and
     /// the rotor inertia on every multibody joint's degree of freedom, and no damping on the
-    /// floating torso's (rapier's default 0.1 N·m·s/rad would brake the whole robot's rotation).
+    /// floating torso's rotation (rapier's default 0.1 N·m·s/rad would brake the whole robot's
+    /// rotation; its translation keeps rapier's default). Runs once, at build.
     /// The ideal servos keep rapier's defaults.
     fn set_joint_dynamics(&mut self) {
         if self.params.servos != ServoKind::Mx28 {

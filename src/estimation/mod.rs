@@ -667,7 +667,7 @@ fn check_params(p: &EstimatorParams) -> Result<(), EstimationError> {
 }
 
 /// The gyro's zero-rate offset, averaged while the robot stands still (the ROBOTIS framework
-/// calibrates its gyro the same way at start). Noise of about half a count dithers the 10-bit
+/// calibrates its gyro the same way at start). Noise of about one count dithers the 10-bit
 /// readings, so the mean resolves a fraction of a count.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GyroCalibration {

@@ -1,36 +1,34 @@
 //! Capture-point step adjustment: where the swing foot must land (and how soon) when the measured
-//! CP will not come back within what the support sole can hold. An extension beyond the paper,
-//! which only moves the ZMP within the sole (README "Decisions", docs/stepping.md).
+//! CP leaves what the support sole can hold. An extension beyond the paper, which only moves the
+//! ZMP within the sole (docs/stepping.md has the design history and the measurements).
 //!
 //! Each tick of single support (support foot frame, x forward, y left, m):
 //! 1. the CP error e = ξ_c − ξ_nom (measured minus nominal CP) grows as e^{t/Tc} (SPEC §3.1);
-//! 2. the CP controller can hold a part of it by moving the ZMP off the nominal one by δ within
-//!    the sole: as long as the CP error is within the room the sole leaves around the nominal ZMP
-//!    the robot can be stopped without a step (0-step capturability: the CP inside the support
-//!    polygon, Koolen et al., "Capturability-based analysis and control of legged locomotion,
-//!    Part 1", IJRR 2012; the instantaneous capture point of Englsberger et al., "Bipedal walking
-//!    control based on Capture Point dynamics", IROS 2011). Only `sole_share` of the room
-//!    between the nominal ZMP (its extremes over the rest of the plan) and the sole's edge less
-//!    `sole_margin` is counted on. (Asking the CP back by the landing, e_keep = δ·(E − 1)/E,
-//!    E = e^{T/Tc}, stepped at pushes the robot survives without stepping: docs/stepping.md);
-//! 3. the rest, s = e − clamp(e, δ range), cannot be held: the landing moves by where it takes
-//!    the CP, Δ = ξ_nom(T') + s·E' − ξ_periodic, so that at touchdown the CP stands off the new foot
-//!    as the command's periodic gait has it (its DCM offset is kept; a plan that misses the
-//!    periodic state, [`super::events::Outcome::Recovering`], counts too). The nominal is not
-//!    re-seeded: on a position-controlled robot the nominal COM is where the IK holds the body,
-//!    and a nominal that took the push's velocity drove the robot on after it (docs/stepping.md);
-//!    instead the double support after the landing brings it onto the new foothold's gait;
-//! 4. step timing (Khadiv et al., "Walking control based on step timing adaptation", IEEE T-RO
-//!    2020, whose variable is τ = e^{T/Tc}): landing sooner lets the error grow less. The
-//!    remaining time is tried from T down to `min_single_support_s` and the first (longest) one
-//!    whose landing is reachable is kept; if none is, the one whose landing needed the least
-//!    clamping;
-//! 5. the landing must be reachable: within a box around the support foot (no crossing: the
-//!    lateral distance at least `min_side_m`), reachable by the legs' IK (a check the caller
-//!    gives), and no farther from the swing foot than `max_foot_speed_mps` × T'. A landing out of
-//!    reach is clamped to the nearest reachable one on the way (the event says what limited it);
-//!    the CP error it leaves is the next step's to take (N-step capturability, Koolen et al.,
-//!    "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012).
+//! 2. as long as e lies within the room the sole leaves around the nominal ZMP, the robot can be
+//!    stopped without a step (0-step capturability: the CP inside the support polygon, Koolen et
+//!    al., "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012;
+//!    the instantaneous capture point of Englsberger et al., "Bipedal walking control based on
+//!    Capture Point dynamics", IROS 2011). Only `sole_share` of the room between the nominal
+//!    ZMP's extremes over the rest of the plan and the sole's edge less `sole_margin` is counted
+//!    on;
+//! 3. the rest, s = e − clamp(e, room), cannot be held: the landing moves to where it takes the
+//!    CP, Δ = ξ_nom(T') + s·E' − ξ_periodic (E' = e^{T'/Tc}), so that at touchdown the CP stands
+//!    off the new foot as the command's periodic gait has it (its DCM offset is kept; a plan that
+//!    misses the periodic state, [`super::events::Outcome::Recovering`], counts too). The nominal
+//!    is not re-seeded in the single support (on a position-controlled robot the nominal COM is
+//!    where the IK holds the body); the double support after an adjusted landing
+//!    (`Phase::Catching` in the walker) brings the COM onto the new foothold's gait, from the
+//!    measured CP with `reseed`;
+//! 4. step timing (`timing`; Khadiv et al., "Walking control based on step timing adaptation",
+//!    IEEE T-RO 2020, whose variable is τ = e^{T/Tc}): landing sooner lets the error grow less.
+//!    The remaining time is tried from T down to `min_single_support`; the longest whose landing
+//!    is reachable is kept, a shorter one only if it leaves the landing a `trigger` closer to
+//!    where it is wanted;
+//! 5. the landing must be reachable: within a box around the support foot (|x| ≤ `max_forward`,
+//!    lateral distance in [`min_side`, `max_side`]: no crossing), reachable by the legs' IK (a
+//!    check the caller gives), and no farther from the swing foot than `max_foot_speed` × T'. A
+//!    landing out of reach is clamped to the nearest reachable one on the way (the event says what
+//!    limited it); the CP error it leaves is the next step's to take (N-step capturability).
 //!
 //! An adjustment begins when the CP error the sole cannot hold exceeds `trigger`; from then on the
 //! landing follows the measured CP until touchdown (an event when it begins and whenever the
