@@ -12,7 +12,7 @@ demo:
 # Every test.
 test:
 	./scripts/system-deps.sh
-	cargo test --all-targets
+	cargo test --workspace --all-targets
 
 # The speed figures of the README.
 bench:

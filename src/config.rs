@@ -6,11 +6,17 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::Side;
+use crate::validate::Invalid;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
-use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, TimeBound, ZmpRegion};
-use crate::walking::reference_cp::{ReferenceAnchor, ReferenceMode, ReferenceZmp};
+use crate::walking::feasibility::ZmpRegion;
+
+// The controller's sections are the core's; the file holds them beside the devices' sections.
+pub use crate::walking::command::CommandLimits;
+pub use capwalk_core::config::{
+    AnkleLevellingConfig, ControlConfig, ControllerConfig, FeasibilityConfig, GaitConfig,
+    MAX_TORSO_COM_OFFSET_M, ModelConfig, PostureConfig, RobotName, ZcSource,
+};
 
 /// The shipped default configuration.
 pub const DEFAULT_TOML: &str = include_str!("../assets/config/default.toml");
@@ -49,156 +55,6 @@ fn overlay(base: &mut toml::Table, preset: toml::Table, prefix: &str) -> Result<
         }
     }
     Ok(())
-}
-
-/// Which robot the configuration is for (`model.robot`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum RobotName {
-    #[default]
-    #[serde(rename = "darwin-op")]
-    DarwinOp,
-}
-
-/// The controller's robot model and its calibration (`[model]`; `capwalk calibrate` writes it).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelConfig {
-    /// The robot (only `"darwin-op"` is known).
-    pub robot: RobotName,
-    /// Added to the model's torso centre of mass, torso frame (x forward, y left, z up), m.
-    pub torso_com_offset: [f64; 3],
-}
-
-/// The largest torso COM offset a configuration may state per axis, m: the published models
-/// differ by 30 mm along x and 41 mm along z (darwin-op.md §2.10); more is not a calibration.
-pub const MAX_TORSO_COM_OFFSET_M: f64 = 0.06;
-
-impl ModelConfig {
-    /// The controller's robot model: the shipped one with this calibration.
-    ///
-    /// # Errors
-    /// Only if the shipped description is broken.
-    pub fn robot_model(&self) -> Result<crate::model::RobotModel, crate::model::ModelError> {
-        Ok(crate::model::RobotModel::darwin_op()?.with_torso_com_offset(self.torso_com_offset))
-    }
-}
-
-/// The control loop.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControlConfig {
-    /// Control period ΔT, s (the paper's 5 ms).
-    pub dt: f64,
-}
-
-/// The walking posture: where the torso is over the feet. Zc follows from it through the model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PostureConfig {
-    /// Torso origin above the sole plane while walking, m (straight legs: 0.3417).
-    pub torso_height: f64,
-    /// Lateral distance between the ankles when standing (S of stepping in place), m.
-    pub stance_width: f64,
-    /// Forward lean of the torso, rad.
-    pub torso_pitch: f64,
-    /// COM height Zc of the pendulum (SPEC §2, Tc = sqrt(Zc/g)), m. With `zc_source = "model"`
-    /// it is the model's COM height in this posture, stated so that people see it and checked
-    /// against the model when the controller is built (must agree to 1 mm); with `"setting"` it
-    /// is used as stated.
-    pub zc: f64,
-    /// Where the pendulum's Zc comes from.
-    pub zc_source: ZcSource,
-}
-
-/// Where the pendulum's Zc comes from (`posture.zc_source`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ZcSource {
-    /// The model's COM height in the walking posture; `posture.zc` must agree with it to 1 mm.
-    #[default]
-    Model,
-    /// `posture.zc` as stated (a calibrated or published value). Only the pendulum (Tc, the ZMP
-    /// controller's m·g/Zc) uses it; the body keeps its posture (the IK's COM target stays at
-    /// the model's height).
-    Setting,
-}
-
-/// Feasibility limits (SPEC §3.5–3.6).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FeasibilityConfig {
-    /// Shortest remaining single-support time a manipulation may produce, s.
-    pub t_min: f64,
-    /// Longest, s: of the whole single support or of its remaining time (`t_max_of`).
-    pub t_max: f64,
-    /// What `t_max` bounds: `"step"` (the whole single support, elapsed + remaining) or
-    /// `"remaining"` (the time left after the manipulation).
-    pub t_max_of: TimeBound,
-    /// Bisection iterations N of Algorithm 1.
-    pub bisection_iterations: u32,
-    /// Which ZMP values of a plan must lie in the region: `"safe"` (P, Q and −Q) or `"paper"`
-    /// (P and Q, the paper's test).
-    pub rule: FeasibilityRule,
-    /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force),
-    /// `"same_leg"` (the command of the swinging leg's last step) or `"before_change"`.
-    pub previous: PreviousCommand,
-}
-
-/// Gait shape.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GaitConfig {
-    /// Which leg swings first after standing (a scenario may override it).
-    pub first_swing: Side,
-    /// Start double support, s.
-    pub start_duration: f64,
-    /// Stop double support, s.
-    pub stop_duration: f64,
-    /// Swing foot height at mid-swing, m.
-    pub lift_height: f64,
-    /// Downward speed of the swing foot at landing, m/s (src/walking/swing.rs).
-    pub landing_speed: f64,
-    /// `"paper"` or `"exact"` reference CP (SPEC §3.8).
-    pub reference: ReferenceMode,
-    /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
-    /// SPEC §3.8) or `"reference"` (its own value).
-    pub reference_anchor: ReferenceAnchor,
-    /// How the paper reference's p_m is chosen: `"landing"` (it meets the nominal CP at the
-    /// landing) or `"changed"` (the paper's P, Q or −Q by what changed, SPEC §3.8).
-    pub reference_zmp: ReferenceZmp,
-    /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
-    /// in s, m and rad.
-    pub initial_command: [f64; 10],
-}
-
-/// Swing ankle levelling (an extension of SPEC §3.10–3.11; [`crate::model::LegGeometry::levelled_ankle_pitch`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AnkleLevellingConfig {
-    /// Re-solve the swing leg's ankle pitch from the measured hip and knee angles and torso
-    /// attitude.
-    pub enabled: bool,
-    /// The correction fades in over this time from lift-off and out from landing, s.
-    pub fade_time_s: f64,
-}
-
-/// Limits of what a person may command (gamepad, keyboard, scenario).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CommandLimits {
-    /// Largest |F|, m.
-    pub max_forward: f64,
-    /// S range, m (feet must not collide).
-    pub min_side: f64,
-    pub max_side: f64,
-    /// Largest |θ|, rad.
-    pub max_turn: f64,
-    /// Single-support duration range, s.
-    pub min_single_support: f64,
-    pub max_single_support: f64,
-    /// Double-support duration range, s.
-    pub min_double_support: f64,
-    pub max_double_support: f64,
 }
 
 /// The whole configuration.
@@ -282,215 +138,61 @@ impl Config {
         Ok(config)
     }
 
+    /// The controller's sections (what [`crate::controller::Controller`] is built from).
+    #[must_use]
+    pub fn controller(&self) -> ControllerConfig {
+        ControllerConfig {
+            control: self.control,
+            posture: self.posture,
+            region: self.region,
+            feasibility: self.feasibility,
+            gait: self.gait,
+            zmp_control: self.zmp_control,
+            ankle_damping: self.ankle_damping,
+            ankle_levelling: self.ankle_levelling,
+            step_adjustment: self.step_adjustment,
+            model: self.model,
+        }
+    }
+
+    /// What the inputs (keyboard, gamepad, scripts, random drives) are built from.
+    #[must_use]
+    pub fn input(&self) -> crate::input::InputConfig {
+        crate::input::InputConfig {
+            teleop: self.teleop,
+            gamepad: self.gamepad,
+            limits: self.limits,
+            initial_command: self.initial_command(),
+            stance_width_m: self.posture.stance_width,
+            first_swing: self.gait.first_swing,
+            region: self.region,
+        }
+    }
+
     /// The initial command.
     #[must_use]
     pub fn initial_command(&self) -> Command {
         Command::from_array(self.gait.initial_command)
     }
 
-    /// The swing foot's shape: lift height and landing speed.
-    #[must_use]
-    pub fn swing_shape(&self) -> crate::walking::swing::SwingShape {
-        crate::walking::swing::SwingShape {
-            lift_m: self.gait.lift_height,
-            landing_speed_mps: self.gait.landing_speed,
-        }
-    }
-
     /// Checks every value; the error names the key.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        let positive = |key: &'static str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err((key, format!("must be a positive number, is {v}")))
-            }
-        };
-        let non_negative = |key: &'static str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err((key, format!("must be a number ≥ 0, is {v}")))
-            }
-        };
-        let ordered = |key: &'static str, lo: f64, hi: f64| {
-            if lo <= hi {
-                Ok(())
-            } else {
-                Err((key, format!("({hi}) must not be below its minimum ({lo})")))
-            }
-        };
-        positive("control.dt", self.control.dt)?;
-        if self.control.dt > 0.05 {
-            return Err(("control.dt", "must be at most 0.05 s".into()));
-        }
-        positive("posture.torso_height", self.posture.torso_height)?;
-        positive("posture.stance_width", self.posture.stance_width)?;
-        positive("posture.zc", self.posture.zc)?;
-        if self.posture.zc > 0.5 {
-            return Err((
-                "posture.zc",
-                "must be at most 0.5 m (the robot is 0.45 m tall)".into(),
-            ));
-        }
-        if !self.posture.torso_pitch.is_finite() || self.posture.torso_pitch.abs() > 0.5 {
-            return Err(("posture.torso_pitch", "must be within ±0.5 rad".into()));
-        }
-        self.region
-            .validate()
-            .map_err(|reason| ("region", reason))?;
-        positive("feasibility.t_min", self.feasibility.t_min)?;
-        positive("feasibility.t_max", self.feasibility.t_max)?;
-        ordered(
-            "feasibility.t_max",
-            self.feasibility.t_min,
-            self.feasibility.t_max,
-        )?;
-        if !(1..=52).contains(&self.feasibility.bisection_iterations) {
-            return Err((
-                "feasibility.bisection_iterations",
-                "must be between 1 and 52".into(),
-            ));
-        }
-        positive("gait.start_duration", self.gait.start_duration)?;
-        positive("gait.stop_duration", self.gait.stop_duration)?;
-        non_negative("gait.lift_height", self.gait.lift_height)?;
-        if self.gait.lift_height > 0.1 {
-            return Err(("gait.lift_height", "must be at most 0.1 m".into()));
-        }
-        non_negative("gait.landing_speed", self.gait.landing_speed)?;
-        if self.gait.landing_speed > 1.0 {
-            return Err(("gait.landing_speed", "must be at most 1 m/s".into()));
-        }
-        positive("zmp_control.leak_time_s", self.zmp_control.leak_time_s)?;
-        non_negative("zmp_control.kf_per_kg", self.zmp_control.kf_per_kg)?;
-        non_negative("zmp_control.bound_m", self.zmp_control.bound_m)?;
-        if !(self.zmp_control.cp_horizon_s >= self.control.dt
-            && self.zmp_control.cp_horizon_s <= 1.0)
-        {
-            return Err((
-                "zmp_control.cp_horizon_s",
-                "must be between control.dt and 1 s".into(),
-            ));
-        }
-        positive(
-            "ankle_levelling.fade_time_s",
-            self.ankle_levelling.fade_time_s,
-        )?;
-        self.step_adjustment.validate()?;
-        let a = &self.ankle_damping;
-        non_negative("ankle_damping.damping_nms_per_rad", a.damping_nms_per_rad)?;
-        positive("ankle_damping.leak_time_s", a.leak_time_s)?;
-        positive("ankle_damping.return_time_s", a.return_time_s)?;
-        non_negative("ankle_damping.bound_rad", a.bound_rad)?;
-        if a.bound_rad > 0.3 {
-            return Err(("ankle_damping.bound_rad", "must be at most 0.3 rad".into()));
-        }
-        non_negative("ankle_damping.margin_m", a.margin_m)?;
-        non_negative(
-            "ankle_damping.double_support_margin_m",
-            a.double_support_margin_m,
-        )?;
-        let l = &self.limits;
-        non_negative("limits.max_forward", l.max_forward)?;
-        positive("limits.min_side", l.min_side)?;
-        ordered("limits.max_side", l.min_side, l.max_side)?;
-        non_negative("limits.max_turn", l.max_turn)?;
-        positive("limits.min_single_support", l.min_single_support)?;
-        ordered(
-            "limits.max_single_support",
-            l.min_single_support,
-            l.max_single_support,
-        )?;
-        non_negative("limits.min_double_support", l.min_double_support)?;
-        ordered(
-            "limits.max_double_support",
-            l.min_double_support,
-            l.max_double_support,
-        )?;
+    pub fn validate(&self) -> Result<(), Invalid> {
+        self.controller().validate()?;
+        self.limits.validate()?;
         let c = self.initial_command();
-        if let Err(reason) = l.check(&c) {
+        if let Err(reason) = self.limits.check(&c) {
             return Err(("gait.initial_command", reason));
         }
         self.teleop.validate()?;
         self.gamepad.validate()?;
-        let offset = self.model.torso_com_offset;
-        if !offset
-            .iter()
-            .all(|v| v.is_finite() && v.abs() <= MAX_TORSO_COM_OFFSET_M)
-        {
-            return Err((
-                "model.torso_com_offset",
-                format!(
-                    "must be within ±{MAX_TORSO_COM_OFFSET_M} m per axis (a calibration, not \
-                     another robot), is {offset:?}"
-                ),
-            ));
-        }
         self.servo.validate()?;
         self.robot.validate()?;
         Ok(())
     }
 }
 
-impl CommandLimits {
-    /// The config key that bounds field `i` of [`Command::to_array`] (the maximum's, or the
-    /// range's two keys).
-    #[must_use]
-    pub fn key_of(i: usize) -> &'static str {
-        match i {
-            0 | 1 => "limits.min_single_support / max_single_support",
-            2 | 3 => "limits.min_double_support / max_double_support",
-            4 | 5 => "limits.max_forward",
-            6 | 7 => "limits.min_side / max_side",
-            _ => "limits.max_turn",
-        }
-    }
-
-    /// `(min, max)` of field `i` of [`Command::to_array`], SI.
-    #[must_use]
-    pub fn bounds(&self, i: usize) -> (f64, f64) {
-        match i {
-            0 | 1 => (self.min_single_support, self.max_single_support),
-            2 | 3 => (self.min_double_support, self.max_double_support),
-            4 | 5 => (-self.max_forward, self.max_forward),
-            6 | 7 => (self.min_side, self.max_side),
-            _ => (-self.max_turn, self.max_turn),
-        }
-    }
-
-    /// The first field of `c` outside the limits (a non-finite one is): its index in
-    /// [`Command::to_array`] and its value, SI.
-    #[must_use]
-    pub fn first_outside(&self, c: &Command) -> Option<(usize, f64)> {
-        c.to_array().into_iter().enumerate().find(|&(i, v)| {
-            let (lo, hi) = self.bounds(i);
-            !(v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12)
-        })
-    }
-
-    /// Whether a command respects the limits; the reason names the field.
-    pub fn check(&self, c: &Command) -> Result<(), String> {
-        match self.first_outside(c) {
-            Some((i, v)) => {
-                let (lo, hi) = self.bounds(i);
-                Err(format!(
-                    "{} = {v} is outside [{lo}, {hi}] (SI units)",
-                    Command::NAMES[i]
-                ))
-            }
-            None => Ok(()),
-        }
-    }
-
-    /// The nearest command within the limits (a non-finite field becomes its minimum).
-    #[must_use]
-    pub fn clamp(&self, c: &Command) -> Command {
-        let mut v = c.to_array();
-        for (i, x) in v.iter_mut().enumerate() {
-            let (lo, hi) = self.bounds(i);
-            *x = if x.is_finite() { x.clamp(lo, hi) } else { lo };
-        }
-        Command::from_array(v)
+impl From<&Config> for ControllerConfig {
+    fn from(config: &Config) -> Self {
+        config.controller()
     }
 }

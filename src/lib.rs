@@ -16,15 +16,12 @@ pub mod app;
 pub mod backend;
 pub mod bus;
 pub mod config;
-pub mod controller;
-pub mod estimation;
 pub mod input;
-pub mod model;
-pub mod rng;
 pub mod scenario;
-pub mod sensors;
-pub mod side;
 pub mod viz;
-pub mod walking;
 
-pub use side::Side;
+// The core crate's layers, under the names the app and its users have always used.
+pub use capwalk_core::{
+    Side, controller, estimation, ideal_lipm, measurement, model, rng, sensors, side, validate,
+    walking,
+};

@@ -601,7 +601,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             )
         }
         (None, None) => {
-            if capwalk::input::gamepad::GamepadInput::open(config, true).is_ok() {
+            if capwalk::input::gamepad::GamepadInput::open(&config.input(), true).is_ok() {
                 InputKind::Gamepad
             } else if std::io::stdin().is_terminal() && std::io::stderr().is_terminal() {
                 InputKind::Keyboard
@@ -634,7 +634,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     // The keyboard owns the terminal (raw mode) until `input` is dropped, on every exit path.
     let mut input: Box<dyn Input> = match kind {
         InputKind::Gamepad => {
-            let pad = capwalk::input::gamepad::GamepadInput::open(config, false)?;
+            let pad = capwalk::input::gamepad::GamepadInput::open(&config.input(), false)?;
             match pad.pad_name() {
                 Some(name) => eprintln!("capwalk: gamepad: {name}"),
                 None => eprintln!(
@@ -646,7 +646,8 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         InputKind::Keyboard => {
             let terminal = capwalk::input::keyboard::Terminal::open()?;
             Box::new(capwalk::input::keyboard::KeyboardInput::new(
-                terminal, config,
+                terminal,
+                &config.input(),
             ))
         }
         InputKind::Script => Box::new(capwalk::input::script::ScriptInput::new(

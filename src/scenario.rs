@@ -44,8 +44,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::Side;
-use crate::config::CommandLimits;
 use crate::walking::command::Command;
+use crate::walking::command::CommandLimits;
 use crate::walking::feasibility::ZmpRegion;
 
 /// Why a scenario could not be used.

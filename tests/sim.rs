@@ -328,7 +328,7 @@ fn run(
     scenario: &capwalk::scenario::Scenario,
     stabilizer: capwalk::controller::Stabilizer,
     save: Option<std::path::PathBuf>,
-) -> capwalk::app::run::RunSummary {
+) -> capwalk::app::summary::RunSummary {
     run_with(scenario, &options(stabilizer, save))
 }
 
@@ -349,7 +349,7 @@ fn options(
 fn run_with(
     scenario: &capwalk::scenario::Scenario,
     options: &capwalk::app::run::RunOptions,
-) -> capwalk::app::run::RunSummary {
+) -> capwalk::app::summary::RunSummary {
     let config = Config::default_config().unwrap();
     capwalk::app::run::run_sim(&config, scenario, options).unwrap()
 }
@@ -457,7 +457,7 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 /// now and then: 0 of 1106 single-support ticks on scenario 1, 8 of 801 on scenario 2, 50 of
 /// 1840 on the 8 cm steps, 44 of 1841 turning in place, 59 of 2754 on the slow steps of
 /// stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
-fn assert_no_tipping(s: &capwalk::app::run::RunSummary) {
+fn assert_no_tipping(s: &capwalk::app::summary::RunSummary) {
     assert!(
         f64::from(s.support_unloaded_ticks) <= 0.03 * f64::from(s.single_support_ticks),
         "{}: support foot FSR at 0 in {} of {} single-support ticks",
@@ -474,7 +474,7 @@ fn assert_no_tipping(s: &capwalk::app::run::RunSummary) {
     );
 }
 
-fn assert_landings_within_1_cm(s: &capwalk::app::run::RunSummary) {
+fn assert_landings_within_1_cm(s: &capwalk::app::summary::RunSummary) {
     for l in &s.landings {
         assert!(
             l.error_m < 0.01,
@@ -734,7 +734,7 @@ fn value_at(series: &[(f64, f64)], t: f64) -> f64 {
 }
 
 /// The run's own figures and `capwalk inspect`'s, from the recording alone, agree.
-fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::run::RunSummary) {
+fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::summary::RunSummary) {
     let report = capwalk::app::inspect::inspect(rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
     assert_eq!(report.steps, s.steps);
@@ -991,7 +991,7 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
             (1300, KeyCode::Esc),
         ],
     };
-    let mut input = capwalk::input::keyboard::KeyboardInput::new(keys, &config);
+    let mut input = capwalk::input::keyboard::KeyboardInput::new(keys, &config.input());
     let options = capwalk::app::live::LiveOptions {
         backend: capwalk::app::backends::BackendChoice::Sim(SimParams::default()),
         use_truth: false,

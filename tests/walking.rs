@@ -351,7 +351,7 @@ fn every_single_support_ends_on_the_desired_state() {
     let lipm = *controller.lipm();
     let mut checked = 0;
     let mut last_single: Option<(capwalk::walking::walker::Walker, Side)> = None;
-    let mut run = capwalk::app::script::ScriptedRun::new(&scenario);
+    let mut run = capwalk::input::script::ScriptedRun::new(&scenario);
     for _ in 0..20_000 {
         let request = run.request(&scenario, controller.output());
         let m = controller.ideal_measurement();
@@ -607,7 +607,7 @@ fn a_preset_must_name_its_base_and_only_known_keys() {
 fn swing_foot_has_no_jump_when_target_or_time_changes() {
     let dt = 0.005;
     // The shipped swing shape.
-    let shape = config().swing_shape();
+    let shape = config().controller().swing_shape();
     let mut foot = SwingFoot::at_rest(capwalk::walking::geometry::Pose2::new(-0.04, -0.074, 0.0));
     let target_a = capwalk::walking::geometry::Pose2::new(0.04, -0.074, 0.0);
     let target_b = capwalk::walking::geometry::Pose2::new(0.09, -0.1, 0.2);
@@ -689,7 +689,7 @@ fn walks_from_standing_and_stops_to_standing_smoothly() {
 #[test]
 fn the_control_tick_does_not_allocate() {
     let (scenario, mut controller) = controller_for("paper-2.toml", ReferenceMode::Paper);
-    let mut run = capwalk::app::script::ScriptedRun::new(&scenario);
+    let mut run = capwalk::input::script::ScriptedRun::new(&scenario);
     let mut ticks = 0;
     let mut modified = false;
     loop {

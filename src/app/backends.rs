@@ -1,6 +1,6 @@
 //! Which backend a run drives, and opening it (SPEC §4).
 
-use super::run::RunError;
+use super::summary::RunError;
 use crate::backend::Backend;
 use crate::backend::robot::{Robot, open_port};
 use crate::backend::sim::{SimParams, Simulator};

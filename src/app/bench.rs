@@ -1,6 +1,7 @@
 //! `capwalk bench`: how long the controller tick takes. Figures are wall-clock nanoseconds on this
 //! machine, so they are reported, never asserted in tests.
 
+use super::summary::quantile;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -19,16 +20,6 @@ pub struct Stats {
     pub p99: u64,
     pub max: u64,
     pub samples: usize,
-}
-
-/// The `q` quantile (0..=1) of sorted samples, nearest rank; `None` when there are none. Every
-/// figure `capwalk bench` and the run summaries report (p50, p99, max) is this.
-#[must_use]
-pub fn quantile<T: Copy>(sorted: &[T], q: f64) -> Option<T> {
-    let last = sorted.len().checked_sub(1)?;
-    sorted
-        .get((last as f64 * q.clamp(0.0, 1.0)).round() as usize)
-        .copied()
 }
 
 impl Stats {
@@ -227,7 +218,7 @@ pub struct LiveBench {
     /// Loop period, µs, and overruns (periods over 1.5 ΔT).
     pub loop_period_us: super::live::LoopStats,
     /// Logging work on the loop's thread per tick, µs.
-    pub log_us_per_tick: super::session::LoggingStats,
+    pub log_us_per_tick: super::summary::LoggingStats,
     /// Size of the (compacted) recording per minute of walking, MB.
     pub recording_mb_per_min: f64,
 }

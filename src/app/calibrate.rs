@@ -24,8 +24,8 @@
 use std::path::Path;
 
 use super::backends::{self, BackendChoice};
-use super::run::RunError;
 use super::session::stand_still;
+use super::summary::RunError;
 use crate::Side;
 use crate::config::{Config, MAX_TORSO_COM_OFFSET_M};
 use crate::controller::{Controller, Setup};

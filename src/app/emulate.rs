@@ -231,7 +231,7 @@ pub fn roundtrip_bench(config: &Config, ticks: usize) -> Result<RoundTrip, Round
     // The host has closed its end: the thread ends by itself.
     drop(thread);
     us.sort_by(f64::total_cmp);
-    let at = |q: f64| super::bench::quantile(&us, q).unwrap_or(0.0);
+    let at = |q: f64| super::summary::quantile(&us, q).unwrap_or(0.0);
     Ok(RoundTrip {
         median_us: at(0.5),
         p99_us: at(0.99),

@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use super::run::{RunError, RunSummary};
 use super::session::{End, Session};
+use super::summary::{RunError, RunSummary};
 use crate::config::Config;
 use crate::controller::{Setup, TickOutput};
 use crate::input::Input;
@@ -56,7 +56,7 @@ impl LoopStats {
         }
         let mut v = periods_s.to_vec();
         v.sort_by(f64::total_cmp);
-        let at = |q: f64| 1e6 * super::bench::quantile(&v, q).unwrap_or(0.0);
+        let at = |q: f64| 1e6 * super::summary::quantile(&v, q).unwrap_or(0.0);
         Self {
             p50: at(0.5),
             p99: at(0.99),

@@ -12,3 +12,4 @@ pub mod run;
 pub mod script;
 pub mod session;
 pub mod stress;
+pub mod summary;

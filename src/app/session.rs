@@ -6,9 +6,9 @@
 
 use nalgebra::Vector2;
 
-use super::run::{
-    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, OutcomeCounts, RunError, RunSummary,
-    TippingEpisode,
+use super::summary::{
+    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, LoggingStats, OutcomeCounts, RunError,
+    RunSummary, TippingEpisode,
 };
 use crate::Side;
 use crate::backend::{Backend, GroundTruth, Severity};
@@ -605,34 +605,6 @@ impl Session {
         self.recorder.event(t, &format!("aborted: {error}"), true);
         // The run already failed; a recording that cannot be closed changes nothing.
         let _ = self.recorder.finish();
-    }
-}
-
-/// Logging work per tick, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
-pub struct LoggingStats {
-    pub mean: f64,
-    pub p50: f64,
-    pub p99: f64,
-    pub max: f64,
-}
-
-impl LoggingStats {
-    /// From per-tick durations, ns.
-    #[must_use]
-    pub fn of(ns: &[u32]) -> Self {
-        if ns.is_empty() {
-            return Self::default();
-        }
-        let mut v: Vec<u32> = ns.to_vec();
-        v.sort_unstable();
-        let at = |q: f64| f64::from(super::bench::quantile(&v, q).unwrap_or(0)) / 1e3;
-        Self {
-            mean: v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64 / 1e3,
-            p50: at(0.5),
-            p99: at(0.99),
-            max: at(1.0),
-        }
     }
 }
 

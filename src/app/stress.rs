@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::backends::BackendChoice;
 use super::live::{LiveOptions, run_live};
-use super::run::{OutcomeCounts, RunError, RunSummary};
+use super::summary::{OutcomeCounts, RunError, RunSummary};
 use crate::backend::sim::SimParams;
 use crate::config::Config;
 use crate::controller::Setup;
@@ -255,7 +255,7 @@ fn run_drive(
         max_duration_s: Some(options.params.duration_s + 1.0),
         status: false,
     };
-    let mut drive = RandomDrive::new(config, options.params, seed);
+    let mut drive = RandomDrive::new(&config.input(), options.params, seed);
     let name = format!("drive-{seed}");
     let result = run_live(config, &live, &name, &mut drive, stop);
     let report = match result {

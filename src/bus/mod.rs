@@ -13,12 +13,14 @@
 //! | [`cycle`] | the packets of one control cycle and their wire time ([`cycle::darwin_cycle_budget`]) |
 //! | [`emulator`] | the software CM-730 + 20 MX-28 + 2 FSR boards, faults, the pty server |
 //! | [`host`] | the host's end: instructions out, the answers they ask for back within a deadline |
+//! | [`stats`] | what the host saw of the bus: bytes, timings, timeouts, retries |
 
 pub mod cycle;
 pub mod decoder;
 pub mod emulator;
 pub mod host;
 pub mod protocol;
+pub mod stats;
 pub mod table;
 
 #[cfg(test)]

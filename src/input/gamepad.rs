@@ -8,8 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::InputConfig;
 use super::{Action, Input, Intent, PollContext, Teleop, TeleopConfig, TeleopState};
-use crate::config::Config;
 use crate::controller::WalkRequest;
 
 /// A stick axis, by its gilrs name.
@@ -189,7 +189,7 @@ pub fn dead_zone(v: f64, zone: f64) -> f64 {
 pub struct GamepadMapping {
     pad: GamepadConfig,
     teleop: TeleopConfig,
-    config: Config,
+    config: InputConfig,
     previous: PadState,
     /// The drive in force.
     pub state: TeleopState,
@@ -203,7 +203,7 @@ pub struct GamepadMapping {
 
 impl GamepadMapping {
     #[must_use]
-    pub fn new(config: &Config) -> Self {
+    pub fn new(config: &InputConfig) -> Self {
         Self {
             pad: config.gamepad,
             teleop: config.teleop,
@@ -352,7 +352,7 @@ fn to_gilrs_button(b: PadButton) -> gilrs::Button {
 impl GamepadInput {
     /// Opens gilrs. `require_pad`: fail unless a pad is connected now (the automatic input choice
     /// uses this; `--input gamepad` waits for one to connect).
-    pub fn open(config: &Config, require_pad: bool) -> Result<Self, GamepadError> {
+    pub fn open(config: &InputConfig, require_pad: bool) -> Result<Self, GamepadError> {
         let gilrs = gilrs::Gilrs::new().map_err(|e| GamepadError::Init(e.to_string()))?;
         let active = gilrs
             .gamepads()

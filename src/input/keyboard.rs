@@ -24,8 +24,8 @@ use std::time::Duration;
 
 use crossterm::event::{Event, KeyCode, KeyEvent, KeyEventKind, KeyModifiers};
 
+use super::InputConfig;
 use super::{Action, Input, Intent, PollContext, TeleopState};
-use crate::config::Config;
 use crate::controller::WalkRequest;
 
 /// Where keys come from.
@@ -126,7 +126,7 @@ impl KeySource for Terminal {
 /// The keyboard as an [`Input`].
 pub struct KeyboardInput<S: KeySource> {
     keys: S,
-    config: Config,
+    config: InputConfig,
     state: TeleopState,
     /// A key pressed past a limit since the last poll: what was held back.
     notice: Option<String>,
@@ -136,7 +136,7 @@ pub struct KeyboardInput<S: KeySource> {
 
 impl<S: KeySource> KeyboardInput<S> {
     /// Standing until space is pressed.
-    pub fn new(keys: S, config: &Config) -> Self {
+    pub fn new(keys: S, config: &InputConfig) -> Self {
         Self {
             keys,
             config: *config,

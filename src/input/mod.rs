@@ -11,8 +11,31 @@ pub mod teleop;
 
 use arrayvec::ArrayVec;
 
+use crate::Side;
 use crate::controller::{TickOutput, WalkRequest};
+use crate::walking::command::{Command, CommandLimits};
+use crate::walking::feasibility::ZmpRegion;
 pub use teleop::{Action, Teleop, TeleopConfig, TeleopState};
+
+/// What the inputs take from the configuration: their own sections, the command limits and the
+/// gait's defaults (the app's configuration file builds it, `Config::input`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputConfig {
+    /// What a person may drive and how fast it changes (`[teleop]`).
+    pub teleop: TeleopConfig,
+    /// Gamepad bindings (`[gamepad]`).
+    pub gamepad: gamepad::GamepadConfig,
+    /// What any command must respect (`[limits]`).
+    pub limits: CommandLimits,
+    /// The command while none is given (`gait.initial_command`), SI.
+    pub initial_command: Command,
+    /// Lateral distance between the ankles when standing (`posture.stance_width`), m.
+    pub stance_width_m: f64,
+    /// Which leg swings first (`gait.first_swing`): written into a drive's scenario file.
+    pub first_swing: Side,
+    /// The allowable ZMP region (`[region]`): written into a drive's scenario file.
+    pub region: ZmpRegion,
+}
 
 /// What an input is asked with each tick.
 #[derive(Debug, Clone, Copy)]

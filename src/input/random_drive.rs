@@ -20,8 +20,8 @@
 
 use std::fmt::Write as _;
 
+use super::InputConfig;
 use super::{Action, Input, Intent, PollContext, Teleop};
-use crate::config::Config;
 use crate::controller::{TickOutput, WalkRequest};
 use crate::rng::XorShift64;
 use crate::walking::command::Command;
@@ -105,7 +105,7 @@ struct Pending {
 /// A seeded random drive.
 #[derive(Debug, Clone)]
 pub struct RandomDrive {
-    config: Config,
+    config: InputConfig,
     params: DriveParams,
     seed: u64,
     name: String,
@@ -122,7 +122,7 @@ pub struct RandomDrive {
 impl RandomDrive {
     /// The drive of `seed` (the same seed, config and parameters give the same drive).
     #[must_use]
-    pub fn new(config: &Config, params: DriveParams, seed: u64) -> Self {
+    pub fn new(config: &InputConfig, params: DriveParams, seed: u64) -> Self {
         let mut rng = XorShift64::new(seed);
         let n = params.pushes[0]
             + (rng.next_f64() * f64::from(params.pushes[1] - params.pushes[0] + 1)) as u32;
@@ -260,7 +260,7 @@ impl RandomDrive {
     #[must_use]
     pub fn scenario_toml(&self) -> String {
         let mut s = String::new();
-        let first = self.config.gait.first_swing;
+        let first = self.config.first_swing;
         let r = self.config.region;
         let _ = writeln!(
             s,
@@ -365,8 +365,8 @@ impl Input for RandomDrive {
 mod tests {
     use super::*;
 
-    fn config() -> Config {
-        Config::default_config().expect("shipped config")
+    fn config() -> crate::config::Config {
+        crate::config::Config::default_config().expect("shipped config")
     }
 
     #[test]
@@ -388,7 +388,7 @@ mod tests {
     fn pushes_stay_within_their_sizes_and_times() {
         let p = DriveParams::default();
         for seed in 0..50 {
-            let d = RandomDrive::new(&config(), p, seed);
+            let d = RandomDrive::new(&config().input(), p, seed);
             assert!(d.pushes.len() <= p.pushes[1] as usize);
             for (t, i) in &d.pushes {
                 let size = i[0].hypot(i[1]);
@@ -403,7 +403,7 @@ mod tests {
     #[test]
     fn changes_respect_the_limits_and_cover_every_kind() {
         let c = config();
-        let mut d = RandomDrive::new(&c, DriveParams::default(), 7);
+        let mut d = RandomDrive::new(&c.input(), DriveParams::default(), 7);
         let (mut reversals, mut releases, mut walks, mut periods) = (0, 0, 0, 0);
         for _ in 0..2000 {
             let before = d.teleop;
@@ -432,8 +432,8 @@ mod tests {
 
     /// Drives `input` on the ideal LIPM for `ticks` periods; every tick's request and actions.
     fn play(input: &mut dyn Input, ticks: usize) -> Vec<(WalkRequest, Vec<Action>)> {
-        use crate::app::script::IdealLipm;
         use crate::controller::{Controller, Setup};
+        use crate::ideal_lipm::IdealLipm;
         let c = config();
         let mut controller = Controller::new(&c, &Setup::from_config(&c)).expect("controller");
         let mut plant = IdealLipm::new(&controller);
@@ -462,7 +462,7 @@ mod tests {
             pushes: [2, 2],
             ..DriveParams::default()
         };
-        let mut drive = RandomDrive::new(&config(), params, 5);
+        let mut drive = RandomDrive::new(&config().input(), params, 5);
         let live = play(&mut drive, 3000);
         assert!(drive.log.len() > 4, "{} changes", drive.log.len());
         assert!(drive.log.iter().any(|(_, e)| matches!(e, Entry::Push(_))));
@@ -485,9 +485,9 @@ mod tests {
 
     #[test]
     fn the_same_seed_gives_the_same_drive() {
-        let a = RandomDrive::new(&config(), DriveParams::default(), 42);
-        let b = RandomDrive::new(&config(), DriveParams::default(), 42);
-        let c = RandomDrive::new(&config(), DriveParams::default(), 43);
+        let a = RandomDrive::new(&config().input(), DriveParams::default(), 42);
+        let b = RandomDrive::new(&config().input(), DriveParams::default(), 42);
+        let c = RandomDrive::new(&config().input(), DriveParams::default(), 43);
         assert_eq!(a.pushes, b.pushes);
         assert_eq!(a.next, b.next);
         assert!(a.pushes != c.pushes || a.next != c.next);

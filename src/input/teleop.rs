@@ -7,8 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{CommandLimits, Config};
+use super::InputConfig;
 use crate::walking::command::Command;
+use crate::walking::command::CommandLimits;
 
 /// The drive command, SI, robot frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -84,12 +85,12 @@ impl TeleopConfig {
 impl Teleop {
     /// Stepping in place at the initial command's single-support duration.
     #[must_use]
-    pub fn in_place(config: &Config) -> Teleop {
+    pub fn in_place(config: &InputConfig) -> Teleop {
         Teleop {
             forward_m: 0.0,
             side_m: 0.0,
             turn_rad: 0.0,
-            single_support_s: config.initial_command().timing.single_support[0],
+            single_support_s: config.initial_command.timing.single_support[0],
         }
     }
 
@@ -148,10 +149,10 @@ impl Teleop {
     ///
     /// The result is clamped to `config.limits`.
     #[must_use]
-    pub fn command(&self, config: &Config) -> Command {
+    pub fn command(&self, config: &InputConfig) -> Command {
         let t = self.clamped(&config.teleop, &config.limits);
-        let w = config.posture.stance_width;
-        let ds = config.initial_command().timing.double_support;
+        let w = config.stance_width_m;
+        let ds = config.initial_command.timing.double_support;
         let (s_l, s_r) = if t.side_m >= 0.0 {
             (w + t.side_m, w)
         } else {
@@ -198,7 +199,7 @@ pub struct TeleopState {
 impl TeleopState {
     /// Standing, stepping in place once started.
     #[must_use]
-    pub fn new(config: &Config) -> TeleopState {
+    pub fn new(config: &InputConfig) -> TeleopState {
         TeleopState {
             teleop: Teleop::in_place(config),
             walk: false,

@@ -33,7 +33,7 @@ fn dead_zone_removes_small_deflections_and_keeps_full_range() {
 #[test]
 fn stick_targets_have_the_robot_signs_and_maxima() {
     let c = config();
-    let m = GamepadMapping::new(&c);
+    let m = GamepadMapping::new(&c.input());
     let s = PadState::default()
         .with_axis(PadAxis::LeftStickY, 1.0)
         .with_axis(PadAxis::LeftStickX, -1.0)
@@ -60,7 +60,7 @@ fn stick_targets_have_the_robot_signs_and_maxima() {
 #[test]
 fn a_held_stick_moves_the_drive_at_the_configured_rate() {
     let c = config();
-    let mut m = GamepadMapping::new(&c);
+    let mut m = GamepadMapping::new(&c.input());
     let full = PadState::default().with_axis(PadAxis::LeftStickY, 1.0);
     m.update(&full, DT);
     let first = m.state.teleop.forward_m;
@@ -81,7 +81,7 @@ fn a_held_stick_moves_the_drive_at_the_configured_rate() {
 #[test]
 fn buttons_act_on_press_not_while_held() {
     let c = config();
-    let mut m = GamepadMapping::new(&c);
+    let mut m = GamepadMapping::new(&c.input());
     let start = PadState::default().with_button(c.gamepad.start_stop, 1.0);
     m.update(&start, DT);
     assert!(m.state.walk);
@@ -109,7 +109,7 @@ fn buttons_act_on_press_not_while_held() {
 #[test]
 fn a_lost_pad_stops_the_walk_and_drops_the_drive() {
     let c = config();
-    let mut m = GamepadMapping::new(&c);
+    let mut m = GamepadMapping::new(&c.input());
     m.update(
         &PadState::default().with_button(c.gamepad.start_stop, 1.0),
         DT,
@@ -134,16 +134,16 @@ fn drive_maps_to_the_ten_numbers_and_respects_limits() {
         turn_rad: 0.1,
         single_support_s: 0.35,
     }
-    .command(&c);
+    .command(&c.input());
     assert_eq!(left.placement.forward, [0.04, 0.04]);
     assert!((left.placement.side[0] - (w + 0.02)).abs() < 1e-12 && left.placement.side[1] == w);
     assert_eq!(left.placement.turn, [0.1, 0.1]);
     assert_eq!(left.timing.single_support, [0.35, 0.35]);
     let right = Teleop {
         side_m: -0.02,
-        ..Teleop::in_place(&c)
+        ..Teleop::in_place(&c.input())
     }
-    .command(&c);
+    .command(&c.input());
     assert!((right.placement.side[1] - (w + 0.02)).abs() < 1e-12 && right.placement.side[0] == w);
     let wild = Teleop {
         forward_m: 5.0,
@@ -151,7 +151,7 @@ fn drive_maps_to_the_ten_numbers_and_respects_limits() {
         turn_rad: f64::NAN,
         single_support_s: 0.0,
     }
-    .command(&c);
+    .command(&c.input());
     c.limits.check(&wild).unwrap();
     assert!((wild.placement.forward[0] - c.teleop.max_forward).abs() < 1e-12);
     assert_eq!(wild.placement.turn, [0.0, 0.0]);
@@ -164,7 +164,7 @@ fn key(c: KeyCode) -> KeyEvent {
 #[test]
 fn key_presses_change_the_drive_one_increment_each() {
     let c = config();
-    let mut k = KeyboardInput::new(QueuedKeys::default(), &c);
+    let mut k = KeyboardInput::new(QueuedKeys::default(), &c.input());
     for code in [KeyCode::Up, KeyCode::Up, KeyCode::Char('w'), KeyCode::Down] {
         assert_eq!(k.handle(key(code)), None);
     }
@@ -223,7 +223,7 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
             KeyCode::Up,
             KeyCode::Char('p'),
         ]),
-        &c,
+        &c.input(),
     );
     let mut intents = Vec::new();
     for _ in 0..4 {
@@ -259,9 +259,9 @@ fn driving_past_a_limit_is_held_with_a_notice() {
         dt_s: DT,
         last: controller.output(),
     };
-    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 6]), &c);
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 6]), &c.input());
     assert_eq!(keys.poll(&ctx).notice, None, "6 cm is within the limit");
-    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 7]), &c);
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 7]), &c.input());
     let intent = keys.poll(&ctx);
     assert_eq!(
         intent.notice.as_deref(),
@@ -269,13 +269,13 @@ fn driving_past_a_limit_is_held_with_a_notice() {
     );
     assert!((intent.request.command.placement.forward[0] - 0.06).abs() < 1e-12);
     assert_eq!(keys.poll(&ctx).notice, None, "said once");
-    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Char('['); 6]), &c);
+    let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Char('['); 6]), &c.input());
     assert_eq!(
         keys.poll(&ctx).notice.as_deref(),
         Some("single support held at its limit, 0.15 s"),
         "0.4 s − 6 × 0.05 s is below the 0.15 s minimum"
     );
-    let mut m = GamepadMapping::new(&c);
+    let mut m = GamepadMapping::new(&c.input());
     let down = PadState::default().with_button(c.gamepad.period_down, 1.0);
     for _ in 0..5 {
         m.update(&down, DT);
@@ -294,7 +294,7 @@ fn driving_past_a_limit_is_held_with_a_notice() {
 fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
     let c = config();
     let size = c.teleop.push_impulse[0].hypot(c.teleop.push_impulse[1]);
-    let mut k = KeyboardInput::new(QueuedKeys::of(&[]), &c);
+    let mut k = KeyboardInput::new(QueuedKeys::of(&[]), &c.input());
     for (code, dir) in [
         (KeyCode::Up, [1.0, 0.0]),
         (KeyCode::Down, [-1.0, 0.0]),
@@ -308,7 +308,7 @@ fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
         assert!((v[0] - size * dir[0]).abs() < 1e-12 && (v[1] - size * dir[1]).abs() < 1e-12);
     }
     // The gamepad: along the left stick (forward and to the right here), kept after release.
-    let mut m = GamepadMapping::new(&c);
+    let mut m = GamepadMapping::new(&c.input());
     let stick = PadState::default()
         .with_axis(c.gamepad.forward_axis, 1.0)
         .with_axis(c.gamepad.side_axis, 1.0);

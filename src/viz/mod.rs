@@ -103,7 +103,7 @@ pub struct Frame<'a> {
     /// Live runs: the period of the real-time loop that ended this tick, s.
     pub loop_period_s: Option<f64>,
     /// Real robot: the bus's counts after this tick.
-    pub bus: Option<crate::backend::robot::BusStats>,
+    pub bus: Option<crate::bus::stats::BusStats>,
 }
 
 /// What a held tick shows (see [`Recorder::log_held`]).
@@ -114,7 +114,7 @@ pub struct HeldFrame<'a> {
     pub tick: u64,
     pub estimate: &'a Estimate,
     pub links: Option<&'a [Isometry3<f64>]>,
-    pub bus: Option<crate::backend::robot::BusStats>,
+    pub bus: Option<crate::bus::stats::BusStats>,
     pub loop_period_s: Option<f64>,
 }
 
@@ -123,7 +123,7 @@ fn log_bus(
     ids: &[ColumnId; 7],
     t: f64,
     tick: i64,
-    b: &crate::backend::robot::BusStats,
+    b: &crate::bus::stats::BusStats,
 ) {
     let values = [
         b.tick_bytes as f64,

@@ -54,7 +54,7 @@ mod tests;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::controller::{BodyMeasurement, FootPressure, Measurement};
+use crate::measurement::{BodyMeasurement, FootPressure, Measurement};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::sensors::{SensorFrame, counts_to_accel, counts_to_gyro, fsr_positions, ticks_to_angle};
 use crate::walking::geometry::Pose2;

@@ -34,8 +34,8 @@ use std::f64::consts::PI;
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 
-use super::description::{Link, ModelError, RevoluteJoint, RobotModel};
 use super::joints::{JointId, Joints};
+use super::parts::{Link, ModelError, RevoluteJoint};
 use crate::Side;
 
 /// Geometric tolerance of the load-time checks, m (and unitless for axis directions).
@@ -88,7 +88,7 @@ pub struct LegSolution {
     pub clamp: LegClamp,
 }
 
-/// The leg dimensions and axis data of the closed-form IK, extracted from a [`RobotModel`]
+/// The leg dimensions and axis data of the closed-form IK, extracted from a [`RobotModel`](super::RobotModel)
 /// (frames and lengths at the zero pose; torso frame unless stated).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LegGeometry {
@@ -409,15 +409,6 @@ impl LegGeometry {
         } else {
             (Vector3::new(0.0, 0.0, min), Reach::TooClose)
         }
-    }
-}
-
-impl RobotModel {
-    /// Closed-form leg IK for `side`: the angles (chain order, rad, servo convention) that put the
-    /// sole frame at `torso_from_sole`, clamped as described in the [module doc](self).
-    #[must_use]
-    pub fn leg_ik(&self, side: Side, torso_from_sole: &Isometry3<f64>) -> LegSolution {
-        self.leg(side).solve(torso_from_sole)
     }
 }
 

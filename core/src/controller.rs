@@ -17,7 +17,7 @@
 use nalgebra::{Isometry3, Rotation3, UnitQuaternion, Vector3};
 
 use crate::Side;
-use crate::config::{AnkleLevellingConfig, Config, ZcSource};
+use crate::config::{AnkleLevellingConfig, ControllerConfig, ZcSource};
 use crate::model::leg_ik::Reach;
 use crate::model::{
     BodyTarget, JointId, Joints, ModelError, RobotModel, UpperBody, WholeBodySolver,
@@ -33,6 +33,9 @@ use crate::walking::manipulation::ZmpPlan;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::reference_cp::ReferenceMode;
 use crate::walking::walker::{Nominal, PhaseKind, Walker, WalkerParams};
+
+pub use crate::measurement::{BodyMeasurement, FootPressure, Measurement};
+pub use crate::walking::command::WalkRequest;
 
 /// Samples of the reference-CP curve over the current phase in each output.
 pub const REFERENCE_CURVE_SAMPLES: usize = 24;
@@ -80,7 +83,8 @@ pub struct Setup {
 impl Setup {
     /// The configuration's own choices.
     #[must_use]
-    pub fn from_config(config: &Config) -> Self {
+    pub fn from_config(config: impl Into<ControllerConfig>) -> Self {
+        let config = config.into();
         Self {
             first_swing: config.gait.first_swing,
             region: config.region,
@@ -88,47 +92,6 @@ impl Setup {
             stabilizer: Stabilizer::Cp,
         }
     }
-}
-
-/// This tick's request: walk or stand, and the desired command (SI).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WalkRequest {
-    pub walk: bool,
-    pub command: Command,
-}
-
-/// What the estimation layer measured, world frame, m.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Measurement {
-    /// Measured capture point ξ_c.
-    pub cp: [f64; 2],
-    /// Measured ZMP p_c (`None` when no foot is loaded).
-    pub zmp: Option<[f64; 2]>,
-    /// Centre of pressure and load of each foot `[left, right]` (`None`: not measured, or the
-    /// foot is unloaded); the ankle damping control uses the support foot's in single support
-    /// and each loaded foot's in double support (its edge guard).
-    pub feet: [Option<FootPressure>; 2],
-    /// Encoder angles and the torso's attitude (`None`: not measured). The swing leg's ankle
-    /// levelling uses them.
-    pub body: Option<BodyMeasurement>,
-}
-
-/// The measured posture of the body: encoder angles (rad, servo convention) and the torso's roll
-/// and pitch from the IMU (rad, world frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BodyMeasurement {
-    pub joints: Joints<f64>,
-    pub torso_roll_rad: f64,
-    pub torso_pitch_rad: f64,
-}
-
-/// Centre of pressure of one foot and the load on it, N.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FootPressure {
-    /// In the foot's own frame (sole origin, x forward), m: what the ankle damping controls, so
-    /// that it does not depend on where the estimate puts a lightly loaded foot.
-    pub cop: [f64; 2],
-    pub load_n: f64,
 }
 
 /// Everything one tick decided, for backends, viewers and tests. World frame, SI.
@@ -237,7 +200,11 @@ pub struct Controller {
 impl Controller {
     /// A controller for the shipped DARwIn-OP model with the configuration's calibration
     /// (`[model]`).
-    pub fn new(config: &Config, setup: &Setup) -> Result<Self, ControllerError> {
+    pub fn new(
+        config: impl Into<ControllerConfig>,
+        setup: &Setup,
+    ) -> Result<Self, ControllerError> {
+        let config = config.into();
         Self::with_model(config.model.robot_model()?, config, setup)
     }
 
@@ -246,9 +213,10 @@ impl Controller {
     /// pendulum uses `posture.zc` as stated.
     pub fn with_model(
         model: RobotModel,
-        config: &Config,
+        config: impl Into<ControllerConfig>,
         setup: &Setup,
     ) -> Result<Self, ControllerError> {
+        let config = config.into();
         let sole = Side::BOTH.map(|s| sole_rect(&model, s));
         let sole_left = sole[0].ok_or(ControllerError::NoSole(Side::Left))?;
         let mut fsr_rect = [[0.0; 4]; 2];

@@ -17,13 +17,12 @@ mod description;
 mod joints;
 mod kinematics;
 pub mod leg_ik;
+mod parts;
 mod whole_body;
 
-pub use description::{
-    CollisionBox, DARWIN_OP_URDF, Link, ModelError, RevoluteJoint, RobotModel, SOLE_LINK_NAMES,
-    SoleFootprint,
-};
+pub use description::{DARWIN_OP_URDF, RobotModel, SOLE_LINK_NAMES};
 pub use joints::{JointId, Joints};
 pub use kinematics::LinkPoses;
 pub use leg_ik::{LegClamp, LegGeometry, LegSolution, Reach};
+pub use parts::{CollisionBox, Link, ModelError, RevoluteJoint, SoleFootprint};
 pub use whole_body::{BodyTarget, StandingPosture, UpperBody, WholeBodySolution, WholeBodySolver};

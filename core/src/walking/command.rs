@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::geometry::Pose2;
 use crate::Side;
+use crate::validate::{Invalid, non_negative, ordered, positive};
 
 /// The timing part of the command, s. Indexed by the *stepping* leg.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -202,6 +203,116 @@ impl Change {
             lateral_swing,
             lateral_other: !lateral_swing && b.side[o] != a.side[o],
         }
+    }
+}
+
+/// This tick's request: walk or stand, and the desired command (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WalkRequest {
+    pub walk: bool,
+    pub command: Command,
+}
+
+/// Limits of what a person may command (gamepad, keyboard, scenario).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandLimits {
+    /// Largest |F|, m.
+    pub max_forward: f64,
+    /// S range, m (feet must not collide).
+    pub min_side: f64,
+    pub max_side: f64,
+    /// Largest |θ|, rad.
+    pub max_turn: f64,
+    /// Single-support duration range, s.
+    pub min_single_support: f64,
+    pub max_single_support: f64,
+    /// Double-support duration range, s.
+    pub min_double_support: f64,
+    pub max_double_support: f64,
+}
+
+impl CommandLimits {
+    /// Checks every limit; the error names the key (`limits.…`).
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let l = self;
+        non_negative("limits.max_forward", l.max_forward)?;
+        positive("limits.min_side", l.min_side)?;
+        ordered("limits.max_side", l.min_side, l.max_side)?;
+        non_negative("limits.max_turn", l.max_turn)?;
+        positive("limits.min_single_support", l.min_single_support)?;
+        ordered(
+            "limits.max_single_support",
+            l.min_single_support,
+            l.max_single_support,
+        )?;
+        non_negative("limits.min_double_support", l.min_double_support)?;
+        ordered(
+            "limits.max_double_support",
+            l.min_double_support,
+            l.max_double_support,
+        )?;
+        Ok(())
+    }
+
+    /// The config key that bounds field `i` of [`Command::to_array`] (the maximum's, or the
+    /// range's two keys).
+    #[must_use]
+    pub fn key_of(i: usize) -> &'static str {
+        match i {
+            0 | 1 => "limits.min_single_support / max_single_support",
+            2 | 3 => "limits.min_double_support / max_double_support",
+            4 | 5 => "limits.max_forward",
+            6 | 7 => "limits.min_side / max_side",
+            _ => "limits.max_turn",
+        }
+    }
+
+    /// `(min, max)` of field `i` of [`Command::to_array`], SI.
+    #[must_use]
+    pub fn bounds(&self, i: usize) -> (f64, f64) {
+        match i {
+            0 | 1 => (self.min_single_support, self.max_single_support),
+            2 | 3 => (self.min_double_support, self.max_double_support),
+            4 | 5 => (-self.max_forward, self.max_forward),
+            6 | 7 => (self.min_side, self.max_side),
+            _ => (-self.max_turn, self.max_turn),
+        }
+    }
+
+    /// The first field of `c` outside the limits (a non-finite one is): its index in
+    /// [`Command::to_array`] and its value, SI.
+    #[must_use]
+    pub fn first_outside(&self, c: &Command) -> Option<(usize, f64)> {
+        c.to_array().into_iter().enumerate().find(|&(i, v)| {
+            let (lo, hi) = self.bounds(i);
+            !(v.is_finite() && v >= lo - 1e-12 && v <= hi + 1e-12)
+        })
+    }
+
+    /// Whether a command respects the limits; the reason names the field.
+    pub fn check(&self, c: &Command) -> Result<(), String> {
+        match self.first_outside(c) {
+            Some((i, v)) => {
+                let (lo, hi) = self.bounds(i);
+                Err(format!(
+                    "{} = {v} is outside [{lo}, {hi}] (SI units)",
+                    Command::NAMES[i]
+                ))
+            }
+            None => Ok(()),
+        }
+    }
+
+    /// The nearest command within the limits (a non-finite field becomes its minimum).
+    #[must_use]
+    pub fn clamp(&self, c: &Command) -> Command {
+        let mut v = c.to_array();
+        for (i, x) in v.iter_mut().enumerate() {
+            let (lo, hi) = self.bounds(i);
+            *x = if x.is_finite() { x.clamp(lo, hi) } else { lo };
+        }
+        Command::from_array(v)
     }
 }
 

@@ -1,0 +1,200 @@
+//! What a run reports and how it can fail: the summary every tool prints (`run --json`, `bench`,
+//! the live session's last line), the fall thresholds, and the quantile all figures use.
+
+use serde::Serialize;
+
+use crate::Side;
+use crate::backend::sim::SimError;
+use crate::controller::ControllerError;
+use crate::estimation::EstimationError;
+use crate::model::ModelError;
+use crate::viz::VizError;
+use crate::walking::events::Outcome;
+
+/// The `q` quantile (0..=1) of sorted samples, nearest rank; `None` when there are none. Every
+/// figure `capwalk bench` and the run summaries report (p50, p99, max) is this.
+#[must_use]
+pub fn quantile<T: Copy>(sorted: &[T], q: f64) -> Option<T> {
+    let last = sorted.len().checked_sub(1)?;
+    sorted
+        .get((last as f64 * q.clamp(0.0, 1.0)).round() as usize)
+        .copied()
+}
+
+/// Torso tilt beyond which the robot has fallen, rad.
+pub const FALL_TILT_RAD: f64 = 0.6;
+/// Torso height below which it has fallen, as a share of the walking height.
+pub const FALL_HEIGHT_SHARE: f64 = 0.6;
+
+/// Why a run could not be made or went on.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Backend(#[from] crate::backend::BackendError),
+    #[error(transparent)]
+    Estimation(#[from] EstimationError),
+    #[error(transparent)]
+    Viz(#[from] VizError),
+}
+
+/// Where a foot landed against where the plan put it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LandingError {
+    pub step: u32,
+    pub foot: Side,
+    /// Horizontal distance between where the plan put the foot relative to the support foot and
+    /// where it is relative to the real support foot, at the end of the next double support, m.
+    pub error_m: f64,
+    /// Horizontal distance between planned and real sole origin in the world (accumulates the
+    /// slip of every earlier stance), m.
+    pub drift_m: f64,
+}
+
+/// How often Algorithm 1 (SPEC §3.6) decided each way over a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct OutcomeCounts {
+    pub as_commanded: u32,
+    pub modified: u32,
+    pub kept_previous: u32,
+    pub previous_outside_region: u32,
+    pub no_solution: u32,
+    /// Capture-point plans of the step adjustment ([`Outcome::Recovering`]).
+    pub recovering: u32,
+}
+
+impl OutcomeCounts {
+    /// Counts one decision.
+    pub fn add(&mut self, outcome: Outcome) {
+        *match outcome {
+            Outcome::AsCommanded => &mut self.as_commanded,
+            Outcome::Modified => &mut self.modified,
+            Outcome::KeptPrevious => &mut self.kept_previous,
+            Outcome::PreviousOutsideRegion => &mut self.previous_outside_region,
+            Outcome::NoSolution => &mut self.no_solution,
+            Outcome::Recovering => &mut self.recovering,
+        } += 1;
+    }
+
+    /// Adds another run's counts.
+    pub fn merge(&mut self, other: &OutcomeCounts) {
+        self.as_commanded += other.as_commanded;
+        self.modified += other.modified;
+        self.kept_previous += other.kept_previous;
+        self.previous_outside_region += other.previous_outside_region;
+        self.no_solution += other.no_solution;
+        self.recovering += other.recovering;
+    }
+}
+
+/// A support foot tipping: consecutive single-support ticks with one of its FSRs at 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TippingEpisode {
+    /// The first tick, s.
+    pub t_s: f64,
+    pub step: u32,
+    pub ticks: u32,
+}
+
+/// What a run did (the test criteria of the simulator issue).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    /// Simulated time from the first tick to the end, s.
+    pub duration_s: f64,
+    /// From the first to the last logged tick (what a recording spans), s.
+    pub recorded_span_s: f64,
+    pub steps: u32,
+    /// Time and reason of a fall.
+    pub fall: Option<(f64, String)>,
+    /// Whether the scenario ran to its end (standing again).
+    pub finished: bool,
+    /// ‖ξ_ref − ξ_c‖ over the walk, m.
+    pub cp_error_rms_m: f64,
+    pub cp_error_max_m: f64,
+    /// When it was largest, s.
+    pub cp_error_max_t_s: f64,
+    /// Share of single-support ticks with the measured ZMP inside the allowable region (the
+    /// scenario's: the reduced one in scenario 2).
+    pub zmp_in_region_share: f64,
+    /// The same in the robot's allowable region (config `[region]`, the paper's DARwIn-OP
+    /// values): the region the sole can carry, whatever region the scenario plans in.
+    pub zmp_in_robot_region_share: f64,
+    /// Whether the scenario planned in the robot's own region (then the two shares are one).
+    pub region_is_the_robots: bool,
+    /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
+    /// (the planning constraint of SPEC §3.5).
+    pub nominal_zmp_in_region_share: f64,
+    /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
+    /// tipping), but for the touchdown ticks.
+    pub support_unloaded_ticks: u32,
+    /// Those ticks as episodes (runs of consecutive ticks), the first 32 of them.
+    pub tipping: Vec<TippingEpisode>,
+    /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
+    /// down again and borne load (the estimator's contact) in its landing: within two periods of
+    /// the planned landing, or descending with its planned sole height under 1 cm (README
+    /// "Decisions"). The real single support had ended; a support FSR at 0 there is not counted.
+    pub touchdown_ticks: u32,
+    /// Single-support ticks in the first two periods on which the swing foot had not yet left
+    /// the ground (still the double support's weight transfer): a support FSR at 0 there is not
+    /// counted either.
+    pub lift_off_ticks: u32,
+    pub single_support_ticks: u32,
+    pub landings: Vec<LandingError>,
+    /// ‖estimated − true COM‖ (horizontal) over the walk, each relative to the more loaded foot
+    /// (the estimate stands on the planned feet, the truth on the real ones), m.
+    pub com_estimate_error_rms_m: f64,
+    /// Changes of the desired command.
+    pub command_changes: u32,
+    /// Every manipulation Algorithm 1 did not apply as commanded, as the event log says it.
+    pub modifications: Vec<String>,
+    /// Every manipulation's outcome, counted.
+    pub outcomes: OutcomeCounts,
+    /// Times the IK clamped a leg target (beyond reach or a joint at its limit; each episode once).
+    pub ik_clamps: u32,
+    /// Steps whose landing the step adjustment moved.
+    pub adjusted_steps: u32,
+    /// Times the desired ZMP left the support polygon and was clipped (each episode once).
+    pub zmp_clips: u32,
+    /// Largest torso tilt from upright over the run (the estimate's), rad.
+    pub torso_tilt_max_rad: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+    /// Logging work per tick (recording on), µs.
+    pub logging_us: LoggingStats,
+    /// Why the recording stopped early or could not be written (the run itself went on).
+    pub recording_error: Option<String>,
+}
+
+/// Logging work per tick, µs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct LoggingStats {
+    pub mean: f64,
+    pub p50: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl LoggingStats {
+    /// From per-tick durations, ns.
+    #[must_use]
+    pub fn of(ns: &[u32]) -> Self {
+        if ns.is_empty() {
+            return Self::default();
+        }
+        let mut v: Vec<u32> = ns.to_vec();
+        v.sort_unstable();
+        let at = |q: f64| f64::from(quantile(&v, q).unwrap_or(0)) / 1e3;
+        Self {
+            mean: v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len() as f64 / 1e3,
+            p50: at(0.5),
+            p99: at(0.99),
+            max: at(1.0),
+        }
+    }
+}
