@@ -63,15 +63,15 @@ fn overlay(base: &mut toml::Table, preset: toml::Table, prefix: &str) -> Result<
 pub struct Config {
     pub control: ControlConfig,
     pub posture: PostureConfig,
-    /// Allowable ZMP region (SPEC §3.5), support foot frame, lateral measured outward, m.
+    /// Allowable ZMP region (method.md §3.5), support foot frame, lateral measured outward, m.
     pub region: ZmpRegion,
     pub feasibility: FeasibilityConfig,
     pub gait: GaitConfig,
-    /// ZMP controller (SPEC §3.9).
+    /// ZMP controller (method.md §3.9).
     pub zmp_control: ZmpControlGains,
-    /// Foot CoP control by ankle damping (an extension of SPEC §3.9).
+    /// Foot CoP control by ankle damping (an extension of method.md §3.9).
     pub ankle_damping: crate::walking::ankle_damping::AnkleDampingGains,
-    /// Swing ankle levelling (an extension of SPEC §3.10–3.11).
+    /// Swing ankle levelling (an extension of method.md §3.10–3.11).
     pub ankle_levelling: AnkleLevellingConfig,
     /// Capture-point step adjustment (an extension beyond the paper).
     pub step_adjustment: crate::walking::step_adjustment::StepAdjustmentConfig,

@@ -1,16 +1,18 @@
 //! capwalk: drive a DARwIn-OP humanoid live while a capture-point walking controller keeps it
-//! upright. See `ARCHITECTURE.md` for the layers and the data flow of one control tick.
+//! upright. See `docs/architecture.md` for the layers and the data flow of one control tick; the
+//! `§` citations in the code are sections of `docs/method.md`.
+//!
+//! The walking method, the robot model, estimation and the controller are the `capwalk-core`
+//! crate (no I/O), re-exported here under their own names. This crate adds, lowest layer first:
 //!
 //! | module | layer |
 //! |---|---|
-//! | [`walking`] | the walking method, pure math (SPEC §3.1–3.10) |
-//! | [`model`] | robot description, FK, closed-form leg IK, whole-body COM (SPEC §3.11) |
-//! | [`controller`] | the method for one control period: request + measurement → joint targets |
-//! | [`config`], [`scenario`] | the configuration and scenario files |
-//! | [`input`] | where commands come from: gamepad, keyboard, scenario script |
-//! | [`backend`], [`bus`] | the robot: simulator, serial bus |
+//! | [`bus`] | the serial bus: Dynamixel packets, control tables, the bus emulator |
+//! | [`backend`] | the robot: simulator, real robot |
+//! | [`scenario`], [`input`] | where commands come from: scenario files, gamepad, keyboard, random drives |
 //! | [`viz`] | Rerun output, an observer of the loop |
-//! | [`app`] | the command-line tools: `run`, `plan`, `inspect`, `bench` |
+//! | [`config`] | the configuration file: every layer's sections |
+//! | [`app`] | the command-line tools: `run`, `plan`, `inspect`, `stress`, `calibrate`, `bench`, `emulate` |
 
 pub mod app;
 pub mod backend;

@@ -508,7 +508,7 @@ fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// SPEC/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
+/// method.md/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
 /// (README "Simulator", `scripts/push-table.sh`): sideways towards the swing foot, during step
 /// 4's single support, on the realistic simulator the CP controller survives 0.8 N·s, the bare
 /// MWPG 0.5 (on the ideal one 2.2 and 2.0).
@@ -580,7 +580,7 @@ fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
     );
 }
 
-/// SPEC §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
+/// method.md §3.9: the ZMP controller's sign, proven in the simulator. A standing robot is driven by
 /// the ZMP controller alone towards a desired ZMP 1 cm ahead of (or behind) where it stands; the
 /// measured ZMP must move the same way.
 #[test]
@@ -803,7 +803,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let r = read_back(&rrd);
     let model = capwalk::model::RobotModel::darwin_op().unwrap();
     let links: Vec<String> = model.link_names().map(capwalk::viz::paths::link).collect();
-    for p in capwalk::viz::paths::SPEC_PATHS
+    for p in capwalk::viz::paths::METHOD_PATHS
         .iter()
         .copied()
         .chain(["world/com/true", "events"])
@@ -821,7 +821,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let before = value_at(t_series, t_change - 0.005);
     let after = value_at(t_series, *t_change);
     // T of the plan in force: the 0.4 s single support, then, 0.2 s into it, the manipulated
-    // plan's 0.13 s remaining (SPEC §3.4).
+    // plan's 0.13 s remaining (method.md §3.4).
     assert!(
         (before - 0.4).abs() < 1e-3 && (after - 0.13).abs() < 2e-3,
         "T {before} → {after} ({text})"
@@ -865,7 +865,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     assert!(s2.finished && s2.steps >= 10);
     assert_landings_within_1_cm(&s2);
     // The same targets. The reduced region (P ±3 mm, Q 2.5 / −1.5 mm) is a planning constraint
-    // (SPEC §3.5): the MWPG's nominal ZMP stays in it throughout (that is what makes step 3
+    // (method.md §3.5): the MWPG's nominal ZMP stays in it throughout (that is what makes step 3
     // infeasible), while the measured ZMP, which the CP feedback moves by several mm, is held to
     // the robot's allowable region, the one the sole can carry (README "Simulator": a decision).
     assert!(

@@ -1,4 +1,4 @@
-//! The walking method end to end: SPEC §3.3–3.10 properties, the paper's scenarios through
+//! The walking method end to end: method.md §3.3–3.10 properties, the paper's scenarios through
 //! `capwalk plan`, the shipped files, and no allocation in the control tick.
 
 #![allow(clippy::unwrap_used)]
@@ -187,7 +187,7 @@ fn integrate_by_ticks(lipm: &Lipm, plan: &ZmpPlan, w0: PlanarState) -> PlanarSta
 }
 
 // ---------------------------------------------------------------------------------------------
-// SPEC §3.3: the desired walking state is a fixed point of two steps.
+// method.md §3.3: the desired walking state is a fixed point of two steps.
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
@@ -205,7 +205,7 @@ proptest! {
         }
     }
 
-    // SPEC §3.4: manipulation lands the nominal state on the desired one at T.
+    // method.md §3.4: manipulation lands the nominal state on the desired one at T.
     #[test]
     fn manipulation_lands_on_the_desired_state(
         x0 in -0.05..0.05f64, v0 in -0.06..0.06f64, y0 in -0.06..0.06f64, vy0 in -0.06..0.06f64,
@@ -228,7 +228,7 @@ proptest! {
         }
     }
 
-    // SPEC §3.6: Algorithm 1's guarantees.
+    // method.md §3.6: Algorithm 1's guarantees.
     #[test]
     fn algorithm_1_applies_the_last_feasible_blend(
         previous in command_strategy(),

@@ -66,7 +66,7 @@ pub struct PostureConfig {
     pub stance_width: f64,
     /// Forward lean of the torso, rad.
     pub torso_pitch: f64,
-    /// COM height Zc of the pendulum (SPEC §2, Tc = sqrt(Zc/g)), m. With `zc_source = "model"`
+    /// COM height Zc of the pendulum (method.md §2, Tc = sqrt(Zc/g)), m. With `zc_source = "model"`
     /// it is the model's COM height in this posture, stated so that people see it and checked
     /// against the model when the controller is built (must agree to 1 mm); with `"setting"` it
     /// is used as stated.
@@ -88,7 +88,7 @@ pub enum ZcSource {
     Setting,
 }
 
-/// Feasibility limits (SPEC §3.5–3.6).
+/// Feasibility limits (method.md §3.5–3.6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FeasibilityConfig {
@@ -123,20 +123,20 @@ pub struct GaitConfig {
     pub lift_height: f64,
     /// Downward speed of the swing foot at landing, m/s (src/walking/swing.rs).
     pub landing_speed: f64,
-    /// `"paper"` or `"exact"` reference CP (SPEC §3.8).
+    /// `"paper"` or `"exact"` reference CP (method.md §3.8).
     pub reference: ReferenceMode,
     /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
-    /// SPEC §3.8) or `"reference"` (its own value).
+    /// method.md §3.8) or `"reference"` (its own value).
     pub reference_anchor: ReferenceAnchor,
     /// How the paper reference's p_m is chosen: `"landing"` (it meets the nominal CP at the
-    /// landing) or `"changed"` (the paper's P, Q or −Q by what changed, SPEC §3.8).
+    /// landing) or `"changed"` (the paper's P, Q or −Q by what changed, method.md §3.8).
     pub reference_zmp: ReferenceZmp,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
     /// in s, m and rad.
     pub initial_command: [f64; 10],
 }
 
-/// Swing ankle levelling (an extension of SPEC §3.10–3.11; [`crate::model::LegGeometry::levelled_ankle_pitch`]).
+/// Swing ankle levelling (an extension of method.md §3.10–3.11; [`crate::model::LegGeometry::levelled_ankle_pitch`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AnkleLevellingConfig {
@@ -153,15 +153,15 @@ pub struct AnkleLevellingConfig {
 pub struct ControllerConfig {
     pub control: ControlConfig,
     pub posture: PostureConfig,
-    /// Allowable ZMP region (SPEC §3.5), support foot frame, lateral measured outward, m.
+    /// Allowable ZMP region (method.md §3.5), support foot frame, lateral measured outward, m.
     pub region: ZmpRegion,
     pub feasibility: FeasibilityConfig,
     pub gait: GaitConfig,
-    /// ZMP controller (SPEC §3.9).
+    /// ZMP controller (method.md §3.9).
     pub zmp_control: ZmpControlGains,
-    /// Foot CoP control by ankle damping (an extension of SPEC §3.9).
+    /// Foot CoP control by ankle damping (an extension of method.md §3.9).
     pub ankle_damping: AnkleDampingGains,
-    /// Swing ankle levelling (an extension of SPEC §3.10–3.11).
+    /// Swing ankle levelling (an extension of method.md §3.10–3.11).
     pub ankle_levelling: AnkleLevellingConfig,
     /// Capture-point step adjustment (an extension beyond the paper).
     pub step_adjustment: StepAdjustmentConfig,

@@ -1,15 +1,15 @@
 //! The whole method for one control period: `Controller::tick(request, measurement)` →
-//! joint targets and everything worth showing (SPEC §3). Pure: no I/O, no clock, no allocation
+//! joint targets and everything worth showing (method.md §3). Pure: no I/O, no clock, no allocation
 //! per tick. Backends, inputs and the viewer only call it and read its output.
 //!
 //! One tick at time t (ΔT = `control.dt`):
 //! 1. the request (walk/stand and the desired command) goes to the walker; a changed command in
-//!    single support is manipulated at once (SPEC §3.4, §3.6);
-//! 2. the nominal trajectory advances to t + ΔT (SPEC §3.7); ξ_t = ξ_ref(t + ΔT) (SPEC §3.8);
+//!    single support is manipulated at once (method.md §3.4, §3.6);
+//! 2. the nominal trajectory advances to t + ΔT (method.md §3.7); ξ_t = ξ_ref(t + ΔT) (method.md §3.8);
 //! 3. CP tracking: p_d from ξ_t and the measured CP ξ_c(t), clipped to the support polygon;
-//!    the ZMP controller turns p_d − p_c into a COM correction (SPEC §3.9);
-//! 4. target COM = nominal COM + correction at height Zc; feet from the walker (SPEC §3.10);
-//!    whole-body IK places the torso so the model's COM meets the target (SPEC §3.11);
+//!    the ZMP controller turns p_d − p_c into a COM correction (method.md §3.9);
+//! 4. target COM = nominal COM + correction at height Zc; feet from the walker (method.md §3.10);
+//!    whole-body IK places the torso so the model's COM meets the target (method.md §3.11);
 //! 5. the swing leg's ankle pitch is re-solved for the measured hip and knee angles and torso
 //!    attitude, so that the sole keeps its commanded pitch while the servos lag (ours,
 //!    `ankle_levelling`).
@@ -61,7 +61,7 @@ pub enum ControllerError {
     PostureUnreachable,
 }
 
-/// Whether the CP stabilizer runs (SPEC §3.9), for the paper's comparison.
+/// Whether the CP stabilizer runs (method.md §3.9), for the paper's comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Stabilizer {
     /// CP tracking and the ZMP controller correct the COM.
@@ -599,7 +599,7 @@ impl Controller {
         }
     }
 
-    /// Whole-body IK for the output's target COM and feet (SPEC §3.11).
+    /// Whole-body IK for the output's target COM and feet (method.md §3.11).
     fn solve_body(&mut self, events: &mut Events) {
         let out = &self.output;
         let foot = |s: Side| {

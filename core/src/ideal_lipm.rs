@@ -10,7 +10,7 @@ use crate::measurement::Measurement;
 /// This is what `capwalk plan` walks on. It starts on the nominal CP and, with the exact reference,
 /// stays on it (p_d is then the nominal ZMP). With the paper's reference it follows ξ_ref, which
 /// differs from the nominal CP by the approximation; copying the nominal CP into the measurement
-/// instead would turn that difference into p_d amplified by Tc/ΔT ≈ 28 (SPEC §3.9), a plant no
+/// instead would turn that difference into p_d amplified by Tc/ΔT ≈ 28 (method.md §3.9), a plant no
 /// robot is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdealLipm {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A side of the robot. World and foot frames are x forward, y left, z up (SPEC §2), so a foot's
+/// A side of the robot. World and foot frames are x forward, y left, z up (method.md §2), so a foot's
 /// lateral "outward" direction is `+y` for [`Side::Left`] and `−y` for [`Side::Right`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -1,4 +1,4 @@
-//! Which backend a run drives, and opening it (SPEC §4).
+//! Which backend a run drives, and opening it (method.md §4).
 
 use super::summary::RunError;
 use crate::backend::Backend;

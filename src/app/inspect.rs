@@ -1,4 +1,4 @@
-//! `capwalk inspect FILE.rrd`: what a recording says, computed from its entities alone (SPEC §6,
+//! `capwalk inspect FILE.rrd`: what a recording says, computed from its entities alone (method.md §6,
 //! [`crate::viz::paths`]), so it works on any capwalk recording, simulator or robot, complete or
 //! cut short.
 //!

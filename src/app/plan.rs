@@ -19,7 +19,7 @@ pub enum PlanError {
     Controller(#[from] ControllerError),
 }
 
-/// A placement with the field names of SPEC §3.2, SI.
+/// A placement with the field names of method.md §3.2, SI.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[allow(non_snake_case)]
 pub struct PlacementJson {

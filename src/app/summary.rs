@@ -56,7 +56,7 @@ pub struct LandingError {
     pub drift_m: f64,
 }
 
-/// How often Algorithm 1 (SPEC §3.6) decided each way over a run.
+/// How often Algorithm 1 (method.md §3.6) decided each way over a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct OutcomeCounts {
     pub as_commanded: u32,
@@ -128,7 +128,7 @@ pub struct RunSummary {
     /// Whether the scenario planned in the robot's own region (then the two shares are one).
     pub region_is_the_robots: bool,
     /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
-    /// (the planning constraint of SPEC §3.5).
+    /// (the planning constraint of method.md §3.5).
     pub nominal_zmp_in_region_share: f64,
     /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
     /// tipping), but for the touchdown ticks.

@@ -1,5 +1,5 @@
 //! Backends: where joint targets go and sensor frames come from. One small trait, the same for the
-//! simulator, the real robot over its bus and the bus emulator (SPEC §4). A backend knows nothing
+//! simulator, the real robot over its bus and the bus emulator (method.md §4). A backend knows nothing
 //! of the walking method: it gets joint angles and gives raw sensor readings.
 //!
 //! May use everything below the app: the model, sensors, rapier3d (simulator), the bus

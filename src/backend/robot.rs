@@ -1,4 +1,4 @@
-//! The real DARwIn-OP over its serial bus (SPEC §4): Dynamixel protocol 1.0 at 1 Mbps to the
+//! The real DARwIn-OP over its serial bus (method.md §4): Dynamixel protocol 1.0 at 1 Mbps to the
 //! CM-730 (ID 200), 20 MX-28 (IDs 1..=20) and the FSR boards (111 right, 112 left).
 //!
 //! - [`Robot::connect`]: powers the Dynamixel ports (CM-730 register 24 = 1) and waits as the

@@ -1,4 +1,4 @@
-//! The simulated DARwIn-OP (SPEC §4): rapier3d multibodies (reduced coordinates) built from the
+//! The simulated DARwIn-OP (method.md §4): rapier3d multibodies (reduced coordinates) built from the
 //! same URDF as the kinematics model, 20 MX-28-like position servos, box feet with four FSR balls
 //! each, an IMU on the torso and 12-bit encoders. Nothing holds it up but its feet.
 //!

@@ -1,4 +1,4 @@
-//! Inputs: where the desired command comes from (SPEC §5). One small trait, [`Input`], for the
+//! Inputs: where the desired command comes from (method.md §5). One small trait, [`Input`], for the
 //! gamepad (gilrs), the keyboard (crossterm) and a scenario script. An input knows nothing of the
 //! backend or the viewer: once per control tick it is asked what the person (or the script) wants
 //! now, given the controller's last output, and answers with an [`Intent`].

@@ -11,7 +11,7 @@
 //! - stand, or walk again (the start/stop button).
 //!
 //! Most changes are held back until the middle of a single support (a share `mid_ss_share`, at a
-//! drawn fraction of it), since that is where a changed command hurts most (SPEC §3.4: the step in
+//! drawn fraction of it), since that is where a changed command hurts most (method.md §3.4: the step in
 //! progress is re-planned). Pushes of a drawn size and direction come at drawn times.
 //!
 //! Everything the drive did is kept as a [`Scenario`] with time triggers
@@ -155,7 +155,7 @@ impl RandomDrive {
         drive
     }
 
-    /// The command the drive asks for now (SPEC §3.2, SI).
+    /// The command the drive asks for now (method.md §3.2, SI).
     #[must_use]
     pub fn command(&self) -> Command {
         self.teleop.command(&self.config)

@@ -1,4 +1,4 @@
-//! The scripted input: a scenario file's commands and pushes (SPEC §5, §7), through the same
+//! The scripted input: a scenario file's commands and pushes (method.md §5, §7), through the same
 //! [`Input`] trait as the devices.
 
 use super::{Action, Input, Intent, PollContext};

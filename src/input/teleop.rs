@@ -1,4 +1,4 @@
-//! What a person drives, in the units of the gait, and how it becomes the command c of SPEC §3.2.
+//! What a person drives, in the units of the gait, and how it becomes the command c of method.md §3.2.
 //!
 //! A person thinks in "step this far, sideways this much, turn this much, this fast"; the walking
 //! method wants ten numbers per step pair. [`Teleop`] is the former, [`Teleop::command`] the
@@ -140,7 +140,7 @@ impl Teleop {
         }
     }
 
-    /// The command c (SPEC §3.2) of this drive:
+    /// The command c (method.md §3.2) of this drive:
     /// - F_l = F_r = F, θ_l = θ_r = θ (every step moves and turns the same);
     /// - a side step s > 0 (left) widens the left leg's step, S_l = w + s, S_r = w; s < 0 widens
     ///   the right leg's, S_r = w + |s|, S_l = w (w: `posture.stance_width`), so each step pair

@@ -1,4 +1,4 @@
-//! The default layout of a capwalk recording: nothing needs clicking (SPEC §6). Left: the 3D scene
+//! The default layout of a capwalk recording: nothing needs clicking (method.md §6). Left: the 3D scene
 //! above the top view. Middle: CP and ZMP per axis, reference/desired against measured. Right: the
 //! MWPG parameters, the CP error, the command in force and the event log. The loop period of live
 //! runs sits under the ZMP plots.

@@ -1,6 +1,6 @@
 //! Visualization: Rerun output as an observer of the loop, never a participant in control. It reads
 //! the controller's [`TickOutput`], the estimate, the robot's link poses and (simulator) ground
-//! truth, and logs them on the entity paths of SPEC §6 ([`paths`]), SI units, on the `sim_time`
+//! truth, and logs them on the entity paths of method.md §6 ([`paths`]), SI units, on the `sim_time`
 //! (duration) and `tick` (sequence) timelines.
 //!
 //! - Static, once: `world` is right-handed Z up; each link's boxes on `world/robot/<link>`.
@@ -391,7 +391,7 @@ impl Recorder {
     }
 
     /// From now on every row and event is also stamped on the `wall_time` timeline (UTC):
-    /// robot runs (SPEC §6).
+    /// robot runs (method.md §6).
     pub fn enable_wall_time(&mut self) {
         self.wall_time = true;
     }

@@ -1,12 +1,12 @@
-//! The entity paths of a capwalk recording: a public contract (SPEC §6). People write their own
+//! The entity paths of a capwalk recording: a public contract (method.md §6). People write their own
 //! analysis against these; `capwalk inspect` and the tests read them back. SI units, world frame,
 //! Z up.
 //!
-//! Where this differs from SPEC §6: `plots/command/…` has the command's own four durations
-//! `T_lss`, `T_rss`, `T_lds`, `T_rds` (SPEC §3.2) instead of `T_ss`, `T_ds`, since the legs may
+//! Where this differs from method.md §6: `plots/command/…` has the command's own four durations
+//! `T_lss`, `T_rss`, `T_lds`, `T_rds` (method.md §3.2) instead of `T_ss`, `T_ds`, since the legs may
 //! differ; `world/footprints/{left,right}` keep the last [`super::MAX_FOOTPRINTS`] of each foot.
 //!
-//! Beside SPEC §6 (all of which is logged):
+//! Beside method.md §6 (all of which is logged):
 //! - [`PHASE`] — the walking phase as a number ([`phase_code`]), so that a recording alone tells
 //!   single support from double support (`inspect` needs it);
 //! - [`LOOP_PERIOD`] — the measured period of the real-time loop, ms (live runs only);
@@ -17,7 +17,7 @@
 //!   counts since connect `plots/bus/timeouts`, `…/checksum_errors`, `…/error_reports` (status
 //!   packets with an error bit), `…/retries`, `…/lost` (reads still failed after the retries);
 //! - the `wall_time` timeline (a timestamp, UTC) beside `sim_time` and `tick` on robot runs,
-//!   on every per-tick entity and on `events` (SPEC §6: "wall time on the real robot");
+//!   on every per-tick entity and on `events` (method.md §6: "wall time on the real robot");
 //! - `top/…` — a 2D top view of footprints, region, ZMP, CP and COM in plane coordinates
 //!   (x forward → right, y left → up, m), because the Rust blueprint API of rerun 0.36 cannot aim a
 //!   3D camera straight down.
@@ -68,7 +68,7 @@ pub const MWPG_Q: &str = "plots/mwpg/Q";
 pub const MWPG_T: &str = "plots/mwpg/T";
 pub const MWPG_TSW: &str = "plots/mwpg/Tsw";
 pub const MWPG_LAMBDA: &str = "plots/mwpg/lambda";
-/// `plots/command/<name>` in the order of SPEC §3.2.
+/// `plots/command/<name>` in the order of method.md §3.2.
 pub const COMMAND: [&str; 10] = [
     "plots/command/T_lss",
     "plots/command/T_rss",
@@ -121,9 +121,9 @@ pub const TOP_CP_MEASURED: &str = "top/cp/measured";
 pub const TOP_CP_REFERENCE: &str = "top/cp/reference";
 pub const TOP_COM_MEASURED: &str = "top/com/measured";
 
-/// Every path of SPEC §6 that every capwalk recording of a walk holds (robot links aside, and
+/// Every path of method.md §6 that every capwalk recording of a walk holds (robot links aside, and
 /// `world/com/true`, which only the simulator knows).
-pub const SPEC_PATHS: [&str; 41] = [
+pub const METHOD_PATHS: [&str; 41] = [
     FOOTPRINTS_LEFT,
     FOOTPRINTS_RIGHT,
     FOOTPRINTS_SUPPORT,

@@ -1,5 +1,5 @@
 //! Torso roll and pitch from the IMU: a complementary filter of gyro integration and accelerometer
-//! tilt (SPEC §3.12).
+//! tilt (method.md §3.12).
 //!
 //! The state is `up_in_torso`, the world's +z axis seen in the torso frame (unit vector). Standing
 //! still, the accelerometer reads the specific force `torso_from_world·(0, 0, g)`, i.e. `g` along

@@ -1,4 +1,4 @@
-//! Torso pose and COM from a foot on the ground, and the COM velocity filter (SPEC §3.12).
+//! Torso pose and COM from a foot on the ground, and the COM velocity filter (method.md §3.12).
 //!
 //! **Anchoring on a foot.** Forward kinematics with the torso at the origin gives
 //! `torso_from_sole`. A loaded foot is taken flat on the ground at its foothold `(x, y, yaw)`,
@@ -18,7 +18,7 @@
 //! by a few mm moves the blended COM but is no velocity). That raw velocity corrects a prediction
 //! from the LIPM acceleration (a complementary filter):
 //! `v⁻ = v + a·dt`, `v ← v⁻ + k·(v_raw − v⁻)`, `k = dt/(τ + dt)`, with `a = w·(x − p)/Tc²`
-//! (SPEC §3.1; x the COM and p the measured ZMP of the last update, horizontal) and `w` in
+//! (method.md §3.1; x the COM and p the measured ZMP of the last update, horizontal) and `w` in
 //! [0, 1] the trust in that model (the estimator lowers it while the feet do not carry the robot's
 //! weight: landing impacts, bounces). Without the prediction (`w = 0`) a COM accelerating at `a`
 //! is seen late by about `τ + dt/2` (the filter plus the half period of the difference): a CP

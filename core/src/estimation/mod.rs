@@ -1,4 +1,4 @@
-//! The estimation layer (SPEC §3.12): raw sensor frame → measured ZMP, COM, CP and torso pose in
+//! The estimation layer (method.md §3.12): raw sensor frame → measured ZMP, COM, CP and torso pose in
 //! the controller's world frame. The same code runs on every backend (simulator, real robot, bus
 //! emulator): it sees only what the real robot has, a [`SensorFrame`] of encoder ticks, FSR
 //! millinewtons and 10-bit IMU counts, plus where the controller planned the feet.

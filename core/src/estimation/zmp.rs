@@ -1,4 +1,4 @@
-//! Foot loads, contact state and the ZMP from the eight FSRs (SPEC §3.12, the paper's eq. 17).
+//! Foot loads, contact state and the ZMP from the eight FSRs (method.md §3.12, the paper's eq. 17).
 //!
 //! The ZMP is the centre of pressure of all vertical sensor forces:
 //! `p = Σ f_i·p_i / Σ f_i` over the four FSRs of both feet, `p_i` the sensor positions

@@ -19,7 +19,7 @@ use crate::Side;
 /// The shipped DARwIn-OP description (`assets/robot/darwin-op.urdf`), compiled in.
 pub const DARWIN_OP_URDF: &str = include_str!("../../../assets/robot/darwin-op.urdf");
 
-/// Name of the foot-frame link of each side (SPEC §2: origin at the ankle axis projected onto the
+/// Name of the foot-frame link of each side (method.md §2: origin at the ankle axis projected onto the
 /// sole, x along the foot, z up), indexed by [`Side::index`].
 pub const SOLE_LINK_NAMES: [&str; 2] = ["l_sole", "r_sole"];
 

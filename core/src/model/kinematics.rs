@@ -88,7 +88,7 @@ impl RobotModel {
         weighted / self.total_mass()
     }
 
-    /// Pose of the foot frame of `side` (SPEC §2) in the world frame: `world_from_sole`.
+    /// Pose of the foot frame of `side` (method.md §2) in the world frame: `world_from_sole`.
     #[must_use]
     pub fn sole_pose(&self, side: Side, poses: &LinkPoses) -> Isometry3<f64> {
         *poses.world_from_link(self.sole_link(side))

@@ -1,4 +1,4 @@
-//! Closed-form 6-DOF leg inverse kinematics (SPEC §3.11).
+//! Closed-form 6-DOF leg inverse kinematics (method.md §3.11).
 //!
 //! # Geometry (checked when the model loads, see [`LegGeometry`])
 //! With all joints at zero the leg is straight and, in the torso frame, the joint axes are
@@ -207,7 +207,7 @@ impl LegGeometry {
             || ankle_in_sole.z <= 0.0
         {
             return Err(fail(format!(
-                "`{}` must lie directly below the ankle centre (SPEC §2 foot frame)",
+                "`{}` must lie directly below the ankle centre (method.md §2 foot frame)",
                 sole.name
             )));
         }

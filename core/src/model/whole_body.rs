@@ -1,4 +1,4 @@
-//! Whole-body posture (SPEC §3.11): place the torso so that the whole-body COM, computed by
+//! Whole-body posture (method.md §3.11): place the torso so that the whole-body COM, computed by
 //! forward kinematics with all link masses, meets a target, with both feet where the walking
 //! method wants them.
 //!
@@ -81,9 +81,9 @@ pub struct BodyTarget {
     pub com_world: Vector3<f64>,
     /// Desired torso orientation in the world frame (rotation part of `world_from_torso`).
     pub torso_rotation: UnitQuaternion<f64>,
-    /// Desired pose of the left foot frame (SPEC §2) in the world frame.
+    /// Desired pose of the left foot frame (method.md §2) in the world frame.
     pub world_from_left_sole: Isometry3<f64>,
-    /// Desired pose of the right foot frame (SPEC §2) in the world frame.
+    /// Desired pose of the right foot frame (method.md §2) in the world frame.
     pub world_from_right_sole: Isometry3<f64>,
     /// Arm and head angles (clamped into their limits by the solver).
     pub upper_body: UpperBody,

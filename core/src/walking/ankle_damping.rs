@@ -1,8 +1,8 @@
-//! Foot CoP control by ankle damping (an extension of SPEC §3.9; Kajita et al., "Biped walking
+//! Foot CoP control by ankle damping (an extension of method.md §3.9; Kajita et al., "Biped walking
 //! stabilization based on linear inverted pendulum tracking", IROS 2010, §III-C "foot damping
 //! control").
 //!
-//! The ZMP controller of SPEC §3.9 moves the ZMP through the COM, which is slow: the COM is heavy
+//! The ZMP controller of method.md §3.9 moves the ZMP through the COM, which is slow: the COM is heavy
 //! and the servos are soft. Under a position-controlled ankle on flat ground a small tilt of the
 //! commanded sole turns into ankle torque (the ground keeps the sole flat, the servo pushes), and
 //! ankle torque is what moves the centre of pressure under a foot, within one control period.

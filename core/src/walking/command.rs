@@ -1,4 +1,4 @@
-//! The command state c = [T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r] (SPEC §3.2).
+//! The command state c = [T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r] (method.md §3.2).
 //!
 //! A *step of leg L*: the other foot supports for `T_Lss` while L swings; L lands at
 //! `(F_L, ±S_L, θ_L)` in the support foot's frame (+S for the left leg, −S for the right leg, so S is
@@ -76,7 +76,7 @@ impl Placement {
         }
     }
 
-    /// The field values in the order of SPEC §3.2: `[F_l, F_r, S_l, S_r, θ_l, θ_r]`.
+    /// The field values in the order of method.md §3.2: `[F_l, F_r, S_l, S_r, θ_l, θ_r]`.
     #[must_use]
     pub fn to_array(&self) -> [f64; 6] {
         [
@@ -101,7 +101,7 @@ pub struct Command {
 }
 
 impl Command {
-    /// The command from the ten numbers of SPEC §3.2 in SI units:
+    /// The command from the ten numbers of method.md §3.2 in SI units:
     /// `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]` (s, s, s, s, m, m, m, m, rad, rad).
     #[must_use]
     pub fn from_array(c: [f64; 10]) -> Command {
@@ -118,7 +118,7 @@ impl Command {
         }
     }
 
-    /// The command in the paper's units: lengths in cm, angles in degrees, times in s (SPEC §7).
+    /// The command in the paper's units: lengths in cm, angles in degrees, times in s (method.md §7).
     #[must_use]
     pub fn from_paper_units(c: [f64; 10]) -> Command {
         let cm = 0.01;
@@ -142,7 +142,7 @@ impl Command {
         "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
     ];
 
-    /// The ten numbers of SPEC §3.2, SI.
+    /// The ten numbers of method.md §3.2, SI.
     #[must_use]
     pub fn to_array(&self) -> [f64; 10] {
         let t = &self.timing;
@@ -177,7 +177,7 @@ impl Command {
     }
 }
 
-/// Which parts of a placement changed between two commands (for the reference CP, SPEC §3.8).
+/// Which parts of a placement changed between two commands (for the reference CP, method.md §3.8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Change {
     /// A forward step, a turn or a timing changed.

@@ -1,4 +1,4 @@
-//! CP tracking and the ZMP controller (SPEC §3.9, the paper's eq. 13–16).
+//! CP tracking and the ZMP controller (method.md §3.9, the paper's eq. 13–16).
 //!
 //! CP tracking: the ZMP that takes the measured CP ξ_c to the target ξ_t = ξ_ref(t + h) in a
 //! horizon h: p_d = (ξ_t − e^{h/Tc}·ξ_c) / (1 − e^{h/Tc}). The paper uses h = ΔT (eq. 13–16): a

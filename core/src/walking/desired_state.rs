@@ -1,4 +1,4 @@
-//! The desired walking state: the fixed point of two steps of the nominal model (SPEC §3.3, the
+//! The desired walking state: the fixed point of two steps of the nominal model (method.md §3.3, the
 //! paper's eq. 4).
 //!
 //! X = [x, Tc·ẋ, y, Tc·ẏ] at the end of a single support, in that support foot's frame. A step of
@@ -19,7 +19,7 @@ use super::geometry::Pose2;
 use super::lipm::{Lipm, PlanarState};
 use crate::Side;
 
-/// Double support at constant COM velocity for `duration_s` (SPEC §3.7): w ← D·w per axis.
+/// Double support at constant COM velocity for `duration_s` (method.md §3.7): w ← D·w per axis.
 #[must_use]
 pub fn double_support(lipm: &Lipm, w: PlanarState, duration_s: f64) -> PlanarState {
     let k = duration_s / lipm.tc();

@@ -48,7 +48,7 @@ pub enum Outcome {
     Recovering,
 }
 
-/// One manipulation (SPEC §3.4) and the feasibility decision behind it (SPEC §3.6).
+/// One manipulation (method.md §3.4) and the feasibility decision behind it (method.md §3.6).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Manipulation {
     pub t_s: f64,

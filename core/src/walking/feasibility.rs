@@ -1,4 +1,4 @@
-//! Allowable ZMP region, feasibility (SPEC §3.5) and the infeasible-command search (SPEC §3.6,
+//! Allowable ZMP region, feasibility (method.md §3.5) and the infeasible-command search (method.md §3.6,
 //! the paper's Algorithm 1).
 
 use serde::{Deserialize, Serialize};
@@ -12,7 +12,7 @@ use crate::Side;
 /// Slack on the region's borders, m: a plan exactly on a border is inside.
 const REGION_TOLERANCE_M: f64 = 1e-12;
 
-/// The allowable ZMP region around a support foot, in that foot's frame (SPEC §3.5). Sagittal
+/// The allowable ZMP region around a support foot, in that foot's frame (method.md §3.5). Sagittal
 /// `[p_min, p_max]` along the foot; lateral `[q_min, q_max]` measured *outward* (mirrored for the
 /// right foot). All m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -50,7 +50,7 @@ impl ZmpRegion {
             && outward <= self.q_max + REGION_TOLERANCE_M
     }
 
-    /// Whether the ZMP values a plan uses lie in the region, as `rule` counts them (SPEC §3.5):
+    /// Whether the ZMP values a plan uses lie in the region, as `rule` counts them (method.md §3.5):
     /// [`FeasibilityRule::Safe`] checks every value used (P, Q and −Q, and −P for a sagittal step
     /// function); [`FeasibilityRule::Paper`] only the value each axis uses first (P and Q). The
     /// region is a rectangle, so the axes are checked apart.
@@ -108,7 +108,7 @@ impl ZmpRegion {
     }
 }
 
-/// Which ZMP values of a plan the feasibility test holds to the region (SPEC §3.5).
+/// Which ZMP values of a plan the feasibility test holds to the region (method.md §3.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FeasibilityRule {
@@ -122,7 +122,7 @@ pub enum FeasibilityRule {
     Paper,
 }
 
-/// Which command c_pre Algorithm 1 blends from (SPEC §3.6): where its line f_pre → f_d starts.
+/// Which command c_pre Algorithm 1 blends from (method.md §3.6): where its line f_pre → f_d starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PreviousCommand {
@@ -217,7 +217,7 @@ pub fn plan_for(lipm: &Lipm, situation: &Situation, command: &Command) -> Option
     manipulate(lipm, situation.state, end, remaining)
 }
 
-/// The plan for `command` if it is feasible (SPEC §3.5): parameters exist, the ZMP values that
+/// The plan for `command` if it is feasible (method.md §3.5): parameters exist, the ZMP values that
 /// `limits.rule` counts (P, Q and −Q; or P and Q) lie in the region, and T lies in
 /// `[t_min, t_max]`.
 #[must_use]
@@ -252,7 +252,7 @@ pub enum Decision {
     KeepPrevious,
 }
 
-/// Algorithm 1 (SPEC §3.6): if `desired` is infeasible, bisect the placement along the line from
+/// Algorithm 1 (method.md §3.6): if `desired` is infeasible, bisect the placement along the line from
 /// `previous.placement` (the last feasible one) to `desired.placement`, N times:
 /// f_m = (f0 + f1)/2; feasible → f0 = f_m and remember it, else f1 = f_m.
 #[must_use]

@@ -1,6 +1,6 @@
-//! The linear inverted pendulum model (SPEC §3.1) and the per-axis walking state.
+//! The linear inverted pendulum model (method.md §3.1) and the per-axis walking state.
 //!
-//! ẍ = (x − p)/Tc², Tc = sqrt(Zc/g). The walking state of one axis is w = [x, Tc·ẋ] (SPEC §2):
+//! ẍ = (x − p)/Tc², Tc = sqrt(Zc/g). The walking state of one axis is w = [x, Tc·ẋ] (method.md §2):
 //! both components in metres. For a ZMP p held constant over a duration τ,
 //! w(τ) = A(τ)·(w0 − [p, 0]) + [p, 0] with A(τ) = [[cosh, sinh], [sinh, cosh]](τ/Tc).
 //! The capture point ξ = x + Tc·ẋ and the convergent part η = x − Tc·ẋ evolve as
@@ -40,7 +40,7 @@ impl Lipm {
         self.tc
     }
 
-    /// Propagates one axis for `tau_s` seconds with the ZMP held at `zmp_m` (SPEC §3.1, exact).
+    /// Propagates one axis for `tau_s` seconds with the ZMP held at `zmp_m` (method.md §3.1, exact).
     #[must_use]
     pub fn propagate(&self, w: AxisState, zmp_m: f64, tau_s: f64) -> AxisState {
         let r = tau_s / self.tc;
@@ -153,7 +153,7 @@ impl PlanarState {
         [self.x.cp(), self.y.cp()]
     }
 
-    /// As the vector X = [x, Tc·ẋ, y, Tc·ẏ] of SPEC §3.3.
+    /// As the vector X = [x, Tc·ẋ, y, Tc·ẏ] of method.md §3.3.
     #[must_use]
     pub fn to_array(&self) -> [f64; 4] {
         [self.x.x, self.x.v, self.y.x, self.y.v]

@@ -1,4 +1,4 @@
-//! Real-time ZMP manipulation in closed form (SPEC §3.4, the paper's eq. 2–3).
+//! Real-time ZMP manipulation in closed form (method.md §3.4, the paper's eq. 2–3).
 //!
 //! From the current nominal state w0 to the desired end state wd of the single support:
 //! - sagittal: one constant ZMP `P` held for the remaining time `T`. The quantity (x − P)² − v²

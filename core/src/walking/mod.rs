@@ -1,7 +1,7 @@
-//! The walking method of SPEC §3 as pure math: no I/O, no clock, no allocation per tick.
+//! The walking method of method.md §3 as pure math: no I/O, no clock, no allocation per tick.
 //! May use std, nalgebra and serde only (plus [`crate::Side`]).
 //!
-//! | module | SPEC | what |
+//! | module | method.md | what |
 //! |---|---|---|
 //! | [`lipm`] | §3.1 | pendulum, walking state w = [x, Tc·ẋ] |
 //! | [`command`] | §3.2 | the command state c |

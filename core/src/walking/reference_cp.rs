@@ -1,4 +1,4 @@
-//! The reference capture point (SPEC §3.8).
+//! The reference capture point (method.md §3.8).
 //!
 //! Single support (the paper's eq. 8–10): from a manipulation instant t_m,
 //! ξ_ref(t) = e^{(t−t_m)/Tc}·ξ0 + (1 − e^{(t−t_m)/Tc})·p_m with the modifiable ZMP p_m.
@@ -9,7 +9,7 @@
 //! Decisions where the paper is silent (also in README):
 //! - ξ0 is the nominal CP at the start of a single support (where the double-support cubic ends
 //!   on it, so the reference is continuous). At a mid-step manipulation ξ0 is the nominal CP too
-//!   ([`ReferenceAnchor::Nominal`], SPEC §3.8's text): the reference is open loop from ξ0, so any
+//!   ([`ReferenceAnchor::Nominal`], method.md §3.8's text): the reference is open loop from ξ0, so any
 //!   offset from the nominal CP at t_m grows by e^{T/Tc} over the remaining time T, 50–1000× for
 //!   the 0.55–1.0 s a mid-step change can re-plan; anchored on its own current value
 //!   ([`ReferenceAnchor::Reference`], this project's earlier choice) the reference has no jump at
@@ -47,7 +47,7 @@ pub enum ReferenceMode {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ReferenceAnchor {
-    /// ξ0 = the nominal CP at t_m (SPEC §3.8): the reference may jump by the approximation's
+    /// ξ0 = the nominal CP at t_m (method.md §3.8): the reference may jump by the approximation's
     /// error at t_m, and it never drifts from the plan by more than one manipulation's error.
     #[default]
     Nominal,
@@ -64,7 +64,7 @@ pub enum ReferenceZmp {
     /// The constant ZMP that takes ξ0 to the nominal CP at the landing.
     #[default]
     Landing,
-    /// The paper's: P, Q or −Q by what changed from the previous command, else 0 (SPEC §3.8).
+    /// The paper's: P, Q or −Q by what changed from the previous command, else 0 (method.md §3.8).
     /// After a change the next single supports start off the periodic gait with P, Q ≠ 0 and
     /// p_m = 0, so the reference leaves the plan by P·(e^{T/Tc} − 1) at the landing.
     Changed,
@@ -90,7 +90,7 @@ pub fn landing_zmp(
     ]
 }
 
-/// The modifiable ZMP p_m of SPEC §3.8 for a plan and what changed, support foot frame, m.
+/// The modifiable ZMP p_m of method.md §3.8 for a plan and what changed, support foot frame, m.
 #[must_use]
 pub fn modifiable_zmp(plan: &ZmpPlan, change: &Change) -> [f64; 2] {
     let x = if change.sagittal { plan.p } else { 0.0 };

@@ -3,7 +3,7 @@
 //! ZMP within the sole (docs/stepping.md has the design history and the measurements).
 //!
 //! Each tick of single support (support foot frame, x forward, y left, m):
-//! 1. the CP error e = ξ_c − ξ_nom (measured minus nominal CP) grows as e^{t/Tc} (SPEC §3.1);
+//! 1. the CP error e = ξ_c − ξ_nom (measured minus nominal CP) grows as e^{t/Tc} (method.md §3.1);
 //! 2. as long as e lies within the room the sole leaves around the nominal ZMP, the robot can be
 //!    stopped without a step (0-step capturability: the CP inside the support polygon, Koolen et
 //!    al., "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012;

@@ -1,4 +1,4 @@
-//! The swing foot (SPEC §3.10): from lift-off to landing in the current T, towards a target that
+//! The swing foot (method.md §3.10): from lift-off to landing in the current T, towards a target that
 //! may change in mid-swing, with no jump in position, velocity or acceleration.
 //!
 //! Every period the trajectory is re-planned as a quintic from the foot's current position,

@@ -1,4 +1,4 @@
-//! The walking pattern generator's phases (SPEC §3.7): the nominal COM trajectory, the footsteps,
+//! The walking pattern generator's phases (method.md §3.7): the nominal COM trajectory, the footsteps,
 //! the manipulations and the reference CP, advanced in exact closed form.
 //!
 //! Standing → Starting (double support: the COM shifts onto the first support foot) →
@@ -6,7 +6,7 @@
 //! COM velocity, ZMP = COM, T_ds) → support exchange → SingleSupport … → Stopping (double support:
 //! the COM comes to rest between the feet) → Standing.
 //!
-//! Start and stop (designed here, SPEC leaves them open): both are double supports of fixed
+//! Start and stop (designed here, the method leaves them open): both are double supports of fixed
 //! duration whose ZMP is a step function around the feet's midpoint (the same closed form as the
 //! lateral manipulation, [`solve_step_function`]), so the nominal trajectory stays an exact LIPM
 //! solution. Starting aims at the state the in-place gait has at the start of the first single
@@ -578,7 +578,7 @@ impl Walker {
     }
 
     /// The walking request of this tick: walk or stand, and the desired command. Applies at once:
-    /// a changed command in single support is manipulated now (SPEC §3.4).
+    /// a changed command in single support is manipulated now (method.md §3.4).
     /// A command with a non-finite number or a non-positive duration is rejected (one event per
     /// new bad command) and the last valid one stays; the walk/stand request still applies.
     pub fn request(&mut self, walk: bool, desired: &Command, events: &mut Events) {
@@ -958,7 +958,7 @@ impl Walker {
         self.manipulate(ManipulationReason::SsStart, events);
     }
 
-    /// Manipulation now (SPEC §3.4) with the feasibility decision (SPEC §3.6).
+    /// Manipulation now (method.md §3.4) with the feasibility decision (method.md §3.6).
     fn manipulate(&mut self, reason: ManipulationReason, events: &mut Events) {
         let Phase::Single {
             swing,
@@ -980,7 +980,7 @@ impl Walker {
         };
         let remaining_before = self.phase_remaining_s();
         let previous = self.applied;
-        // Where Algorithm 1's line starts (SPEC §3.6, `feasibility.previous`); an infeasible
+        // Where Algorithm 1's line starts (method.md §3.6, `feasibility.previous`); an infeasible
         // command still keeps the command in force.
         let blend_from = match limits.previous {
             PreviousCommand::Applied => previous,
@@ -1270,7 +1270,7 @@ impl Walker {
 
     /// The step adjustment's plan for a single support that no command fits (after a push):
     /// each axis holds a constant ZMP, clamped into the region, that takes the CP from where it
-    /// is to the command's periodic CP at the landing in the commanded time (SPEC §3.8's eq. 8
+    /// is to the command's periodic CP at the landing in the commanded time (method.md §3.8's eq. 8
     /// solved for the ZMP, [`landing_zmp`]). Unlike the manipulation it leaves the COM free: the
     /// CP is what diverges, the COM follows it. What the region cannot do, the landing does
     /// ([`Walker::adjust_step`] compares the CP with the periodic one).
