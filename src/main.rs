@@ -783,7 +783,10 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     if let Some((t, reason)) = &summary.fall {
         anyhow::bail!("the robot fell at {t:.2} s: {reason}");
     }
-    if kind == InputKind::Script && live.ended != "finished" && live.ended != "interrupted" {
+    if kind == InputKind::Script
+        && live.ended != capwalk::app::summary::RunEnd::Finished
+        && live.ended != capwalk::app::summary::RunEnd::Interrupted
+    {
         anyhow::bail!("the scenario did not end within its max_duration");
     }
     Ok(())

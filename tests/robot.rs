@@ -20,7 +20,7 @@ use capwalk::app::live::{LiveOptions, run_live};
 use capwalk::app::session::{End, Session};
 use capwalk::app::summary::RunError;
 use capwalk::backend::robot::{Robot, RobotError, open_port};
-use capwalk::backend::{Backend, BackendError, Severity};
+use capwalk::backend::{Backend, BackendError, RealRobot, Severity};
 use capwalk::bus::emulator::{EmulatorThread, Faults, ServeEnd};
 use capwalk::bus::protocol::{ErrorBits, Instruction, StatusPacket};
 use capwalk::bus::table::{cm730, mx28};
@@ -169,7 +169,7 @@ fn scenario_1_walks_through_the_emulator_and_the_servos_get_what_the_controller_
         &config,
         &setup(&s),
         false,
-        Box::new(robot),
+        capwalk::backend::AnyBackend::Real(Box::new(robot)),
         recorder,
         "robot-walk",
     )
@@ -378,7 +378,12 @@ fn timeouts_and_checksum_errors_are_retried_and_the_walk_goes_on() {
     let _shared = shared();
     let f = faulty_run("transient", "timeout:0.005,checksum:0.02", 4.0);
     let live = f.result.unwrap();
-    assert_eq!(live.ended, "max_duration", "{:?}", f.events);
+    assert_eq!(
+        live.ended,
+        capwalk::app::summary::RunEnd::MaxDuration,
+        "{:?}",
+        f.events
+    );
     assert!(live.run.fall.is_none());
     assert!(live.run.steps >= 4, "{} steps", live.run.steps);
     let bus = live.bus.unwrap();
@@ -395,7 +400,12 @@ const FAULT_AT: &str = "4.0";
 
 fn assert_held(name: &str, f: &Faulty, fault_text: &str) {
     let live = f.result.as_ref().unwrap();
-    assert_eq!(live.ended, "max_duration", "{name}: {:?}", f.events);
+    assert_eq!(
+        live.ended,
+        capwalk::app::summary::RunEnd::MaxDuration,
+        "{name}: {:?}",
+        f.events
+    );
     assert!(live.run.fall.is_none(), "{name}");
     assert!(has(&f.events, fault_text), "{name}: {:?}", f.events);
     assert!(
@@ -543,7 +553,7 @@ fn a_stop_holds_the_same_goals_on_the_wire() {
         &config,
         &setup(&s),
         false,
-        Box::new(robot),
+        capwalk::backend::AnyBackend::Real(Box::new(robot)),
         Recorder::disabled(),
         "robot-hold",
     )
@@ -620,7 +630,7 @@ fn quitting_on_the_robot_finishes_the_step_and_stands_first() {
         &AtomicBool::new(false),
     )
     .unwrap();
-    assert_eq!(live.ended, "quit");
+    assert_eq!(live.ended, capwalk::app::summary::RunEnd::Quit);
     assert!(live.run.fall.is_none());
     let ev = events(&rrd);
     let asked = ev
@@ -798,7 +808,7 @@ fn the_paced_robot_backend_drives_the_free_running_emulator() {
             present[knee]
         );
     }
-    let bus = robot.bus_stats().unwrap();
+    let bus = robot.bus_stats();
     assert!(bus.ticks >= 150, "{bus:?}");
 }
 

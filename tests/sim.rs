@@ -1007,7 +1007,7 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     let never = std::sync::atomic::AtomicBool::new(false);
     let live =
         capwalk::app::live::run_live(&config, &options, "keyboard", &mut input, &never).unwrap();
-    assert_eq!(live.ended, "quit");
+    assert_eq!(live.ended, capwalk::app::summary::RunEnd::Quit);
     assert!(live.run.fall.is_none(), "{:?}", live.run.fall);
     assert!(live.run.steps >= 4, "{} steps", live.run.steps);
     assert_eq!(

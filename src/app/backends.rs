@@ -1,7 +1,7 @@
 //! Which backend a run drives, and opening it (method.md §4).
 
 use super::summary::RunError;
-use crate::backend::Backend;
+use crate::backend::AnyBackend;
 use crate::backend::robot::{Robot, open_port};
 use crate::backend::sim::{SimParams, Simulator};
 use crate::config::Config;
@@ -28,20 +28,20 @@ pub struct RobotPort {
     pub pace: bool,
 }
 
-/// Opens the backend, ready for [`Backend::prepare`]. For the robot: opens the port, powers
+/// Opens the backend, ready for [`crate::backend::Backend::prepare`]. For the robot: opens the port, powers
 /// the servos and reads them (see [`Robot::connect`]).
 pub fn open(
     choice: &BackendChoice,
     model: &RobotModel,
     config: &Config,
-) -> Result<Box<dyn Backend>, RunError> {
+) -> Result<AnyBackend, RunError> {
     match choice {
-        BackendChoice::Sim(params) => Ok(Box::new(Simulator::new(
+        BackendChoice::Sim(params) => Ok(AnyBackend::Simulated(Box::new(Simulator::new(
             model,
             *params,
             config.servo,
             config.control.dt,
-        )?)),
+        )?))),
         BackendChoice::Robot(port) => {
             let serial = open_port(&port.path).map_err(crate::backend::BackendError::from)?;
             let robot = Robot::connect(
@@ -53,7 +53,7 @@ pub fn open(
                 port.pace,
             )
             .map_err(crate::backend::BackendError::from)?;
-            Ok(Box::new(robot))
+            Ok(AnyBackend::Real(Box::new(robot)))
         }
     }
 }

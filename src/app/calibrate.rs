@@ -99,13 +99,14 @@ pub fn calibrate(
     let setup = Setup::from_config(config);
     let controller = Controller::new(config, &setup).map_err(RunError::from)?;
     let model = controller.model().clone();
-    let mut backend = backends::open(backend, &model, config)?;
+    let mut any = backends::open(backend, &model, config)?;
+    let backend = any.common_mut();
     backend
         .prepare(&controller.output().joints)
         .map_err(RunError::from)?;
     let mut estimator = Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())
         .map_err(RunError::from)?;
-    stand_still(backend.as_mut(), &controller, &mut estimator, SETTLE_TICKS)?;
+    stand_still(backend, &controller, &mut estimator, SETTLE_TICKS)?;
     let weight_n = model.total_mass() * GRAVITY;
     let ticks = (duration_s / controller.dt_s()).round().max(1.0) as u32;
     let feet = super::session::planned_feet(controller.output());

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::session::{End, Session};
-use super::summary::{RunError, RunSummary};
+use super::summary::{RunEnd, RunError, RunSummary};
 use crate::config::Config;
 use crate::controller::{Setup, TickOutput};
 use crate::input::Input;
@@ -71,8 +71,8 @@ impl LoopStats {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LiveSummary {
     pub run: RunSummary,
-    /// Why it ended: `finished`, `fell`, `quit`, `interrupted`, `max_duration`.
-    pub ended: &'static str,
+    /// How it ended.
+    pub ended: RunEnd,
     /// Paced runs: the loop period.
     pub loop_us: Option<LoopStats>,
     /// Sinks left out (no viewer) and other hints.
@@ -182,11 +182,11 @@ pub fn run_live(
     let mut periods = Vec::new();
     let mut next = Instant::now() + period;
     let mut last_start: Option<Instant> = None;
-    let mut ended = "max_duration";
+    let mut ended = RunEnd::MaxDuration;
     let mut tick = 0u64;
     let robot = matches!(options.backend, super::backends::BackendChoice::Robot(_));
     // Why the run ends and by which tick, once a real robot is winding down.
-    let mut winding: Option<(&'static str, u64)> = None;
+    let mut winding: Option<(RunEnd, u64)> = None;
     let wind_down_ticks = (WIND_DOWN_S / dt).ceil() as u64;
     loop {
         if tick >= max_ticks && winding.is_none() {
@@ -200,7 +200,7 @@ pub fn run_live(
                 "max duration: stopping walking before the run ends",
                 true,
             );
-            winding = Some(("max_duration", tick + wind_down_ticks));
+            winding = Some((RunEnd::MaxDuration, tick + wind_down_ticks));
         }
         tick += 1;
         if winding.is_none() && stop.load(Ordering::SeqCst) {
@@ -211,12 +211,12 @@ pub fn run_live(
                     "interrupted (signal): stopping walking before the run ends",
                     true,
                 );
-                winding = Some(("interrupted", tick + wind_down_ticks));
+                winding = Some((RunEnd::Interrupted, tick + wind_down_ticks));
             } else {
                 session
                     .recorder()
                     .event(t, "interrupted (signal): recording closed", true);
-                ended = "interrupted";
+                ended = RunEnd::Interrupted;
                 break;
             }
         }
@@ -240,13 +240,13 @@ pub fn run_live(
                 session
                     .recorder()
                     .event(t, "quit: stopping walking before the run ends", true);
-                winding = Some(("quit", tick + wind_down_ticks));
+                winding = Some((RunEnd::Quit, tick + wind_down_ticks));
             }
             Ok(Some(end)) => {
                 ended = match end {
-                    End::Finished => "finished",
-                    End::Fell(_) => "fell",
-                    End::Quit => "quit",
+                    End::Finished => RunEnd::Finished,
+                    End::Fell(_) => RunEnd::Fell,
+                    End::Quit => RunEnd::Quit,
                 };
                 break;
             }
@@ -295,7 +295,7 @@ pub fn run_live(
         }
     }
     drop(status);
-    let finished = ended == "finished";
+    let finished = ended == RunEnd::Finished;
     let bus = session.bus_stats();
     Ok(LiveSummary {
         run: session.finish(finished),

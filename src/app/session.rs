@@ -11,7 +11,7 @@ use super::summary::{
     RunSummary, TippingEpisode,
 };
 use crate::Side;
-use crate::backend::{Backend, GroundTruth, Severity};
+use crate::backend::{AnyBackend, Backend, GroundTruth, Severity};
 use crate::config::Config;
 use crate::controller::{Controller, Measurement, Setup, TickOutput};
 use crate::estimation::com::ground_pose;
@@ -82,7 +82,7 @@ struct Stats {
 pub struct Session {
     config: Config,
     controller: Controller,
-    backend: Box<dyn Backend>,
+    backend: AnyBackend,
     ticks: u64,
     estimator: Estimator,
     recorder: Recorder,
@@ -139,16 +139,16 @@ impl Session {
         config: &Config,
         setup: &Setup,
         use_truth: bool,
-        mut backend: Box<dyn Backend>,
+        mut backend: AnyBackend,
         recorder: Recorder,
         name: &str,
     ) -> Result<Self, RunError> {
         let controller = Controller::new(config, setup)?;
         let model = controller.model().clone();
-        backend.prepare(&controller.output().joints)?;
+        backend.common_mut().prepare(&controller.output().joints)?;
         let mut estimator =
             Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
-        let estimate = stand_still(backend.as_mut(), &controller, &mut estimator, 100)?;
+        let estimate = stand_still(backend.common_mut(), &controller, &mut estimator, 100)?;
         Ok(Self {
             config: *config,
             controller,
@@ -212,7 +212,7 @@ impl Session {
     /// The backend's name (`sim`, `robot`).
     #[must_use]
     pub fn backend_name(&self) -> &str {
-        self.backend.name()
+        self.backend.common().name()
     }
 
     /// The simulator's true state now (`None` on a real robot).
@@ -250,31 +250,38 @@ impl Session {
         for action in &intent.actions {
             match *action {
                 Action::Push(impulse) => {
-                    let text = if self.backend.push(impulse) {
-                        format!(
-                            "push: ({:.2}, {:.2}) N·s on the torso",
-                            impulse[0], impulse[1]
-                        )
-                    } else {
-                        format!("push: not available on the {} backend", self.backend.name())
+                    let text = match &mut self.backend {
+                        AnyBackend::Simulated(sim) => {
+                            sim.push(impulse);
+                            format!(
+                                "push: ({:.2}, {:.2}) N·s on the torso",
+                                impulse[0], impulse[1]
+                            )
+                        }
+                        AnyBackend::Real(robot) => {
+                            format!("push: not available on the {} backend", robot.name())
+                        }
                     };
                     self.recorder.event(t_now, &text, true);
                 }
                 Action::EStop => self.hold(t_now, "e-stop"),
                 Action::TorqueOff => {
                     self.hold(t_now, "torque off");
-                    self.backend.torque_off()?;
-                    let text = if self.backend.truth().is_some() {
-                        "torque off: not simulated, the servos keep holding"
-                    } else {
-                        "torque off: the servos are limp"
+                    let text = match &mut self.backend {
+                        AnyBackend::Simulated(_) => {
+                            "torque off: not simulated, the servos keep holding"
+                        }
+                        AnyBackend::Real(robot) => {
+                            robot.torque_off()?;
+                            "torque off: the servos are limp"
+                        }
                     };
                     self.recorder.event(t_now, text, true);
                 }
                 Action::Quit => return Ok(Some(End::Quit)),
             }
         }
-        for notice in self.backend.take_notices() {
+        for notice in self.backend.common_mut().take_notices() {
             let warn = notice.severity != Severity::Info;
             self.recorder.event(t_now, &notice.text, warn);
             self.last_notice = Some(notice.text.clone());
@@ -286,8 +293,8 @@ impl Session {
         if let Some(held) = self.held {
             // The controller no longer runs; the servos hold where they were, and time goes on.
             self.held_ticks += 1;
-            self.backend.step(&held)?;
-            let frame = self.backend.sensors();
+            self.backend.common_mut().step(&held)?;
+            let frame = self.backend.common().sensors();
             self.estimate =
                 *self
                     .estimator
@@ -321,15 +328,15 @@ impl Session {
             (Some(truth), true) => true_measurement(truth, self.controller.lipm().tc(), &estimate),
             _ => estimate.measurement(),
         };
-        if !self.backend.encoders_measured() {
+        if !self.backend.common().encoders_measured() {
             // The goals sent are no measurement of where the joints are.
             measurement.body = None;
         }
         let before = self.controller.output().desired;
         let tc = self.controller.lipm().tc();
         let out = self.controller.tick(&intent.request, &measurement);
-        self.backend.step(&out.joints)?;
-        let frame = self.backend.sensors();
+        self.backend.common_mut().step(&out.joints)?;
+        let frame = self.backend.common().sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
         let raw_truth_after = self.backend.truth();
         let truth_after = raw_truth_after

@@ -259,7 +259,7 @@ fn run_drive(
     let name = format!("drive-{seed}");
     let result = run_live(config, &live, &name, &mut drive, stop);
     let report = match result {
-        Ok(l) if l.ended == "interrupted" => return None,
+        Ok(l) if l.ended == super::summary::RunEnd::Interrupted => return None,
         Ok(l) => {
             let end = match &l.run.fall {
                 Some((t, reason)) => DriveEnd::Fell {

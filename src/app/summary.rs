@@ -198,3 +198,31 @@ impl LoggingStats {
         }
     }
 }
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunEnd {
+    /// The scenario or the input had nothing more to ask, and the robot stands.
+    Finished,
+    /// The robot fell.
+    Fell,
+    /// The person quit.
+    Quit,
+    /// A signal (Ctrl-C, SIGTERM, SIGHUP).
+    Interrupted,
+    /// `--max-duration` was reached.
+    MaxDuration,
+}
+
+impl std::fmt::Display for RunEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            RunEnd::Finished => "finished",
+            RunEnd::Fell => "fell",
+            RunEnd::Quit => "quit",
+            RunEnd::Interrupted => "interrupted",
+            RunEnd::MaxDuration => "max_duration",
+        })
+    }
+}

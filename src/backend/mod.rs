@@ -20,9 +20,9 @@ pub use sim::GroundTruth;
 pub enum BackendError {
     #[error("simulator: {0}")]
     Sim(#[from] sim::SimError),
-    /// The robot or its bus (the message says which device and what).
+    /// The robot or its bus (which device and what).
     #[error("robot: {0}")]
-    Robot(String),
+    Robot(#[from] robot::RobotError),
 }
 
 /// How serious a backend's notice is.
@@ -63,7 +63,9 @@ pub fn ramp<E>(
     Ok(())
 }
 
-/// A robot, simulated or real, driven one control period at a time.
+/// A robot, simulated or real, driven one control period at a time: what every backend does.
+/// What only a simulator or only a real robot can do is in [`SimulatedRobot`] and [`RealRobot`],
+/// and a run holds its backend as an [`AnyBackend`] that says which it is.
 pub trait Backend {
     /// Brings the robot from wherever it is to `start` (servo convention, rad), slowly, and lets
     /// it settle there.
@@ -80,37 +82,75 @@ pub trait Backend {
     /// robot, whose bus reports the goals sent (there is no time to read 20 present positions
     /// every 5 ms): then nothing that needs a measured joint angle (the swing ankle levelling)
     /// may use them.
-    fn encoders_measured(&self) -> bool {
-        true
-    }
-
-    /// What really happened (simulator only), for the viewer and tests, never for control.
-    fn truth(&self) -> Option<GroundTruth> {
-        None
-    }
-
-    /// Pushes the torso (simulator only): horizontal impulse, world, N·s. `false`: this backend
-    /// cannot.
-    fn push(&mut self, impulse: [f64; 2]) -> bool {
-        let _ = impulse;
-        false
-    }
-
-    /// Switches every servo's torque off: a deliberate act, never an exit path.
-    fn torque_off(&mut self) -> Result<(), BackendError> {
-        Ok(())
-    }
+    fn encoders_measured(&self) -> bool;
 
     /// Notices since the last call (faults, retries), oldest first.
     fn take_notices(&mut self) -> Vec<Notice> {
         Vec::new()
     }
 
-    /// The bus's counts (real robot only), for the status line and the recording.
-    fn bus_stats(&self) -> Option<robot::BusStats> {
-        None
-    }
-
     /// Short name for recordings and the status line.
     fn name(&self) -> &str;
+}
+
+/// What only a simulator can do.
+pub trait SimulatedRobot: Backend {
+    /// What really happened, for the viewer, the metrics and tests; never for control (except
+    /// `--use-truth`, which says so).
+    fn truth(&self) -> GroundTruth;
+
+    /// Pushes the torso: a horizontal impulse, world frame, N·s.
+    fn push(&mut self, impulse: [f64; 2]);
+}
+
+/// What only a real robot (or the bus emulator standing in for one) can do.
+pub trait RealRobot: Backend {
+    /// Switches every servo's torque off: a deliberate act, never an exit path.
+    fn torque_off(&mut self) -> Result<(), BackendError>;
+
+    /// The bus's counts since connect, for the status line and the recording.
+    fn bus_stats(&self) -> robot::BusStats;
+}
+
+/// A backend, and which kind it is: what a run may ask of it follows from the kind.
+pub enum AnyBackend {
+    Simulated(Box<dyn SimulatedRobot>),
+    Real(Box<dyn RealRobot>),
+}
+
+impl AnyBackend {
+    /// The part every backend has.
+    #[must_use]
+    pub fn common(&self) -> &dyn Backend {
+        match self {
+            AnyBackend::Simulated(b) => b.as_ref(),
+            AnyBackend::Real(b) => b.as_ref(),
+        }
+    }
+
+    /// The part every backend has, to drive it.
+    pub fn common_mut(&mut self) -> &mut dyn Backend {
+        match self {
+            AnyBackend::Simulated(b) => b.as_mut(),
+            AnyBackend::Real(b) => b.as_mut(),
+        }
+    }
+
+    /// The simulator's truth; a real robot has none.
+    #[must_use]
+    pub fn truth(&self) -> Option<GroundTruth> {
+        match self {
+            AnyBackend::Simulated(b) => Some(b.truth()),
+            AnyBackend::Real(_) => None,
+        }
+    }
+
+    /// The bus's counts; a simulator has no bus.
+    #[must_use]
+    pub fn bus_stats(&self) -> Option<robot::BusStats> {
+        match self {
+            AnyBackend::Simulated(_) => None,
+            AnyBackend::Real(b) => Some(b.bus_stats()),
+        }
+    }
 }

@@ -155,12 +155,6 @@ pub enum RobotError {
     MissingFsr { port: String, board: String },
 }
 
-impl From<RobotError> for BackendError {
-    fn from(e: RobotError) -> BackendError {
-        BackendError::Robot(e.to_string())
-    }
-}
-
 /// Opens a serial port to the CM-730: 1 Mbps, 8N1, no flow control, exclusive.
 ///
 /// # Errors
@@ -741,6 +735,20 @@ impl<P: BusPort> Backend for Robot<P> {
         self.frame
     }
 
+    fn take_notices(&mut self) -> Vec<Notice> {
+        std::mem::take(&mut self.notices)
+    }
+
+    fn encoders_measured(&self) -> bool {
+        false
+    }
+
+    fn name(&self) -> &str {
+        "robot"
+    }
+}
+
+impl<P: BusPort> super::RealRobot for Robot<P> {
     fn torque_off(&mut self) -> Result<(), BackendError> {
         let off = self
             .register_write(mx28::TORQUE_ENABLE, &[0])
@@ -750,19 +758,7 @@ impl<P: BusPort> Backend for Robot<P> {
         Ok(())
     }
 
-    fn take_notices(&mut self) -> Vec<Notice> {
-        std::mem::take(&mut self.notices)
-    }
-
-    fn bus_stats(&self) -> Option<BusStats> {
-        Some(self.stats)
-    }
-
-    fn encoders_measured(&self) -> bool {
-        false
-    }
-
-    fn name(&self) -> &str {
-        "robot"
+    fn bus_stats(&self) -> BusStats {
+        self.stats
     }
 }

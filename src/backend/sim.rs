@@ -1116,17 +1116,22 @@ impl Backend for Simulator {
         Simulator::sensors(self)
     }
 
-    fn truth(&self) -> Option<GroundTruth> {
-        Some(Simulator::truth(self))
-    }
-
-    fn push(&mut self, impulse: [f64; 2]) -> bool {
-        Simulator::push(self, impulse);
+    fn encoders_measured(&self) -> bool {
         true
     }
 
     fn name(&self) -> &str {
         "sim"
+    }
+}
+
+impl super::SimulatedRobot for Simulator {
+    fn truth(&self) -> GroundTruth {
+        Simulator::truth(self)
+    }
+
+    fn push(&mut self, impulse: [f64; 2]) {
+        Simulator::push(self, impulse);
     }
 }
 
