@@ -3,7 +3,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 
 use capwalk::config::Config;
-use capwalk::controller::{Controller, Setup, WalkRequest};
+use capwalk::controller::{Controller, RunChoices, WalkRequest};
 use capwalk::walking::feasibility::ZmpRegion;
 use capwalk::walking::walker::PhaseKind;
 
@@ -16,7 +16,7 @@ fn tick(c: &mut Criterion) {
         command,
     };
     let mut controller =
-        Controller::new(&config, &Setup::from_config(&config)).expect("controller");
+        Controller::new(&config, &RunChoices::from_config(&config)).expect("controller");
     for _ in 0..600 {
         let m = controller.ideal_measurement();
         controller.tick(&walk, &m);
@@ -29,9 +29,9 @@ fn tick(c: &mut Criterion) {
     });
 
     // Algorithm 1 at full N: an infeasible command in the middle of a single support.
-    let setup = Setup {
+    let setup = RunChoices {
         region: ZmpRegion::REDUCED,
-        ..Setup::from_config(&config)
+        ..RunChoices::from_config(&config)
     };
     let mut base = Controller::new(&config, &setup).expect("controller");
     let gentle = WalkRequest {

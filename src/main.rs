@@ -561,70 +561,46 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Whether a viewer can be started here: `rerun` on PATH and a display to show it on.
-fn viewer_available() -> bool {
-    let display =
-        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
-    let on_path = std::env::var_os("PATH")
-        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
-    display && on_path
-}
-
-/// `run --backend robot --fast` (the emulator's pty only): how long answers are awaited, ms.
-const FAST_REPLY_MARGIN_MS: f64 = 100.0;
-const FAST_TICK_BUDGET_MS: f64 = 200.0;
-
 fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
-    use capwalk::input::Input;
+    use capwalk::app::launch::{self, BackendRequest, InputKind as Kind, RunRequest};
     use std::io::IsTerminal as _;
-    if args.backend == BackendKind::Robot && args.fast && !args.port.starts_with("/dev/pts/") {
-        anyhow::bail!(
-            "--fast drives the robot faster than real time: only for the emulator's \
-             pseudo-terminal (/dev/pts/N), never for {}",
-            args.port
-        );
-    }
     let defaults = args.robot.params(args.physics);
-    let sim = capwalk::backend::sim::SimParams {
-        friction: args.friction.unwrap_or(defaults.friction),
-        mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
-        ..defaults
+    let request = RunRequest {
+        backend: match args.backend {
+            BackendKind::Sim => BackendRequest::Sim(capwalk::backend::sim::SimParams {
+                friction: args.friction.unwrap_or(defaults.friction),
+                mass_scale: args.mass_scale.unwrap_or(defaults.mass_scale),
+                ..defaults
+            }),
+            BackendKind::Robot => BackendRequest::Robot(args.port.clone()),
+        },
+        input: args.input.map(|k| match k {
+            InputKind::Gamepad => Kind::Gamepad,
+            InputKind::Keyboard => Kind::Keyboard,
+            InputKind::Script => Kind::Script,
+        }),
+        scenario: args.scenario.clone(),
+        fast: args.fast,
+        headless: args.headless,
+        spawn: args.spawn,
+        connect: args.connect.clone(),
+        save: args.save.clone(),
+        no_save: args.no_save,
+        max_duration_s: args.max_duration,
+        stabilizer: args.stabilizer.into(),
+        reference: args.reference.map(ReferenceMode::from),
+        use_truth: args.use_truth,
+        status: !args.json && std::io::stderr().is_terminal(),
     };
-    let kind = match (args.input, &args.scenario) {
-        (Some(k), _) => k,
-        (None, Some(_)) => InputKind::Script,
-        (None, None) if args.backend == BackendKind::Robot => {
-            // A real robot never starts walking a demo by itself.
-            anyhow::bail!(
-                "--backend robot needs --input gamepad|keyboard|script (the robot never walks a \
-                 demo on its own)"
-            )
-        }
-        (None, None) => {
-            if capwalk::input::gamepad::GamepadInput::open(&config.input(), true).is_ok() {
-                InputKind::Gamepad
-            } else if std::io::stdin().is_terminal() && std::io::stderr().is_terminal() {
-                InputKind::Keyboard
-            } else {
-                InputKind::Script
-            }
-        }
-    };
-    let scenario = match (&args.scenario, kind) {
-        (Some(path), InputKind::Script) => {
-            let s = Scenario::from_file(path)?;
-            s.check_limits(&config.limits)?;
-            Some(s)
-        }
-        (None, InputKind::Script) => Some(Scenario::from_toml_str(
-            include_str!("../assets/scenarios/paper-1.toml"),
-            std::path::Path::new("assets/scenarios/paper-1.toml"),
-        )?),
-        (Some(_), _) => anyhow::bail!("--scenario needs --input script"),
-        (None, _) => None,
-    };
+    launch::check_fast(&request)?;
+    let kind = launch::choose_input(
+        &request,
+        || capwalk::input::gamepad::GamepadInput::open(&config.input(), true).is_ok(),
+        std::io::stdin().is_terminal() && std::io::stderr().is_terminal(),
+    )?;
+    let scenario = launch::scenario_for(&request, kind, config)?;
     // Said before the keyboard takes the terminal.
-    let spawn = args.spawn || (!args.headless && !args.fast && viewer_available());
+    let spawn = launch::spawn_viewer(&request, launch::viewer_available());
     if !spawn && args.connect.is_none() && !args.headless && !args.fast {
         eprintln!(
             "capwalk: no viewer (none on PATH or no display): headless; `pip install \
@@ -632,80 +608,13 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         );
     }
     // The keyboard owns the terminal (raw mode) until `input` is dropped, on every exit path.
-    let mut input: Box<dyn Input> = match kind {
-        InputKind::Gamepad => {
-            let pad = capwalk::input::gamepad::GamepadInput::open(&config.input(), false)?;
-            match pad.pad_name() {
-                Some(name) => eprintln!("capwalk: gamepad: {name}"),
-                None => eprintln!(
-                    "capwalk: no gamepad yet: connect one (walking starts on its start button)"
-                ),
-            }
-            Box::new(pad)
-        }
-        InputKind::Keyboard => {
-            let terminal = capwalk::input::keyboard::Terminal::open()?;
-            Box::new(capwalk::input::keyboard::KeyboardInput::new(
-                terminal,
-                &config.input(),
-            ))
-        }
-        InputKind::Script => Box::new(capwalk::input::script::ScriptInput::new(
-            scenario.clone().context("no scenario")?,
-        )),
-    };
-    let name = input.name().to_owned();
-    let setup = match &scenario {
-        Some(s) => capwalk::controller::Setup {
-            first_swing: s.first_swing,
-            region: s.region,
-            ..capwalk::controller::Setup::from_config(config)
-        },
-        None => capwalk::controller::Setup::from_config(config),
-    };
-    let setup = capwalk::controller::Setup {
-        reference: args
-            .reference
-            .map_or(config.gait.reference, ReferenceMode::from),
-        stabilizer: args.stabilizer.into(),
-        ..setup
-    };
-    let save = match (&args.save, args.no_save) {
-        (_, true) => None,
-        (Some(p), false) => Some(p.clone()),
-        (None, false) => Some(capwalk::app::live::default_recording_path(&name)),
-    };
-    let sinks = capwalk::viz::Sinks {
-        save: save.clone(),
-        spawn,
-        connect: args.connect.clone(),
-    };
-    let options = capwalk::app::live::LiveOptions {
-        backend: match args.backend {
-            BackendKind::Sim => capwalk::app::backends::BackendChoice::Sim(sim),
-            BackendKind::Robot => {
-                capwalk::app::backends::BackendChoice::Robot(capwalk::app::backends::RobotPort {
-                    path: args.port.clone(),
-                    pace: !args.fast,
-                })
-            }
-        },
-        use_truth: args.use_truth,
-        setup,
-        sinks,
-        paced: !args.fast,
-        max_duration_s: args
-            .max_duration
-            .or(scenario.as_ref().map(|s| s.max_duration)),
-        status: !args.json && std::io::stderr().is_terminal(),
-    };
-    // Unpaced on the emulator (lockstep), real-time margins mean nothing: wait for answers as
-    // the tests do, so that a late answer is not taken for a lost one and runs are reproducible.
-    let mut config = *config;
-    if args.backend == BackendKind::Robot && args.fast {
-        config.robot.reply_margin_ms = config.robot.reply_margin_ms.max(FAST_REPLY_MARGIN_MS);
-        config.robot.tick_budget_ms = config.robot.tick_budget_ms.max(FAST_TICK_BUDGET_MS);
+    let (mut input, note) = launch::open_input(kind, config, scenario.as_ref())?;
+    if let Some(note) = note {
+        eprintln!("capwalk: {note}");
     }
+    let name = input.name().to_owned();
+    let (options, config) = launch::live_options(&request, config, scenario.as_ref(), &name, spawn);
+    let save = options.sinks.save.clone();
     let stop = capwalk::app::live::interrupt_flag()?;
     let result = capwalk::app::live::run_live(&config, &options, &name, input.as_mut(), &stop);
     drop(input);
@@ -783,7 +692,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     if let Some((t, reason)) = &summary.fall {
         anyhow::bail!("the robot fell at {t:.2} s: {reason}");
     }
-    if kind == InputKind::Script
+    if kind == Kind::Script
         && live.ended != capwalk::app::summary::RunEnd::Finished
         && live.ended != capwalk::app::summary::RunEnd::Interrupted
     {
@@ -803,12 +712,12 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
         || std::thread::available_parallelism().map_or(1, std::num::NonZero::get),
         |j| j as usize,
     );
-    let setup = capwalk::controller::Setup {
+    let setup = capwalk::controller::RunChoices {
         reference: args
             .reference
             .map_or(config.gait.reference, ReferenceMode::from),
         stabilizer: args.stabilizer.into(),
-        ..capwalk::controller::Setup::from_config(config)
+        ..capwalk::controller::RunChoices::from_config(config)
     };
     let options = capwalk::app::stress::StressOptions {
         drives: args.drives,

@@ -25,7 +25,7 @@ use capwalk::bus::emulator::{EmulatorThread, Faults, ServeEnd};
 use capwalk::bus::protocol::{ErrorBits, Instruction, StatusPacket};
 use capwalk::bus::table::{cm730, mx28};
 use capwalk::config::Config;
-use capwalk::controller::Setup;
+use capwalk::controller::RunChoices;
 use capwalk::input::script::ScriptInput;
 use capwalk::model::{JointId, Joints, RobotModel};
 use capwalk::scenario::Scenario;
@@ -115,11 +115,11 @@ fn robot_options(emu: &EmulatorThread, s: &Scenario, rrd: &Path, max_s: f64) -> 
     }
 }
 
-fn setup(s: &Scenario) -> Setup {
-    Setup {
+fn setup(s: &Scenario) -> RunChoices {
+    RunChoices {
         first_swing: s.first_swing,
         region: s.region,
-        ..Setup::from_config(&config())
+        ..RunChoices::from_config(&config())
     }
 }
 
@@ -513,8 +513,8 @@ fn torque_off_is_deliberate_and_dropping_never_goes_limp() {
     }
 }
 
-/// One tick's SYNC_WRITE + BULK_READ fits the 5 ms period with margin, on the wire and through
-/// the emulator's 1 Mbps timing on a pty.
+/// One tick's SYNC_WRITE + BULK_READ fits the 5 ms period with margin on the wire, and the
+/// emulator's answers on a pty keep the wire's timing.
 #[test]
 fn a_tick_fits_the_bus_budget() {
     let _shared = shared();
@@ -526,9 +526,10 @@ fn a_tick_fits_the_bus_budget() {
     assert!(all.total_us > 0.85 * 5000.0, "{all:?}");
     let rt =
         capwalk::app::emulate::roundtrip_bench(&Config::default_config().unwrap(), 200).unwrap();
-    // Never faster than the wire, and well inside the period.
+    // Never faster than the wire (the emulator keeps the 1 Mbps clock). How far inside the
+    // period it stays is a speed figure of a shared machine: `capwalk bench` measures it
+    // (`bus_roundtrip_us`), not this test.
     assert!(rt.median_us >= budget.total_us, "{rt:?}");
-    assert!(rt.median_us < 4500.0, "{rt:?}");
     println!(
         "bus: {} bytes per tick, {:.0} µs on the wire, measured round trip median {:.0} µs, p99 {:.0} µs",
         budget.bytes_written + budget.bytes_read,

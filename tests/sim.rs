@@ -7,7 +7,7 @@ use capwalk::backend::mx28::ServoConfig;
 use capwalk::backend::sensor_model::SensorModel;
 use capwalk::backend::sim::{ModelMismatch, SimParams, Simulator};
 use capwalk::config::Config;
-use capwalk::controller::{Controller, Setup};
+use capwalk::controller::{Controller, RunChoices};
 use capwalk::model::{JointId, Joints, RobotModel};
 use capwalk::sensors::fsr_to_force;
 use capwalk::walking::lipm::GRAVITY;
@@ -23,7 +23,7 @@ fn standing() -> (Controller, Simulator) {
 
 fn standing_with(params: SimParams) -> (Controller, Simulator) {
     let config = Config::default_config().unwrap();
-    let controller = Controller::new(&config, &Setup::from_config(&config)).unwrap();
+    let controller = Controller::new(&config, &RunChoices::from_config(&config)).unwrap();
     let model = RobotModel::darwin_op().unwrap();
     let mut sim = Simulator::new(&model, params, config.servo, config.control.dt).unwrap();
     sim.ramp_to(&controller.output().joints, 1.5, 1.0).unwrap();
@@ -764,6 +764,13 @@ fn assert_inspect_matches(rrd: &std::path::Path, s: &capwalk::app::summary::RunS
         .collect();
     let ran: Vec<&str> = s.modifications.iter().map(String::as_str).collect();
     assert_eq!(texts, ran);
+    // Every line has its typed record, and the modifications are read from their fields.
+    assert!(report.events.iter().all(|e| e.record.is_some()));
+    for m in &report.modifications {
+        assert!((0.0..1.0).contains(&m.lambda), "{m:?}");
+        assert!(m.text.starts_with(&format!("step {} ", m.step)), "{m:?}");
+        assert_ne!(m.commanded, m.applied, "{m:?}");
+    }
 }
 
 #[test]
@@ -995,7 +1002,7 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     let options = capwalk::app::live::LiveOptions {
         backend: capwalk::app::backends::BackendChoice::Sim(SimParams::default()),
         use_truth: false,
-        setup: capwalk::controller::Setup::from_config(&config),
+        setup: capwalk::controller::RunChoices::from_config(&config),
         sinks: capwalk::viz::Sinks {
             save: Some(rrd.clone()),
             ..Default::default()
@@ -1092,7 +1099,7 @@ fn seeded_random_drives_do_not_make_it_fall() {
             ..Default::default()
         },
         jobs: 2,
-        setup: Setup::from_config(&config),
+        setup: RunChoices::from_config(&config),
         sim: SimParams::default(),
         save_failures: None,
     };

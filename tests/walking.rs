@@ -10,10 +10,10 @@ use std::path::Path;
 use proptest::prelude::*;
 
 use capwalk::Side;
+use capwalk::app::ideal_run::run_ideal;
 use capwalk::app::plan::{PlanEvent, plan};
-use capwalk::app::script::run_ideal;
 use capwalk::config::{Config, ConfigError};
-use capwalk::controller::{Controller, Setup, WalkRequest};
+use capwalk::controller::{Controller, RunChoices, WalkRequest};
 use capwalk::scenario::{Scenario, ScenarioError};
 use capwalk::walking::command::{Command, Placement};
 use capwalk::walking::desired_state::{DesiredStates, change_frame};
@@ -78,7 +78,7 @@ fn scenario(name: &str) -> Scenario {
 /// A shipped scenario and a controller set up as that scenario says.
 fn controller_for(name: &str, reference: ReferenceMode) -> (Scenario, Controller) {
     let scenario = scenario(name);
-    let setup = Setup {
+    let setup = RunChoices {
         first_swing: scenario.first_swing,
         region: scenario.region,
         reference,
@@ -425,7 +425,7 @@ fn reference_cp_is_continuous_across_phases_and_command_changes() {
 #[test]
 fn reference_cp_has_no_jump_at_boundaries_or_mid_step_changes() {
     let config = config();
-    let setup = Setup::from_config(&config);
+    let setup = RunChoices::from_config(&config);
     let mut controller = Controller::new(&config, &setup).unwrap();
     let walk = WalkRequest {
         walk: true,
@@ -766,7 +766,7 @@ fn bad_config_values_name_their_key() {
     // A stated Zc that disagrees with the model is caught when the controller is built.
     let mut c = config();
     c.posture.zc += 0.01;
-    let err = Controller::new(&c, &Setup::from_config(&c)).unwrap_err();
+    let err = Controller::new(&c, &RunChoices::from_config(&c)).unwrap_err();
     assert!(err.to_string().contains("posture.zc"), "{err}");
 }
 
@@ -884,7 +884,7 @@ fn malformed_scenarios_fail_with_file_line_and_reason() {
 
 /// A controller of the shipped configuration and the request to walk its initial command.
 fn walking_controller(config: &Config) -> (Controller, WalkRequest) {
-    let controller = Controller::new(config, &Setup::from_config(config)).unwrap();
+    let controller = Controller::new(config, &RunChoices::from_config(config)).unwrap();
     let walk = WalkRequest {
         walk: true,
         command: config.initial_command(),
@@ -1142,7 +1142,7 @@ fn pushed_step(
 ) {
     let mut c = config();
     c.step_adjustment.enabled = enabled;
-    let mut controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let mut controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let request = WalkRequest {
         walk: true,
         command: c.initial_command(),
@@ -1230,7 +1230,7 @@ fn without_a_push_or_with_adjustment_off_the_commanded_footsteps_stay() {
 #[test]
 fn an_adjustment_the_ik_cannot_reach_is_refused_for_the_next_best_foothold() {
     let c = config();
-    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let mut walker = controller.walker().clone();
     let command = c.initial_command();
     let mut events = Events::default();

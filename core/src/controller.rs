@@ -73,14 +73,14 @@ pub enum Stabilizer {
 
 /// What a run sets beside the configuration (a scenario's choices, command-line flags).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Setup {
+pub struct RunChoices {
     pub first_swing: Side,
     pub region: ZmpRegion,
     pub reference: ReferenceMode,
     pub stabilizer: Stabilizer,
 }
 
-impl Setup {
+impl RunChoices {
     /// The configuration's own choices.
     #[must_use]
     pub fn from_config(config: impl Into<ControllerConfig>) -> Self {
@@ -202,7 +202,7 @@ impl Controller {
     /// (`[model]`).
     pub fn new(
         config: impl Into<ControllerConfig>,
-        setup: &Setup,
+        setup: &RunChoices,
     ) -> Result<Self, ControllerError> {
         let config = config.into();
         Self::with_model(config.model.robot_model()?, config, setup)
@@ -214,7 +214,7 @@ impl Controller {
     pub fn with_model(
         model: RobotModel,
         config: impl Into<ControllerConfig>,
-        setup: &Setup,
+        setup: &RunChoices,
     ) -> Result<Self, ControllerError> {
         let config = config.into();
         let sole = Side::BOTH.map(|s| sole_rect(&model, s));

@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::config::Config;
-use crate::controller::{Controller, ControllerError, Setup, WalkRequest};
+use crate::controller::{Controller, ControllerError, RunChoices, WalkRequest};
 use crate::walking::command::Command;
 use crate::walking::events::Outcome;
 use crate::walking::feasibility::ZmpRegion;
@@ -145,11 +145,11 @@ pub fn tick_bench(
     ticks: usize,
     infeasible: usize,
 ) -> Result<TickBench, BenchError> {
-    let setup = Setup {
+    let setup = RunChoices {
         region: ZmpRegion::REDUCED,
-        ..Setup::from_config(config)
+        ..RunChoices::from_config(config)
     };
-    let steady_setup = Setup::from_config(config);
+    let steady_setup = RunChoices::from_config(config);
     let mut controller = Controller::new(config, &steady_setup)?;
     let walk = WalkRequest {
         walk: true,
@@ -229,10 +229,10 @@ pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
     let path = std::env::temp_dir().join(format!("capwalk-live-bench-{}.rrd", std::process::id()));
     let options = super::live::LiveOptions {
         backend: super::backends::BackendChoice::Sim(crate::backend::sim::SimParams::default()),
-        setup: Setup {
+        setup: RunChoices {
             first_swing: scenario.first_swing,
             region: scenario.region,
-            ..Setup::from_config(config)
+            ..RunChoices::from_config(config)
         },
         sinks: crate::viz::Sinks {
             save: Some(path.clone()),

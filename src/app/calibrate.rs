@@ -28,7 +28,7 @@ use super::session::stand_still;
 use super::summary::RunError;
 use crate::Side;
 use crate::config::{Config, MAX_TORSO_COM_OFFSET_M};
-use crate::controller::{Controller, Setup};
+use crate::controller::{Controller, RunChoices};
 use crate::estimation::{Estimator, EstimatorParams};
 use crate::model::RobotModel;
 use crate::sensors::fsr_positions;
@@ -96,7 +96,7 @@ pub fn calibrate(
     backend: &BackendChoice,
     duration_s: f64,
 ) -> Result<Calibration, CalibrateError> {
-    let setup = Setup::from_config(config);
+    let setup = RunChoices::from_config(config);
     let controller = Controller::new(config, &setup).map_err(RunError::from)?;
     let model = controller.model().clone();
     let mut any = backends::open(backend, &model, config)?;

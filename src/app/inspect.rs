@@ -3,22 +3,28 @@
 //! cut short.
 //!
 //! - duration and ticks: the span and rows of `plots/cp/error` (logged every tick);
-//! - walking ticks: `plots/robot/phase` ≠ 0 at the tick (latest-at); single support: = 2;
-//! - CP error RMS and max: `plots/cp/error` over the walking ticks;
-//! - ZMP in region: single-support ticks whose `plots/zmp/{x,y}/measured` lies inside the
-//!   `world/zmp/region` in force (latest-at);
-//! - steps, falls, command changes, infeasible modifications: the `events` log.
+//! - each tick's phase (`plots/robot/phase`, latest-at), CP error, measured ZMP
+//!   (`plots/zmp/{x,y}/measured`) and regions (`world/zmp/region`, `world/zmp/robot_region`,
+//!   latest-at) go through [`Tracking::observe`], the run's own definition: CP error RMS and max
+//!   over the walking ticks, ZMP in the regions over the single-support ticks;
+//! - steps, falls, command changes, modifications, pushes, step adjustments: the typed
+//!   [`EventRecord`]s beside the `events` log's lines.
 //!
-//! These are the definitions the run's own summary uses, so the figures agree (a test checks).
+//! The figures agree with the run's own summary (a test checks).
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Serialize;
 
+use super::metrics::{Tracking, TrackingSample};
 use crate::viz::paths;
 use crate::viz::readback::{self, ReadError};
+use crate::viz::records::EventRecord;
+use crate::walking::command::Placement;
+use crate::walking::events::{Outcome, WalkEvent};
 use crate::walking::polygon::ConvexPolygon;
+use crate::walking::walker::PhaseKind;
 
 /// Why a recording cannot be inspected.
 #[derive(Debug, thiserror::Error)]
@@ -29,22 +35,29 @@ pub enum InspectError {
     Empty { path: String },
 }
 
-/// One modification by Algorithm 1, as the event log has it.
+/// One modification by Algorithm 1 (method.md §3.6), SI.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Modification {
     pub t_s: f64,
-    /// The event text, e.g. "step 3 (right swing, command_change): …; infeasible (λ = 0.845): F_r
-    /// 8.0 → 6.8 cm".
+    pub step: u32,
+    /// How far along f_pre → f_d the applied placement is (1 = as commanded).
+    pub lambda: f64,
+    pub outcome: Outcome,
+    /// The placement asked for and the one applied (m, m, rad).
+    pub commanded: Placement,
+    pub applied: Placement,
+    /// The event's text, e.g. "step 3 (right swing, command_change): …; infeasible (λ = 0.845):
+    /// F_r 8.0 → 6.8 cm".
     pub text: String,
-    /// The "before → after" part.
-    pub changes: String,
 }
 
-/// One event of the log with its time.
+/// One event of the log: its time, its text, and its typed record (`None` in recordings made
+/// before records were logged).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TimedEvent {
     pub t_s: f64,
     pub text: String,
+    pub record: Option<EventRecord>,
 }
 
 /// A recording's summary.
@@ -90,7 +103,7 @@ struct Collected {
     scalars: BTreeMap<String, Series>,
     regions: Vec<(i64, Vec<[f64; 2]>)>,
     robot_regions: Vec<(i64, Vec<[f64; 2]>)>,
-    events: Vec<(i64, String)>,
+    events: Vec<(i64, String, Option<EventRecord>)>,
 }
 
 const SCALARS: [&str; 4] = [
@@ -130,7 +143,7 @@ fn collect_chunk(chunk: &rerun::log::Chunk, into: &mut Collected) {
             }
         }
     } else if path == paths::EVENTS {
-        into.events.extend(readback::text_rows(chunk));
+        into.events.extend(readback::event_rows(chunk));
     }
 }
 
@@ -165,7 +178,7 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
     }
     c.regions.sort_by_key(|(t, _)| *t);
     c.robot_regions.sort_by_key(|(t, _)| *t);
-    c.events.sort_by_key(|(t, _)| *t);
+    c.events.sort_by_key(|(t, _, _)| *t);
     let errors = c.scalars.get(paths::CP_ERROR).cloned().unwrap_or_default();
     if errors.is_empty() {
         return Err(InspectError::Empty { path: name });
@@ -182,41 +195,32 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         .get(paths::ZMP_Y_MEASURED)
         .map(|s| s.iter().copied().collect())
         .unwrap_or_default();
-    let (mut sq, mut max, mut walking, mut ss, mut inside) = (0.0, 0.0f64, 0usize, 0usize, 0usize);
-    let mut inside_robot = 0usize;
     let hull = |r: &Vec<[f64; 2]>| {
         let n = r.len().min(4);
         ConvexPolygon::hull(&r[..n])
     };
+    let mut tracking = Tracking::default();
     for &(t, e) in &errors {
-        let code = latest_at(phase, t).copied().unwrap_or(0.0);
-        if code == 0.0 {
-            continue;
-        }
-        walking += 1;
-        sq += e * e;
-        max = max.max(e);
-        if code == 2.0 {
-            ss += 1;
-            let region = latest_at(&c.regions, t).map(hull);
-            // Without a robot region of its own the scenario planned in the robot's.
-            let robot_region = if c.robot_regions.is_empty() {
-                region
-            } else {
-                latest_at(&c.robot_regions, t).map(hull)
-            };
-            let zmp = zx.get(&t).zip(zy.get(&t)).map(|(x, y)| [*x, *y]);
-            if let (Some(region), Some(z)) = (region, zmp)
-                && region.contains(z)
-            {
-                inside += 1;
-            }
-            if let (Some(region), Some(z)) = (robot_region, zmp)
-                && region.contains(z)
-            {
-                inside_robot += 1;
-            }
-        }
+        let phase = match latest_at(phase, t).copied().unwrap_or(0.0) {
+            2.0 => PhaseKind::SingleSupport,
+            1.0 => PhaseKind::DoubleSupport,
+            _ => PhaseKind::Standing,
+        };
+        let region = latest_at(&c.regions, t).map(hull);
+        // Without a robot region of its own the scenario planned in the robot's.
+        let robot_region = if c.robot_regions.is_empty() {
+            region
+        } else {
+            latest_at(&c.robot_regions, t).map(hull)
+        };
+        tracking.observe(&TrackingSample {
+            t_s: t as f64 * 1e-9,
+            phase,
+            cp_error_m: e,
+            measured_zmp: zx.get(&t).zip(zy.get(&t)).map(|(x, y)| [*x, *y]),
+            region: region.as_ref(),
+            robot_region: robot_region.as_ref(),
+        });
     }
     let secs = |t: i64| t as f64 * 1e-9;
     let mut report = InspectReport {
@@ -225,25 +229,13 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         duration_s: secs(errors[errors.len() - 1].0 - errors[0].0),
         steps: 0,
         falls: Vec::new(),
-        cp_error_rms_m: if walking > 0 {
-            (sq / walking as f64).sqrt()
-        } else {
-            0.0
-        },
-        cp_error_max_m: max,
-        walking_ticks: walking,
-        single_support_ticks: ss,
+        cp_error_rms_m: tracking.cp_error_rms_m(),
+        cp_error_max_m: tracking.cp_error_max().0,
+        walking_ticks: tracking.walking_ticks() as usize,
+        single_support_ticks: tracking.single_support_ticks() as usize,
         region_is_the_robots: c.robot_regions.is_empty(),
-        zmp_in_robot_region_share: if ss > 0 {
-            inside_robot as f64 / ss as f64
-        } else {
-            1.0
-        },
-        zmp_in_region_share: if ss > 0 {
-            inside as f64 / ss as f64
-        } else {
-            1.0
-        },
+        zmp_in_robot_region_share: tracking.zmp_in_robot_region_share(),
+        zmp_in_region_share: tracking.zmp_in_region_share(),
         command_changes: 0,
         modifications: Vec::new(),
         step_adjustments: Vec::new(),
@@ -252,47 +244,49 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         warnings_logged: 0,
         warnings,
     };
-    for (t, text) in &c.events {
-        let timed = || TimedEvent {
-            t_s: secs(*t),
-            text: text.clone(),
+    let mut untyped = false;
+    for (t, text, record) in c.events {
+        let timed = TimedEvent {
+            t_s: secs(t),
+            text,
+            record,
         };
-        report.events.push(timed());
-        if text.starts_with("push:") {
-            report.pushes.push(timed());
-        }
-        if text.starts_with("step ") && text.contains(" adjusted (") {
-            report.step_adjustments.push(timed());
-        } else if let Some(rest) = text.strip_prefix("step ")
-            && text.contains(" foot lands at ")
-        {
-            let n: String = rest.chars().take_while(char::is_ascii_digit).collect();
-            if let Ok(n) = n.parse::<u32>() {
-                report.steps = report.steps.max(n);
+        match &timed.record {
+            None => untyped = true,
+            Some(EventRecord::Walk { event }) => match event {
+                WalkEvent::Landing { step, .. } => report.steps = report.steps.max(*step),
+                WalkEvent::StepAdjusted(_) => report.step_adjustments.push(timed.clone()),
+                WalkEvent::Manipulation(m) if m.outcome != Outcome::AsCommanded => {
+                    report.modifications.push(Modification {
+                        t_s: m.t_s,
+                        step: m.step,
+                        lambda: m.lambda,
+                        outcome: m.outcome,
+                        commanded: m.commanded,
+                        applied: m.applied,
+                        text: timed.text.clone(),
+                    });
+                }
+                e if e.is_warning() => report.warnings_logged += 1,
+                _ => {}
+            },
+            Some(EventRecord::CommandChange { .. }) => report.command_changes += 1,
+            Some(EventRecord::Fall { t_s, reason }) => report.falls.push((*t_s, reason.clone())),
+            Some(EventRecord::Push { .. }) => {
+                report.pushes.push(timed.clone());
+                report.warnings_logged += 1;
             }
-        } else if let Some(reason) = text.strip_prefix("fall: ") {
-            report.falls.push((secs(*t), reason.to_owned()));
-        } else if text.starts_with("command: ") {
-            report.command_changes += 1;
-        } else if let Some(i) = text
-            .find("; infeasible")
-            .or_else(|| text.find("; no solution"))
-        {
-            let tail = &text[i + 2..];
-            let changes = tail.split_once(':').map_or("", |(_, c)| c).trim();
-            report.modifications.push(Modification {
-                t_s: secs(*t),
-                text: text.clone(),
-                changes: changes.to_owned(),
-            });
-        } else if text.starts_with("desired ZMP clipped")
-            || text.contains("clamped")
-            || text.starts_with("push:")
-            || text.starts_with("e-stop")
-            || text.starts_with("fault")
-        {
-            report.warnings_logged += 1;
+            Some(r) if r.is_warning() => report.warnings_logged += 1,
+            Some(_) => {}
         }
+        report.events.push(timed);
+    }
+    if untyped {
+        report.warnings.push(
+            "some events have no typed record (a recording made by an older capwalk): they are \
+             listed, not counted"
+                .into(),
+        );
     }
     Ok(report)
 }

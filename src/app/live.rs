@@ -13,7 +13,7 @@ use serde::Serialize;
 use super::session::{End, Session};
 use super::summary::{RunEnd, RunError, RunSummary};
 use crate::config::Config;
-use crate::controller::{Setup, TickOutput};
+use crate::controller::{RunChoices, TickOutput};
 use crate::input::Input;
 use crate::viz::{Recorder, RecorderParams, Sinks};
 use crate::walking::events::{Outcome, WalkEvent};
@@ -25,7 +25,7 @@ pub struct LiveOptions {
     pub backend: super::backends::BackendChoice,
     /// Feed the controller the simulator's true CP and ZMP instead of the estimate.
     pub use_truth: bool,
-    pub setup: Setup,
+    pub setup: RunChoices,
     /// Where the recording goes.
     pub sinks: Sinks,
     /// Pace to real time (`false`: as fast as it goes).
@@ -152,7 +152,7 @@ pub fn run_live(
         Ok(b) => b,
         Err(e) => {
             // Nothing ran: the recording says why and is closed.
-            recorder.event(0.0, &format!("aborted: {e}"), true);
+            recorder.notice(0.0, &format!("aborted: {e}"), true);
             let _ = recorder.finish();
             return Err(e);
         }
@@ -166,7 +166,7 @@ pub fn run_live(
         name,
     )?;
     for h in &hints {
-        session.recorder().event(0.0, h, true);
+        session.recorder().notice(0.0, h, true);
     }
     let dt = session.dt_s();
     let period = Duration::from_secs_f64(dt);
@@ -195,7 +195,7 @@ pub fn run_live(
             }
             // The time is up, but a real robot is not left mid-stride.
             let t = session.output().t_s;
-            session.recorder().event(
+            session.recorder().notice(
                 t,
                 "max duration: stopping walking before the run ends",
                 true,
@@ -206,7 +206,7 @@ pub fn run_live(
         if winding.is_none() && stop.load(Ordering::SeqCst) {
             let t = session.output().t_s;
             if robot {
-                session.recorder().event(
+                session.recorder().notice(
                     t,
                     "interrupted (signal): stopping walking before the run ends",
                     true,
@@ -215,7 +215,7 @@ pub fn run_live(
             } else {
                 session
                     .recorder()
-                    .event(t, "interrupted (signal): recording closed", true);
+                    .notice(t, "interrupted (signal): recording closed", true);
                 ended = RunEnd::Interrupted;
                 break;
             }
@@ -239,7 +239,7 @@ pub fn run_live(
                 let t = session.output().t_s;
                 session
                     .recorder()
-                    .event(t, "quit: stopping walking before the run ends", true);
+                    .notice(t, "quit: stopping walking before the run ends", true);
                 winding = Some((RunEnd::Quit, tick + wind_down_ticks));
             }
             Ok(Some(end)) => {
@@ -267,7 +267,7 @@ pub fn run_live(
                 };
                 session
                     .recorder()
-                    .event(t, &format!("{why}: {how}; recording closed"), !standing);
+                    .notice(t, &format!("{why}: {how}; recording closed"), !standing);
                 ended = why;
                 break;
             }

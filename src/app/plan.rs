@@ -5,7 +5,7 @@ use serde::Serialize;
 
 use crate::Side;
 use crate::config::Config;
-use crate::controller::{Controller, ControllerError, Setup};
+use crate::controller::{Controller, ControllerError, RunChoices};
 use crate::scenario::Scenario;
 use crate::walking::command::Placement;
 use crate::walking::events::{Outcome, WalkEvent};
@@ -168,7 +168,7 @@ pub fn plan(
     scenario: &Scenario,
     reference: ReferenceMode,
 ) -> Result<(PlanReport, Vec<String>), PlanError> {
-    let setup = Setup {
+    let setup = RunChoices {
         first_swing: scenario.first_swing,
         region: scenario.region,
         reference,
@@ -179,7 +179,7 @@ pub fn plan(
     let mut lines = Vec::new();
     let mut steps = 0;
     let mut end = 0.0;
-    let finished = super::script::run_ideal(&mut controller, scenario, |out| {
+    let finished = super::ideal_run::run_ideal(&mut controller, scenario, |out| {
         for e in out.events.iter() {
             lines.push(format!("{:8.3} s  {e}", e.t_s()));
             if let WalkEvent::Landing { step, .. } = e {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use super::summary::{RunError, RunSummary};
 use crate::backend::sim::SimParams;
 use crate::config::Config;
-use crate::controller::{Setup, Stabilizer};
+use crate::controller::{RunChoices, Stabilizer};
 use crate::input::script::ScriptInput;
 use crate::scenario::Scenario;
 use crate::walking::reference_cp::ReferenceMode;
@@ -32,7 +32,7 @@ pub fn run_sim(
     let live = super::live::LiveOptions {
         backend: super::backends::BackendChoice::Sim(options.sim),
         use_truth: options.use_truth,
-        setup: Setup {
+        setup: RunChoices {
             first_swing: scenario.first_swing,
             region: scenario.region,
             reference: options.reference,

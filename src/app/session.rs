@@ -6,20 +6,21 @@
 
 use nalgebra::Vector2;
 
+use super::metrics::{FeetSample, MAX_TIPPING_EPISODES, RunMetrics, TrackingSample, share};
 use super::summary::{
-    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, LoggingStats, OutcomeCounts, RunError,
-    RunSummary, TippingEpisode,
+    FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, LoggingStats, RunError, RunSummary,
 };
 use crate::Side;
 use crate::backend::{AnyBackend, Backend, GroundTruth, Severity};
 use crate::config::Config;
-use crate::controller::{Controller, Measurement, Setup, TickOutput};
+use crate::controller::{Controller, Measurement, RunChoices, TickOutput, WalkRequest};
 use crate::estimation::com::ground_pose;
 use crate::estimation::{Estimate, Estimator, EstimatorParams, GyroCalibration};
-use crate::input::{Action, Input, PollContext};
+use crate::input::{Action, Input, Intent, PollContext};
 use crate::model::{Joints, LinkPoses, RobotModel};
+use crate::viz::records::{EventRecord, HoldReason};
 use crate::viz::{Frame, Recorder, command_change};
-use crate::walking::events::{Outcome, WalkEvent};
+use crate::walking::events::WalkEvent;
 use crate::walking::geometry::Pose2;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::walker::PhaseKind;
@@ -35,47 +36,22 @@ pub enum End {
     Quit,
 }
 
-/// A swing foot that bears load in its descent below this planned sole height is landing, m.
-const TOUCHDOWN_HEIGHT_M: f64 = 0.01;
-
-/// At most this many tipping episodes are reported (the tick count covers them all).
-const MAX_TIPPING_EPISODES: usize = 32;
-
-#[derive(Default)]
-struct Stats {
-    cp_sq: f64,
-    cp_max: f64,
-    /// When the CP error was largest, s.
-    cp_max_t: f64,
-    cp_n: u32,
-    ss: u32,
-    ss_in_region: u32,
-    ss_in_robot_region: u32,
-    /// A single support planned in a region other than the robot's was seen.
-    other_region: bool,
-    ss_nominal_in_region: u32,
-    unloaded: u32,
-    /// Tipping episodes: runs of consecutive single-support ticks with a support FSR at 0.
-    tipping: Vec<TippingEpisode>,
-    /// Whether the last single-support tick was a tipping one.
-    tipping_now: bool,
-    touchdown: u32,
-    lift_off: u32,
-    /// The step whose swing foot has been seen off the ground (FSR load below contact).
-    lifted_step: Option<u32>,
-    com_sq: f64,
-    com_n: u32,
-    first_t: Option<f64>,
-    last_t: f64,
-    command_changes: u32,
-    modifications: Vec<String>,
-    outcomes: OutcomeCounts,
-    ik_clamps: u32,
-    /// The last step the step adjustment moved, and how many it moved.
-    last_adjusted_step: Option<u32>,
-    adjusted_steps: u32,
-    zmp_clips: u32,
-    tilt_max: f64,
+/// What one controlled period measured, for the metrics, the landings and the recording.
+struct ControlStep {
+    /// The estimate the controller's tick used.
+    estimate_before: Estimate,
+    /// The desired command before the tick.
+    before: crate::walking::command::Command,
+    /// The sensors at the end of the period.
+    frame: crate::sensors::SensorFrame,
+    /// Simulator: the truth the tick started from, in the plan's frame.
+    truth: Option<GroundTruth>,
+    /// Simulator: the truth at the end of the period, as the simulator has it and in the plan's
+    /// frame.
+    raw_truth_after: Option<GroundTruth>,
+    truth_after: Option<GroundTruth>,
+    /// What is measured at the output's time.
+    measured: Measurement,
 }
 
 /// A closed loop on a backend.
@@ -89,7 +65,7 @@ pub struct Session {
     poses: LinkPoses,
     model: RobotModel,
     use_truth: bool,
-    stats: Stats,
+    metrics: RunMetrics,
     landings: Vec<LandingError>,
     pending: Vec<(u32, Side, Pose2, Pose2)>,
     steps: u32,
@@ -137,7 +113,7 @@ impl Session {
     /// there and the estimator settles (100 periods).
     pub fn new(
         config: &Config,
-        setup: &Setup,
+        setup: &RunChoices,
         use_truth: bool,
         mut backend: AnyBackend,
         recorder: Recorder,
@@ -159,7 +135,7 @@ impl Session {
             poses: model.link_poses(),
             model,
             use_truth,
-            stats: Stats::default(),
+            metrics: RunMetrics::default(),
             landings: Vec::new(),
             pending: Vec::new(),
             steps: 0,
@@ -222,110 +198,151 @@ impl Session {
     }
 
     /// Holds the posture of the last targets from now on (e-stop, a persistent fault).
-    fn hold(&mut self, t_s: f64, why: &str) {
+    fn hold(&mut self, t_s: f64, why: HoldReason) {
         if self.held.is_none() {
             self.held = Some(self.controller.output().joints);
-            self.recorder
-                .event(t_s, &format!("{why}: posture held, walking stopped"), true);
+            self.recorder.record(&EventRecord::Held { t_s, why });
         }
     }
 
-    /// One control period. `loop_period_s`: the measured period of a paced loop, for the
+    /// One control period, in the steps it performs: the input's intent and actions, the
+    /// backend's notices, then either a held period or the controller's tick; the metrics, the
+    /// landings, the recording. `loop_period_s`: the measured period of a paced loop, for the
     /// recording.
     pub fn tick(
         &mut self,
         input: &mut dyn Input,
         loop_period_s: Option<f64>,
     ) -> Result<Option<End>, RunError> {
-        let dt = self.dt_s();
         let intent = input.poll(&PollContext {
-            dt_s: dt,
+            dt_s: self.dt_s(),
             last: self.controller.output(),
         });
         let t_now = self.controller.output().t_s;
+        if self.act(&intent, t_now)? {
+            return Ok(Some(End::Quit));
+        }
+        self.take_backend_notices(t_now);
+        self.ticks += 1;
+        if self.held.is_some() {
+            return self.held_tick(t_now, loop_period_s);
+        }
+        let step = self.control(&intent.request)?;
+        let changed = self.observe(&step);
+        self.judge_landings(step.raw_truth_after.as_ref());
+        self.log(&step, changed, loop_period_s);
+        let out_t = self.controller.output().t_s;
+        let done = input.observe(self.controller.output());
+        if let Some(reason) = self.fallen(out_t, step.raw_truth_after.as_ref()) {
+            return Ok(Some(End::Fell(reason)));
+        }
+        Ok(done.then_some(End::Finished))
+    }
+
+    /// The intent's notice and actions (push, e-stop, torque off). `true`: the person quit.
+    fn act(&mut self, intent: &Intent, t_now: f64) -> Result<bool, RunError> {
         if let Some(notice) = &intent.notice {
-            self.recorder.event(t_now, notice, true);
+            self.recorder.notice(t_now, notice, true);
             self.last_notice = Some(notice.clone());
         }
         for action in &intent.actions {
             match *action {
                 Action::Push(impulse) => {
-                    let text = match &mut self.backend {
+                    let applied = match &mut self.backend {
                         AnyBackend::Simulated(sim) => {
                             sim.push(impulse);
-                            format!(
-                                "push: ({:.2}, {:.2}) N·s on the torso",
-                                impulse[0], impulse[1]
-                            )
+                            true
                         }
-                        AnyBackend::Real(robot) => {
-                            format!("push: not available on the {} backend", robot.name())
-                        }
+                        AnyBackend::Real(_) => false,
                     };
-                    self.recorder.event(t_now, &text, true);
+                    self.recorder.record(&EventRecord::Push {
+                        t_s: t_now,
+                        impulse_ns: impulse,
+                        applied,
+                    });
                 }
-                Action::EStop => self.hold(t_now, "e-stop"),
+                Action::EStop => self.hold(t_now, HoldReason::EStop),
                 Action::TorqueOff => {
-                    self.hold(t_now, "torque off");
-                    let text = match &mut self.backend {
-                        AnyBackend::Simulated(_) => {
-                            "torque off: not simulated, the servos keep holding"
-                        }
+                    self.hold(t_now, HoldReason::TorqueOff);
+                    let limp = match &mut self.backend {
+                        AnyBackend::Simulated(_) => false,
                         AnyBackend::Real(robot) => {
                             robot.torque_off()?;
-                            "torque off: the servos are limp"
+                            true
                         }
                     };
-                    self.recorder.event(t_now, text, true);
+                    self.recorder
+                        .record(&EventRecord::TorqueOff { t_s: t_now, limp });
                 }
-                Action::Quit => return Ok(Some(End::Quit)),
+                Action::Quit => return Ok(true),
             }
         }
+        Ok(false)
+    }
+
+    /// The backend's notices into the event log; one that says walking must stop holds the
+    /// posture.
+    fn take_backend_notices(&mut self, t_now: f64) {
         for notice in self.backend.common_mut().take_notices() {
             let warn = notice.severity != Severity::Info;
-            self.recorder.event(t_now, &notice.text, warn);
+            self.recorder.notice(t_now, &notice.text, warn);
             self.last_notice = Some(notice.text.clone());
             if notice.severity == Severity::Stop {
-                self.hold(t_now, &format!("fault ({})", notice.text));
+                self.hold(t_now, HoldReason::Fault(notice.text.clone()));
             }
         }
-        self.ticks += 1;
-        if let Some(held) = self.held {
-            // The controller no longer runs; the servos hold where they were, and time goes on.
-            self.held_ticks += 1;
-            self.backend.common_mut().step(&held)?;
-            let frame = self.backend.common().sensors();
-            self.estimate =
-                *self
-                    .estimator
-                    .update(&frame, &planned_feet(self.controller.output()), dt);
-            let t = t_now + self.held_ticks as f64 * dt;
-            let tick = self.controller.output().tick + self.held_ticks;
-            let truth = self
-                .backend
-                .truth()
-                .map(|t| truth_in_plan(&t, &self.estimate));
-            robot_poses(
-                &self.model,
-                truth.as_ref(),
-                &self.estimate,
-                &frame,
-                &mut self.poses,
-            );
-            self.recorder.log_held(&crate::viz::HeldFrame {
-                t_s: t,
-                tick,
-                estimate: &self.estimate,
-                links: Some(self.poses.as_slice()),
-                bus: self.backend.bus_stats(),
-                loop_period_s,
-            });
-            return Ok(self.fallen(t, truth.as_ref()).map(End::Fell));
-        }
+    }
+
+    /// A period while the posture is held: the controller no longer runs; the servos hold where
+    /// they were, and time goes on (the recording and the fall check too).
+    fn held_tick(
+        &mut self,
+        t_now: f64,
+        loop_period_s: Option<f64>,
+    ) -> Result<Option<End>, RunError> {
+        let Some(held) = self.held else {
+            return Ok(None);
+        };
+        let dt = self.dt_s();
+        self.held_ticks += 1;
+        self.backend.common_mut().step(&held)?;
+        let frame = self.backend.common().sensors();
+        self.estimate = *self
+            .estimator
+            .update(&frame, &planned_feet(self.controller.output()), dt);
+        let t = t_now + self.held_ticks as f64 * dt;
+        let tick = self.controller.output().tick + self.held_ticks;
+        let truth = self
+            .backend
+            .truth()
+            .map(|t| truth_in_plan(&t, &self.estimate));
+        robot_poses(
+            &self.model,
+            truth.as_ref(),
+            &self.estimate,
+            &frame,
+            &mut self.poses,
+        );
+        self.recorder.log_held(&crate::viz::HeldFrame {
+            t_s: t,
+            tick,
+            estimate: &self.estimate,
+            links: Some(self.poses.as_slice()),
+            bus: self.backend.bus_stats(),
+            loop_period_s,
+        });
+        Ok(self.fallen(t, truth.as_ref()).map(End::Fell))
+    }
+
+    /// The controller's tick on the last measurement, the period on the backend, and the
+    /// estimate at its end.
+    fn control(&mut self, request: &WalkRequest) -> Result<ControlStep, RunError> {
+        let dt = self.dt_s();
+        let tc = self.controller.lipm().tc();
         let estimate = self.estimate;
         let truth = self.backend.truth().map(|t| truth_in_plan(&t, &estimate));
         let mut measurement = match (&truth, self.use_truth) {
-            (Some(truth), true) => true_measurement(truth, self.controller.lipm().tc(), &estimate),
+            (Some(truth), true) => true_measurement(truth, tc, &estimate),
             _ => estimate.measurement(),
         };
         if !self.backend.common().encoders_measured() {
@@ -333,8 +350,7 @@ impl Session {
             measurement.body = None;
         }
         let before = self.controller.output().desired;
-        let tc = self.controller.lipm().tc();
-        let out = self.controller.tick(&intent.request, &measurement);
+        let out = self.controller.tick(request, &measurement);
         self.backend.common_mut().step(&out.joints)?;
         let frame = self.backend.common().sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
@@ -348,109 +364,70 @@ impl Session {
             (Some(t), true) => true_measurement(t, tc, &self.estimate),
             _ => self.estimate.measurement(),
         };
-        // Statistics of the tick (what `inspect` recomputes from the recording).
-        let stats = &mut self.stats;
+        Ok(ControlStep {
+            estimate_before: estimate,
+            before,
+            frame,
+            truth,
+            raw_truth_after,
+            truth_after,
+            measured,
+        })
+    }
+
+    /// Counts the tick into the run's metrics (what `inspect` recomputes from the recording:
+    /// [`super::metrics`]). Returns whether the desired command changed this tick.
+    fn observe(&mut self, step: &ControlStep) -> bool {
+        let out = self.controller.output();
+        let m = &mut self.metrics;
         // Changes after the first tick (the recording's event log has each of them).
-        let first = stats.first_t.is_none();
-        stats.first_t.get_or_insert(out.t_s);
-        stats.last_t = out.t_s;
-        let change = if first {
-            None
-        } else {
-            command_change(&before, &out.desired)
-        };
-        if change.is_some() {
-            stats.command_changes += 1;
+        let changed = m.first_t.is_some() && command_change(&step.before, &out.desired).is_some();
+        m.observe_events(out.t_s, changed, out.events.as_slice());
+        m.tilt_max = m.tilt_max.max(self.estimate.torso_tilt_rad);
+        let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(step.measured.cp);
+        let region = ConvexPolygon::hull(&out.region);
+        let robot_region = ConvexPolygon::hull(&out.robot_region);
+        m.tracking.observe(&TrackingSample {
+            t_s: out.t_s,
+            phase: out.phase,
+            cp_error_m: e.norm(),
+            measured_zmp: step.measured.zmp,
+            region: Some(&region),
+            robot_region: Some(&robot_region),
+        });
+        // The estimate is anchored on the planned feet, the truth stands on the real ones:
+        // `truth_in_plan` compares the COM relative to the loaded feet in each.
+        if out.phase != PhaseKind::Standing
+            && let Some(truth) = &step.truth
+        {
+            let est = step.estimate_before.com;
+            m.observe_com_error([est[0] - truth.com[0], est[1] - truth.com[1]]);
         }
-        for e in out.events.iter() {
-            match e {
-                WalkEvent::Manipulation(m) => {
-                    stats.outcomes.add(m.outcome);
-                    if m.outcome != Outcome::AsCommanded {
-                        stats.modifications.push(m.to_string());
-                    }
+        match (out.phase, out.swing) {
+            (PhaseKind::SingleSupport, Some(swing)) => {
+                if region.contains(out.nominal.zmp) {
+                    m.nominal_in_region += 1;
                 }
-                WalkEvent::IkClamped { .. } => stats.ik_clamps += 1,
-                WalkEvent::StepAdjusted(a) if stats.last_adjusted_step != Some(a.step) => {
-                    stats.last_adjusted_step = Some(a.step);
-                    stats.adjusted_steps += 1;
-                }
-                WalkEvent::ZmpClipped { .. } => stats.zmp_clips += 1,
-                _ => {}
-            }
-        }
-        stats.tilt_max = stats.tilt_max.max(self.estimate.torso_tilt_rad);
-        if out.phase != PhaseKind::Standing {
-            let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(measured.cp);
-            stats.cp_sq += e.norm_squared();
-            if e.norm() > stats.cp_max {
-                stats.cp_max = e.norm();
-                stats.cp_max_t = out.t_s;
-            }
-            stats.cp_n += 1;
-            // The estimate is anchored on the planned feet, the truth stands on the real ones:
-            // `truth_in_plan` compares the COM relative to the loaded feet in each.
-            if let Some(truth) = &truth {
-                stats.com_sq += (estimate.com[0] - truth.com[0]).powi(2)
-                    + (estimate.com[1] - truth.com[1]).powi(2);
-                stats.com_n += 1;
-            }
-        }
-        let mut tipping = false;
-        if let (PhaseKind::SingleSupport, Some(swing)) = (out.phase, out.swing) {
-            stats.ss += 1;
-            let region = ConvexPolygon::hull(&out.region);
-            if measured.zmp.is_some_and(|z| region.contains(z)) {
-                stats.ss_in_region += 1;
-            }
-            if region.contains(out.nominal.zmp) {
-                stats.ss_nominal_in_region += 1;
-            }
-            let support = swing.other();
-            stats.other_region |= out.region != out.robot_region;
-            let robot_region = ConvexPolygon::hull(&out.robot_region);
-            if measured.zmp.is_some_and(|z| robot_region.contains(z)) {
-                stats.ss_in_robot_region += 1;
-            }
-            // A support FSR at 0 is a tipping foot, unless the swing foot is still on the ground
-            // at lift-off (below), or, after it had lifted off, has touched down again and taken
-            // load in its landing: within the last two periods of the plan's single support, or
-            // in the second half of the swing with its planned sole height under
-            // TOUCHDOWN_HEIGHT_M (a landing a few ticks early, the robot a little lower or tilted
-            // towards it): then it is the load moving over. A swing foot that touches down
-            // anywhere else is a stumble, and counts.
-            let swing_loaded = self.estimate.loaded[swing.index()];
-            if !swing_loaded {
-                stats.lifted_step = Some(out.step);
-            }
-            let descending = out.phase_elapsed_s > out.phase_remaining_s;
-            let landing = out.phase_remaining_s <= 2.0 * dt + 1e-9
-                || (descending && out.feet[swing.index()].1 <= TOUCHDOWN_HEIGHT_M);
-            let lifted = stats.lifted_step == Some(out.step);
-            // The mirror image at lift-off: within the first two periods the swing foot has not
-            // yet left the ground and still bears load (the double support's weight transfer is
-            // finishing).
-            let lifting_off = !lifted && out.phase_elapsed_s <= 2.0 * dt + 1e-9;
-            if swing_loaded && lifting_off {
-                stats.lift_off += 1;
-            } else if swing_loaded && landing && lifted {
-                stats.touchdown += 1;
-            } else if support_reads_zero(&frame, truth.as_ref(), support) {
-                stats.unloaded += 1;
-                if !stats.tipping_now {
-                    stats.tipping.push(TippingEpisode {
-                        t_s: out.t_s,
+                m.other_region |= out.region != out.robot_region;
+                m.observe_feet(
+                    out.t_s,
+                    &FeetSample {
                         step: out.step,
-                        ticks: 0,
-                    });
-                }
-                if let Some(last) = stats.tipping.last_mut() {
-                    last.ticks += 1;
-                }
-                tipping = true;
+                        elapsed_s: out.phase_elapsed_s,
+                        remaining_s: out.phase_remaining_s,
+                        swing_height_m: out.feet[swing.index()].1,
+                        swing_loaded: self.estimate.loaded[swing.index()],
+                        support_reads_zero: support_reads_zero(
+                            &step.frame,
+                            step.truth.as_ref(),
+                            swing.other(),
+                        ),
+                        dt_s: self.controller.dt_s(),
+                    },
+                );
             }
+            _ => m.not_single_support(),
         }
-        self.stats.tipping_now = tipping;
         for e in out.events.iter() {
             if let WalkEvent::Landing {
                 step, foot, pose, ..
@@ -461,46 +438,55 @@ impl Session {
                     .push((step, foot, pose, out.footholds[foot.other().index()]));
             }
         }
-        // A landing is judged once the foot has settled: at the end of the next double support.
-        if let Some(truth_after) = &raw_truth_after
-            && (out.phase == PhaseKind::SingleSupport || out.phase == PhaseKind::Standing)
-        {
-            for (step, foot, planned, planned_support) in self.pending.drain(..) {
-                let real = ground_pose(&truth_after.soles[foot.index()]);
-                let real_support = ground_pose(&truth_after.soles[foot.other().index()]);
-                let rel_plan = planned_support.inverse().compose(&planned);
-                let rel_real = real_support.inverse().compose(&real);
-                self.landings.push(LandingError {
-                    step,
-                    foot,
-                    error_m: (rel_plan.x - rel_real.x).hypot(rel_plan.y - rel_real.y),
-                    drift_m: (planned.x - real.x).hypot(planned.y - real.y),
-                });
-            }
+        changed
+    }
+
+    /// Judges the landings waiting to be judged once the feet have settled (at the end of the
+    /// next double support): where each foot landed relative to the real support foot, against
+    /// where the plan put it.
+    fn judge_landings(&mut self, truth_after: Option<&GroundTruth>) {
+        let phase = self.controller.output().phase;
+        let Some(truth_after) = truth_after else {
+            return;
+        };
+        if phase != PhaseKind::SingleSupport && phase != PhaseKind::Standing {
+            return;
         }
+        for (step, foot, planned, planned_support) in self.pending.drain(..) {
+            let real = ground_pose(&truth_after.soles[foot.index()]);
+            let real_support = ground_pose(&truth_after.soles[foot.other().index()]);
+            let rel_plan = planned_support.inverse().compose(&planned);
+            let rel_real = real_support.inverse().compose(&real);
+            self.landings.push(LandingError {
+                step,
+                foot,
+                error_m: (rel_plan.x - rel_real.x).hypot(rel_plan.y - rel_real.y),
+                drift_m: (planned.x - real.x).hypot(planned.y - real.y),
+            });
+        }
+    }
+
+    /// Logs the tick: the output, the estimate, what was measured, the robot; `changed`: the
+    /// desired command changed this tick.
+    fn log(&mut self, step: &ControlStep, changed: bool, loop_period_s: Option<f64>) {
+        let out = self.controller.output();
         robot_poses(
             &self.model,
-            truth_after.as_ref(),
+            step.truth_after.as_ref(),
             &self.estimate,
-            &frame,
+            &step.frame,
             &mut self.poses,
         );
         self.recorder.log(&Frame {
             out,
             estimate: &self.estimate,
-            measurement: &measured,
+            measurement: &step.measured,
             links: Some(self.poses.as_slice()),
-            true_com: truth_after.map(|t| t.com),
+            true_com: step.truth_after.map(|t| t.com),
             loop_period_s,
             bus: self.backend.bus_stats(),
-            command_change: change.as_deref(),
+            command_change: changed.then_some([step.before, out.desired]),
         });
-        let out_t = out.t_s;
-        let done = input.observe(self.controller.output());
-        if let Some(reason) = self.fallen(out_t, raw_truth_after.as_ref()) {
-            return Ok(Some(End::Fell(reason)));
-        }
-        Ok(done.then_some(End::Finished))
     }
 
     /// The fall check on the estimate (what the real robot has) and, on the simulator, on the
@@ -533,7 +519,10 @@ impl Session {
         } else {
             return None;
         };
-        self.recorder.event(t_s, &format!("fall: {reason}"), true);
+        self.recorder.record(&EventRecord::Fall {
+            t_s,
+            reason: reason.clone(),
+        });
         self.fall = Some((t_s, reason.clone()));
         Some(reason)
     }
@@ -541,54 +530,42 @@ impl Session {
     /// What the session did so far.
     #[must_use]
     pub fn summary(&self, finished: bool) -> RunSummary {
-        let s = &self.stats;
-        let rms = |sq: f64, n: u32| {
-            if n > 0 {
-                (sq / f64::from(n)).sqrt()
-            } else {
-                0.0
-            }
-        };
-        let share = |n: u32| {
-            if s.ss > 0 {
-                f64::from(n) / f64::from(s.ss)
-            } else {
-                1.0
-            }
-        };
+        let m = &self.metrics;
+        let t = &m.tracking;
+        let (cp_max, cp_max_t) = t.cp_error_max();
         RunSummary {
             scenario: self.name.clone(),
             duration_s: self.ticks as f64 * self.controller.dt_s(),
-            recorded_span_s: s.first_t.map_or(0.0, |f| s.last_t - f),
+            recorded_span_s: m.first_t.map_or(0.0, |f| m.last_t - f),
             steps: self.steps,
             fall: self.fall.clone(),
             finished,
-            cp_error_rms_m: rms(s.cp_sq, s.cp_n),
-            cp_error_max_m: s.cp_max,
-            cp_error_max_t_s: s.cp_max_t,
-            zmp_in_region_share: share(s.ss_in_region),
-            zmp_in_robot_region_share: share(s.ss_in_robot_region),
-            region_is_the_robots: !s.other_region,
-            nominal_zmp_in_region_share: share(s.ss_nominal_in_region),
-            support_unloaded_ticks: s.unloaded,
-            tipping: s
+            cp_error_rms_m: t.cp_error_rms_m(),
+            cp_error_max_m: cp_max,
+            cp_error_max_t_s: cp_max_t,
+            zmp_in_region_share: t.zmp_in_region_share(),
+            zmp_in_robot_region_share: t.zmp_in_robot_region_share(),
+            region_is_the_robots: !m.other_region,
+            nominal_zmp_in_region_share: share(m.nominal_in_region, t.single_support_ticks()),
+            support_unloaded_ticks: m.unloaded,
+            tipping: m
                 .tipping
                 .iter()
                 .take(MAX_TIPPING_EPISODES)
                 .copied()
                 .collect(),
-            touchdown_ticks: s.touchdown,
-            lift_off_ticks: s.lift_off,
-            single_support_ticks: s.ss,
+            touchdown_ticks: m.touchdown,
+            lift_off_ticks: m.lift_off,
+            single_support_ticks: t.single_support_ticks(),
             landings: self.landings.clone(),
-            com_estimate_error_rms_m: rms(s.com_sq, s.com_n),
-            command_changes: s.command_changes,
-            modifications: s.modifications.clone(),
-            outcomes: s.outcomes,
-            ik_clamps: s.ik_clamps,
-            adjusted_steps: s.adjusted_steps,
-            zmp_clips: s.zmp_clips,
-            torso_tilt_max_rad: s.tilt_max,
+            com_estimate_error_rms_m: m.com_error_rms_m(),
+            command_changes: m.command_changes,
+            modifications: m.modifications.clone(),
+            outcomes: m.outcomes,
+            ik_clamps: m.ik_clamps,
+            adjusted_steps: m.adjusted_steps,
+            zmp_clips: m.zmp_clips,
+            torso_tilt_max_rad: m.tilt_max,
             real_time_factor: self.ticks as f64 * self.controller.dt_s()
                 / self.wall.elapsed().as_secs_f64().max(1e-9),
             logging_us: LoggingStats::of(self.recorder.log_ns()),
@@ -609,7 +586,7 @@ impl Session {
     /// Ends a session that failed: says why in the recording, then closes it.
     pub fn abort(mut self, error: &RunError) {
         let t = self.controller.output().t_s;
-        self.recorder.event(t, &format!("aborted: {error}"), true);
+        self.recorder.notice(t, &format!("aborted: {error}"), true);
         // The run already failed; a recording that cannot be closed changes nothing.
         let _ = self.recorder.finish();
     }

@@ -17,7 +17,7 @@ use super::live::{LiveOptions, run_live};
 use super::summary::{OutcomeCounts, RunError, RunSummary};
 use crate::backend::sim::SimParams;
 use crate::config::Config;
-use crate::controller::Setup;
+use crate::controller::RunChoices;
 use crate::input::random_drive::{DriveParams, RandomDrive};
 use crate::viz::Sinks;
 
@@ -32,7 +32,7 @@ pub struct StressOptions {
     /// Drives run at once (threads).
     pub jobs: usize,
     /// Reference, stabilizer, region, first swing.
-    pub setup: Setup,
+    pub setup: RunChoices,
     pub sim: SimParams,
     /// Run every drive that fell, failed or missed a per-drive target ([`DriveReport::missed`])
     /// again with a recording, and save it and its scenario file here.
@@ -609,7 +609,7 @@ mod tests {
             seed: 1,
             params: DriveParams::default(),
             jobs: 1,
-            setup: Setup::from_config(&config),
+            setup: RunChoices::from_config(&config),
             sim: SimParams::default(),
             save_failures: None,
         }

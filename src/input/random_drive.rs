@@ -432,10 +432,10 @@ mod tests {
 
     /// Drives `input` on the ideal LIPM for `ticks` periods; every tick's request and actions.
     fn play(input: &mut dyn Input, ticks: usize) -> Vec<(WalkRequest, Vec<Action>)> {
-        use crate::controller::{Controller, Setup};
+        use crate::controller::{Controller, RunChoices};
         use crate::ideal_lipm::IdealLipm;
         let c = config();
-        let mut controller = Controller::new(&c, &Setup::from_config(&c)).expect("controller");
+        let mut controller = Controller::new(&c, &RunChoices::from_config(&c)).expect("controller");
         let mut plant = IdealLipm::new(&controller);
         let (tc, dt) = (controller.lipm().tc(), controller.dt_s());
         let mut seen = Vec::with_capacity(ticks);

@@ -8,7 +8,7 @@ use super::keyboard::{KeyboardInput, QueuedKeys};
 use super::script::ScriptInput;
 use super::{Action, Input, PollContext, Teleop};
 use crate::config::Config;
-use crate::controller::{Controller, Setup};
+use crate::controller::{Controller, RunChoices};
 
 fn config() -> Config {
     Config::default_config().unwrap()
@@ -211,7 +211,7 @@ fn key_presses_change_the_drive_one_increment_each() {
 #[test]
 fn keyboard_and_script_inputs_speak_the_same_intent() {
     let c = config();
-    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let ctx = PollContext {
         dt_s: DT,
         last: controller.output(),
@@ -254,7 +254,7 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
 #[test]
 fn driving_past_a_limit_is_held_with_a_notice() {
     let c = config();
-    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let ctx = PollContext {
         dt_s: DT,
         last: controller.output(),
@@ -323,7 +323,7 @@ fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
     assert!((v[0] + v[1]).abs() < 1e-12, "along the stick, 45°: {v:?}");
     assert!((v[0].hypot(v[1]) - size).abs() < 1e-12);
     // A robot turned 90° left: its forward is the world's +y.
-    let controller = Controller::new(&c, &Setup::from_config(&c)).unwrap();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let mut last = controller.output().clone();
     for f in &mut last.footholds {
         f.yaw = std::f64::consts::FRAC_PI_2;

@@ -2,8 +2,9 @@
 //! the step adjustment's two landings, the allowable regions, the reference-CP curve, command
 //! changes and the walking method's events.
 
-use rerun::{Color, LineStrips2D, LineStrips3D, RecordingStream, TextLog};
+use rerun::{Color, LineStrips2D, LineStrips3D, RecordingStream};
 
+use super::records::{EventRecord, log_record};
 use super::scene::{GREY, top};
 use super::{Frame, VizError, log_err, paths};
 use crate::Side;
@@ -17,7 +18,7 @@ pub const MAX_FOOTPRINTS: usize = 100;
 
 /// What was last logged of the things logged on change.
 #[derive(Default)]
-pub(super) struct Shown {
+pub(super) struct LoggedChanges {
     region: Option<[[f64; 2]; 4]>,
     robot_region: Option<[[f64; 2]; 4]>,
     support: Option<([bool; 2], [Pose2; 2])>,
@@ -106,7 +107,7 @@ pub fn command_change(before: &Command, after: &Command) -> Option<String> {
 /// method's events: logged when they change.
 pub(super) fn log_changes(
     rec: &RecordingStream,
-    shown: &mut Shown,
+    shown: &mut LoggedChanges,
     soles: [SoleFootprint; 2],
     frame: &Frame<'_>,
 ) -> Result<(), VizError> {
@@ -261,21 +262,11 @@ pub(super) fn log_changes(
             style,
         )?;
     }
-    if let Some(change) = frame.command_change {
-        rec.log(paths::EVENTS, &TextLog::new(format!("command: {change}")))
-            .map_err(log_err)?;
+    if let Some([before, after]) = frame.command_change {
+        log_record(rec, &EventRecord::command_change(out.t_s, &before, &after))?;
     }
-    for e in out.events.iter() {
-        let level = if e.is_warning() {
-            rerun::TextLogLevel::WARN
-        } else {
-            rerun::TextLogLevel::INFO
-        };
-        rec.log(
-            paths::EVENTS,
-            &TextLog::new(e.to_string()).with_level(level),
-        )
-        .map_err(log_err)?;
+    for event in out.events.iter() {
+        log_record(rec, &EventRecord::Walk { event: *event })?;
     }
     Ok(())
 }

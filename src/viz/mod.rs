@@ -23,6 +23,7 @@
 //! | `changes` | what is logged when it changes: footprints, regions, curve, events |
 //! | [`columns`], `sender` | column buffers; the thread that sends them; compaction |
 //! | [`blueprint`] | the default layout |
+//! | [`records`] | typed records of the events, beside their text |
 //! | [`readback`] | reading a recording back (`inspect`, tests) |
 
 pub mod blueprint;
@@ -30,6 +31,7 @@ mod changes;
 pub mod columns;
 pub mod paths;
 pub mod readback;
+pub mod records;
 mod scene;
 mod sender;
 pub mod sinks;
@@ -39,13 +41,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use nalgebra::Isometry3;
-use rerun::{RecordingStream, TextLog};
+use rerun::RecordingStream;
 
 use crate::Side;
 use crate::controller::TickOutput;
 use crate::estimation::Estimate;
 use crate::model::{RobotModel, SoleFootprint};
-use changes::Shown;
+use crate::walking::command::Command;
+use changes::LoggedChanges;
 use columns::Columns;
 use sender::ColumnSender;
 use tick::{SteppedState, TickIds};
@@ -100,8 +103,8 @@ pub struct Frame<'a> {
     pub links: Option<&'a [Isometry3<f64>]>,
     /// Simulator only: the true COM, world, m.
     pub true_com: Option<[f64; 3]>,
-    /// How the desired command changed this tick ([`command_change`]), if it did.
-    pub command_change: Option<&'a str>,
+    /// The desired command before and after this tick, if it changed ([`command_change`]).
+    pub command_change: Option<[Command; 2]>,
     /// Live runs: the period of the real-time loop that ended this tick, s.
     pub loop_period_s: Option<f64>,
     /// Real robot: the bus's counts after this tick.
@@ -128,7 +131,7 @@ pub struct Recorder {
     columns: Columns,
     ids: Option<TickIds>,
     stepped: SteppedState,
-    shown: Shown,
+    shown: LoggedChanges,
     soles: [SoleFootprint; 2],
     pending_ticks: u32,
     /// The thread that sends the columns.
@@ -152,7 +155,7 @@ impl Recorder {
             columns: Columns::default(),
             ids: None,
             stepped: SteppedState::default(),
-            shown: Shown::default(),
+            shown: LoggedChanges::default(),
             soles: [SoleFootprint {
                 x_min: 0.0,
                 x_max: 0.0,
@@ -342,28 +345,32 @@ impl Recorder {
         }
     }
 
-    /// A line in the event log that is not the walking method's (falls, faults, pushes, e-stop).
-    pub fn event(&mut self, t_s: f64, message: &str, warning: bool) {
-        if let Err(e) = self.try_event(t_s, message, warning) {
+    /// An event that is not the walking method's (falls, faults, pushes, e-stop, notices), at
+    /// its time.
+    pub fn record(&mut self, record: &records::EventRecord) {
+        if let Err(e) = self.try_record(record) {
             self.fail(e);
         }
     }
 
-    fn try_event(&self, t_s: f64, message: &str, warning: bool) -> Result<(), VizError> {
+    /// A line for people: a [`records::EventRecord::Notice`].
+    pub fn notice(&mut self, t_s: f64, text: &str, warning: bool) {
+        self.record(&records::EventRecord::Notice {
+            t_s,
+            text: text.to_owned(),
+            warning,
+        });
+    }
+
+    fn try_record(&self, record: &records::EventRecord) -> Result<(), VizError> {
         let Some(rec) = &self.rec else {
             return Ok(());
         };
-        rec.set_duration_secs("sim_time", t_s);
+        rec.set_duration_secs("sim_time", record.t_s());
         if self.wall_time {
             rec.set_timestamp_secs_since_epoch(paths::WALL_TIME, Self::wall_now());
         }
-        let level = if warning {
-            rerun::TextLogLevel::WARN
-        } else {
-            rerun::TextLogLevel::INFO
-        };
-        rec.log(paths::EVENTS, &TextLog::new(message).with_level(level))
-            .map_err(log_err)
+        records::log_record(rec, record)
     }
 
     /// Sends what is buffered and writes everything out (call on every exit path). A recording

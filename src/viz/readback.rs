@@ -117,3 +117,27 @@ pub fn text_rows(chunk: &Chunk) -> Vec<(i64, String)> {
         .filter_map(|(t, v)| v.first().map(|x| (t, x.to_string())))
         .collect()
 }
+
+/// The rows of the `events` log: (`sim_time` ns, text, the typed record beside it; `None` in
+/// recordings made before records were logged, or one that does not parse).
+#[must_use]
+pub fn event_rows(chunk: &Chunk) -> Vec<(i64, String, Option<super::records::EventRecord>)> {
+    let text = rerun::TextLog::descriptor_text().component;
+    let record = rerun::ComponentIdentifier::from(super::records::RECORD_COMPONENT);
+    let records: Vec<Option<super::records::EventRecord>> = chunk
+        .iter_slices::<String>(record)
+        .map(|v| {
+            v.first()
+                .and_then(|j| serde_json::from_str(j.as_str()).ok())
+        })
+        .collect();
+    sim_times_ns(chunk)
+        .into_iter()
+        .zip(chunk.iter_slices::<String>(text))
+        .enumerate()
+        .filter_map(|(i, (t, v))| {
+            v.first()
+                .map(|x| (t, x.to_string(), records.get(i).cloned().flatten()))
+        })
+        .collect()
+}

@@ -2,6 +2,7 @@
 //! the edge (the [`std::fmt::Display`] impls use cm and degrees).
 
 use arrayvec::ArrayVec;
+use serde::{Deserialize, Serialize};
 
 use super::command::Placement;
 use super::geometry::Pose2;
@@ -10,7 +11,8 @@ use super::step_adjustment::AdjustLimit;
 use crate::Side;
 
 /// Why a manipulation happened.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ManipulationReason {
     /// At the start of a single support.
     SsStart,
@@ -30,7 +32,8 @@ impl ManipulationReason {
 }
 
 /// What Algorithm 1 did with the desired command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Outcome {
     /// Applied as commanded (λ = 1).
     AsCommanded,
@@ -49,7 +52,7 @@ pub enum Outcome {
 }
 
 /// One manipulation (method.md §3.4) and the feasibility decision behind it (method.md §3.6).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Manipulation {
     pub t_s: f64,
     pub step: u32,
@@ -76,7 +79,7 @@ impl Manipulation {
 
 /// A step adjustment ([`super::step_adjustment`]): the landing moved (and the single support
 /// perhaps shortened) because the sole could not hold the CP. World frame, m and s.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepAdjustment {
     pub t_s: f64,
     pub step: u32,
@@ -127,8 +130,9 @@ impl std::fmt::Display for StepAdjustment {
     }
 }
 
-/// An event of the walking method.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// An event of the walking method. Serialised with its `type` (snake case) and its fields, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
 pub enum WalkEvent {
     /// Walking started: the COM shifts onto the first support foot.
     Started {
@@ -261,6 +265,12 @@ impl Events {
     /// The events, in order.
     pub fn iter(&self) -> impl Iterator<Item = &WalkEvent> {
         self.items.iter()
+    }
+
+    /// The events, in order.
+    #[must_use]
+    pub fn as_slice(&self) -> &[WalkEvent] {
+        &self.items
     }
 
     /// How many did not fit.

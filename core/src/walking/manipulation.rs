@@ -83,7 +83,7 @@ impl StepFunction {
 /// state differs from the in-place one by a fraction of a millimetre, both at rest), so when the
 /// constant has no solution the sagittal axis uses the lateral kind of step function, P then −P
 /// switching at `p_switch_s`, over the commanded remaining time (an extension, README).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ZmpPlan {
     /// Sagittal ZMP `P`, m: held for the whole remaining time (the paper), or until `p_switch_s`
     /// and then −P.

@@ -127,7 +127,8 @@ impl StepAdjustmentConfig {
 }
 
 /// What limited an adjusted landing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum AdjustLimit {
     /// The box around the support foot (`max_forward`, `min_side`, `max_side`).
     Reach,

@@ -36,7 +36,7 @@ pub fn run_ideal(
 mod tests {
     use super::*;
     use crate::config::Config;
-    use crate::controller::Setup;
+    use crate::controller::RunChoices;
 
     /// A scenario that stands in the middle (the start/stop button) and walks again: the robot
     /// comes to rest, starts again, and the scenario ends only at its final stand.
@@ -50,7 +50,8 @@ mod tests {
             std::path::Path::new("stand-walk.toml"),
         )
         .expect("parses");
-        let mut controller = Controller::new(&config, &Setup::from_config(&config)).expect("ok");
+        let mut controller =
+            Controller::new(&config, &RunChoices::from_config(&config)).expect("ok");
         let (mut starts, mut stops, mut standing_between) = (0, 0, false);
         let ticks = run_ideal(&mut controller, &scenario, |out| {
             for e in out.events.iter() {
