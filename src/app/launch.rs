@@ -10,8 +10,8 @@ use crate::backend::sim::SimParams;
 use crate::config::Config;
 use crate::controller::{RunChoices, Stabilizer};
 use crate::input::Input;
-use crate::input::gamepad::GamepadInput;
-use crate::input::keyboard::{KeyboardInput, Terminal};
+use crate::input::gamepad::{GamepadError, GamepadInput};
+use crate::input::keyboard::{KeyboardError, KeyboardInput, Terminal};
 use crate::input::script::ScriptInput;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::viz::Sinks;
@@ -79,8 +79,12 @@ pub enum LaunchError {
     ScenarioWithoutScript,
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    #[error("{0}")]
-    Input(String),
+    #[error("a script input needs a scenario")]
+    NoScenario,
+    #[error(transparent)]
+    Gamepad(#[from] GamepadError),
+    #[error(transparent)]
+    Keyboard(#[from] KeyboardError),
 }
 
 /// The input a run takes: the one asked for; else a script when a scenario is given; else a
@@ -177,8 +181,7 @@ pub fn open_input(
 ) -> Result<(Box<dyn Input>, Option<String>), LaunchError> {
     Ok(match kind {
         InputKind::Gamepad => {
-            let pad = GamepadInput::open(&config.input(), false)
-                .map_err(|e| LaunchError::Input(e.to_string()))?;
+            let pad = GamepadInput::open(&config.input(), false)?;
             let note = match pad.pad_name() {
                 Some(name) => format!("gamepad: {name}"),
                 None => "no gamepad yet: connect one (walking starts on its start button)".into(),
@@ -186,20 +189,16 @@ pub fn open_input(
             (Box::new(pad), Some(note))
         }
         InputKind::Keyboard => {
-            let terminal = Terminal::open().map_err(|e| LaunchError::Input(e.to_string()))?;
+            let terminal = Terminal::open()?;
             (
                 Box::new(KeyboardInput::new(terminal, &config.input())),
                 None,
             )
         }
-        InputKind::Script => (
-            Box::new(ScriptInput::new(
-                scenario
-                    .cloned()
-                    .ok_or_else(|| LaunchError::Input("no scenario".into()))?,
-            )),
-            None,
-        ),
+        InputKind::Script => match scenario {
+            Some(s) => (Box::new(ScriptInput::new(s.clone())), None),
+            None => return Err(LaunchError::NoScenario),
+        },
     })
 }
 

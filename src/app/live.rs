@@ -357,7 +357,7 @@ impl StatusLine {
             return;
         }
         self.last_draw = Some(Instant::now());
-        let c = out.applied.to_array();
+        let a = &out.applied;
         let recent = &periods[periods.len().saturating_sub(200)..];
         let worst = recent.iter().copied().fold(0.0, f64::max);
         let state = if estopped {
@@ -379,11 +379,11 @@ impl StatusLine {
         let line = format!(
             "{state} | F {:+.1} cm  S {:.1}/{:.1} cm  θ {:+.0}°  T {:.2} s | {} | loop max {:.1} ms \
              (ΔT {:.0} ms) | {bus}{}",
-            100.0 * c[4],
-            100.0 * c[6],
-            100.0 * c[7],
-            c[8].to_degrees(),
-            c[0],
+            100.0 * a.placement.forward[0],
+            100.0 * a.placement.side[0],
+            100.0 * a.placement.side[1],
+            a.placement.turn[0].to_degrees(),
+            a.timing.single_support[0],
             self.last_decision,
             1e3 * worst,
             1e3 * dt,
