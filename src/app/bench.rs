@@ -73,7 +73,7 @@ fn paper_1() -> Result<crate::scenario::Scenario, BenchError> {
         include_str!("../../assets/scenarios/paper-1.toml"),
         std::path::Path::new("assets/scenarios/paper-1.toml"),
     )
-    .map_err(|e| BenchError::Run(e.to_string()))
+    .map_err(BenchError::from)
 }
 
 /// Runs scenario 1 on the simulator: headless and recording (to a temporary file) with the
@@ -89,8 +89,7 @@ pub fn sim_bench(config: &Config) -> Result<SimBench, BenchError> {
         use_truth: false,
     };
     let rtf = |options: &super::run::RunOptions| -> Result<f64, BenchError> {
-        let s = super::run::run_sim(config, &scenario, options)
-            .map_err(|e| BenchError::Run(e.to_string()))?;
+        let s = super::run::run_sim(config, &scenario, options)?;
         Ok(s.real_time_factor)
     };
     let sim_rtf = rtf(&options)?;
@@ -128,8 +127,12 @@ pub enum BenchError {
     NotReached(&'static str),
     #[error("the infeasible-command tick did not run Algorithm 1 (outcome {0:?})")]
     NotInfeasible(Outcome),
+    #[error("the benchmark scenario: {0}")]
+    Scenario(#[from] crate::scenario::ScenarioError),
     #[error("simulator run: {0}")]
-    Run(String),
+    Run(#[from] super::summary::RunError),
+    #[error("the benchmark's recording: {0}")]
+    Recording(#[source] std::io::Error),
 }
 
 /// A forward walk of 4 cm steps.
@@ -245,12 +248,11 @@ pub fn live_bench(config: &Config) -> Result<LiveBench, BenchError> {
     };
     let never = std::sync::atomic::AtomicBool::new(false);
     let mut input = crate::input::script::ScriptInput::new(scenario.clone());
-    let live = super::live::run_live(config, &options, "bench", &mut input, &never)
-        .map_err(|e| BenchError::Run(e.to_string()));
+    let live = super::live::run_live(config, &options, "bench", &mut input, &never);
     let size = std::fs::metadata(&path).map(|m| m.len());
     let _ = std::fs::remove_file(&path);
     let live = live?;
-    let bytes = size.map_err(|e| BenchError::Run(format!("recording: {e}")))?;
+    let bytes = size.map_err(BenchError::Recording)?;
     Ok(LiveBench {
         loop_period_us: live.loop_us.unwrap_or_default(),
         log_us_per_tick: live.run.logging_us,
