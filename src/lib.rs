@@ -24,6 +24,6 @@ pub mod viz;
 
 // The core crate's layers, under the names the app and its users have always used.
 pub use capwalk_core::{
-    Side, controller, estimation, ideal_lipm, measurement, model, rng, sensors, side, validate,
-    walking,
+    Side, controller, display, estimation, ideal_lipm, measurement, model, rng, sensors, side,
+    validate, walking,
 };

@@ -618,10 +618,8 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     let stop = capwalk::app::live::interrupt_flag()?;
     let result = capwalk::app::live::run_live(&config, &options, &name, input.as_mut(), &stop);
     drop(input);
+    // The hints (a viewer left out) were said when the run started.
     let live = result?;
-    for h in &live.hints {
-        eprintln!("capwalk: {h}");
-    }
     let summary = &live.run;
     if args.json {
         println!("{}", serde_json::to_string(&live).context("writing JSON")?);

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 /// The core crate's modules, lowest first; one layer per entry.
 const CORE_LAYERS: &[&[&str]] = &[
-    &["side", "rng", "validate"],
+    &["side", "rng", "validate", "display"],
     &["walking"],
     &["model"],
     &["sensors"],
@@ -36,6 +36,7 @@ const APP_LAYERS: &[&[&str]] = &[
 const CORE_REEXPORTS: &[&str] = &[
     "Side",
     "controller",
+    "display",
     "estimation",
     "ideal_lipm",
     "measurement",

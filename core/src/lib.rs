@@ -3,7 +3,7 @@
 //!
 //! | module | what it is |
 //! |---|---|
-//! | [`side`], [`rng`] | left/right, a small deterministic random generator |
+//! | [`side`], [`rng`], [`validate`], [`display`] | left/right, a small deterministic random generator, configuration checks, numbers for people (cm, degrees) |
 //! | [`walking`] | the walking method, pure math (docs/method.md §3.1–3.10) |
 //! | [`model`] | robot description, FK, closed-form leg IK, whole-body COM (docs/method.md §3.11) |
 //! | [`sensors`] | the sensor frame every backend fills in, and its unit conversions |
@@ -15,6 +15,7 @@
 
 pub mod config;
 pub mod controller;
+pub mod display;
 pub mod estimation;
 pub mod ideal_lipm;
 pub mod measurement;

@@ -3,7 +3,6 @@
 //! its own period (jitter, overruns), shows a status line on a terminal, and ends on the input's
 //! end, a quit, a fall or a signal (Ctrl-C, SIGTERM), always flushing and closing the recording.
 
-use std::io::Write as _;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -11,12 +10,12 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::session::{End, Session};
+use super::status::{Panel, View};
 use super::summary::{RunEnd, RunError, RunSummary};
 use crate::config::Config;
-use crate::controller::{RunChoices, TickOutput};
+use crate::controller::RunChoices;
 use crate::input::Input;
 use crate::viz::{Recorder, RecorderParams, Sinks};
-use crate::walking::events::{Outcome, WalkEvent};
 
 /// How a live run is made.
 #[derive(Debug, Clone)]
@@ -167,18 +166,18 @@ pub fn run_live(
     )?;
     for h in &hints {
         session.recorder().notice(0.0, h, true);
+        // Said now, once: a viewer that could not be reached is the first thing to know. (The
+        // keyboard may hold the terminal in raw mode: return to the line's start.)
+        eprint!("capwalk: {h}\r\n");
     }
     let dt = session.dt_s();
     let period = Duration::from_secs_f64(dt);
     let max_ticks = options
         .max_duration_s
         .map_or(u64::MAX, |d| (d / dt).ceil() as u64);
-    let mut status = options.status.then(|| {
-        let mut line = StatusLine::new(input.help());
-        // A viewer that could not be reached is the first thing to say.
-        line.notice = hints.first().cloned();
-        line
-    });
+    let mut status = options
+        .status
+        .then(|| Panel::new(session.backend_name(), input.name(), input.help()));
     let mut periods = Vec::new();
     let mut next = Instant::now() + period;
     let mut last_start: Option<Instant> = None;
@@ -272,16 +271,26 @@ pub fn run_live(
                 break;
             }
         }
-        if let Some(s) = &mut status {
-            let bus = session.bus_stats();
-            s.show(
-                session.output(),
-                session.estopped(),
-                &periods,
-                dt,
-                bus,
-                session.last_notice(),
-            );
+        if let Some(panel) = &mut status {
+            let now = Instant::now();
+            panel.observe(session.output(), now);
+            for (text, warning) in session.take_notes() {
+                panel.note(&text, warning, now);
+            }
+            let recent = &periods[periods.len().saturating_sub(200)..];
+            let last = session.output();
+            let (asked, walk) = session
+                .last_request()
+                .map_or((last.desired, false), |r| (r.command, r.walk));
+            panel.draw(&View {
+                out: last,
+                asked: &asked,
+                walk,
+                estopped: session.estopped(),
+                worst_period_s: recent.iter().copied().fold(0.0, f64::max),
+                dt_s: dt,
+                bus: session.bus_stats(),
+            });
         }
         if options.paced {
             let now = Instant::now();
@@ -297,116 +306,26 @@ pub fn run_live(
     drop(status);
     let finished = ended == RunEnd::Finished;
     let bus = session.bus_stats();
+    let saving = options.sinks.save.clone();
+    if let Some(path) = &saving {
+        eprint!("capwalk: saving {} …", path.display());
+    }
+    let start = Instant::now();
+    let run = session.finish(finished);
+    if let Some(path) = &saving {
+        let mb = std::fs::metadata(path).map_or(0.0, |m| m.len() as f64 / 1e6);
+        eprintln!(
+            " saved ({mb:.1} MB, {:.1} s)",
+            start.elapsed().as_secs_f64()
+        );
+    }
     Ok(LiveSummary {
-        run: session.finish(finished),
+        run,
         ended,
         loop_us: options.paced.then(|| LoopStats::of(&periods, dt)),
         hints,
         bus,
     })
-}
-
-/// One line on stderr, redrawn at 10 Hz: the command in force, what the controller did with it,
-/// the phase, the loop period, and the keys.
-pub struct StatusLine {
-    help: String,
-    last_draw: Option<Instant>,
-    last_decision: String,
-    notice: Option<String>,
-}
-
-impl StatusLine {
-    fn new(help: String) -> Self {
-        Self {
-            help,
-            last_draw: None,
-            last_decision: "as commanded".into(),
-            notice: None,
-        }
-    }
-
-    fn show(
-        &mut self,
-        out: &TickOutput,
-        estopped: bool,
-        periods: &[f64],
-        dt: f64,
-        bus: Option<crate::backend::robot::BusStats>,
-        backend_notice: Option<&str>,
-    ) {
-        for e in out.events.iter() {
-            match e {
-                WalkEvent::Manipulation(m) => {
-                    self.last_decision = match m.outcome {
-                        Outcome::AsCommanded => "as commanded".into(),
-                        Outcome::Modified => format!("modified (λ {:.2})", m.lambda),
-                        Outcome::KeptPrevious => "infeasible: previous kept".into(),
-                        Outcome::PreviousOutsideRegion => "infeasible: outside region".into(),
-                        Outcome::NoSolution => "no solution".into(),
-                        Outcome::Recovering => "recovering: the landing follows the CP".into(),
-                    };
-                }
-                e if e.is_warning() => self.notice = Some(e.to_string()),
-                _ => {}
-            }
-        }
-        if self
-            .last_draw
-            .is_some_and(|t| t.elapsed() < Duration::from_millis(100))
-        {
-            return;
-        }
-        self.last_draw = Some(Instant::now());
-        let a = &out.applied;
-        let recent = &periods[periods.len().saturating_sub(200)..];
-        let worst = recent.iter().copied().fold(0.0, f64::max);
-        let state = if estopped {
-            "E-STOP".to_owned()
-        } else {
-            format!("{} step {}", out.phase.name(), out.step)
-        };
-        let bus = bus.map_or(String::new(), |b| {
-            format!(
-                "bus {:.1} ms, {} timeouts, {} checksum, {} error bits, {} lost | ",
-                1e-3 * b.tick_us,
-                b.timeouts,
-                b.checksum_errors,
-                b.error_reports,
-                b.lost
-            )
-        });
-        let notice = backend_notice.or(self.notice.as_deref());
-        let line = format!(
-            "{state} | F {:+.1} cm  S {:.1}/{:.1} cm  θ {:+.0}°  T {:.2} s | {} | loop max {:.1} ms \
-             (ΔT {:.0} ms) | {bus}{}",
-            100.0 * a.placement.forward[0],
-            100.0 * a.placement.side[0],
-            100.0 * a.placement.side[1],
-            a.placement.turn[0].to_degrees(),
-            a.timing.single_support[0],
-            self.last_decision,
-            1e3 * worst,
-            1e3 * dt,
-            notice.unwrap_or(&self.help),
-        );
-        // A pseudo-terminal may report no size at all.
-        let width = crossterm::terminal::size()
-            .ok()
-            .map(|(w, _)| usize::from(w))
-            .filter(|&w| w >= 40)
-            .unwrap_or(200);
-        let line: String = line.chars().take(width.saturating_sub(1)).collect();
-        let mut err = std::io::stderr();
-        // The status line is best effort: a closed stderr does not stop the robot.
-        let _ = write!(err, "\r\x1b[2K{line}");
-        let _ = err.flush();
-    }
-}
-
-impl Drop for StatusLine {
-    fn drop(&mut self) {
-        let _ = write!(std::io::stderr(), "\r\n");
-    }
 }
 
 /// `recordings/<UTC date-time>-<name>.rrd`, the default recording of a live run.

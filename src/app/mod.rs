@@ -13,5 +13,6 @@ pub mod metrics;
 pub mod plan;
 pub mod run;
 pub mod session;
+pub mod status;
 pub mod stress;
 pub mod summary;

@@ -79,6 +79,10 @@ pub struct Session {
     wall: std::time::Instant,
     /// The last notice of the backend or the input, for the status line.
     last_notice: Option<String>,
+    /// The input's last request (what the person asks for now).
+    last_request: Option<WalkRequest>,
+    /// Lines for the status panel since it last took them: (text, warning).
+    notes: Vec<(String, bool)>,
 }
 
 /// Holds the controller's posture for `ticks` periods while the estimator settles, then takes
@@ -146,6 +150,8 @@ impl Session {
             name: name.to_owned(),
             wall: std::time::Instant::now(),
             last_notice: None,
+            last_request: None,
+            notes: Vec::new(),
         })
     }
 
@@ -179,6 +185,25 @@ impl Session {
         self.last_notice.as_deref()
     }
 
+    /// The input's last request: the command the person asks for now (also in double support,
+    /// before the controller applies it); `None` before the first tick.
+    #[must_use]
+    pub fn last_request(&self) -> Option<&WalkRequest> {
+        self.last_request.as_ref()
+    }
+
+    /// The run's own events since the last call (pushes, holds, notices, a fall), for the
+    /// status panel: (text, warning).
+    pub fn take_notes(&mut self) -> Vec<(String, bool)> {
+        std::mem::take(&mut self.notes)
+    }
+
+    /// Records an event of the run and keeps its line for the status panel.
+    fn record(&mut self, record: &EventRecord) {
+        self.notes.push((record.to_string(), record.is_warning()));
+        self.recorder.record(record);
+    }
+
     /// The bus's counts (real robot only).
     #[must_use]
     pub fn bus_stats(&self) -> Option<crate::backend::robot::BusStats> {
@@ -201,7 +226,7 @@ impl Session {
     fn hold(&mut self, t_s: f64, why: HoldReason) {
         if self.held.is_none() {
             self.held = Some(self.controller.output().joints);
-            self.recorder.record(&EventRecord::Held { t_s, why });
+            self.record(&EventRecord::Held { t_s, why });
         }
     }
 
@@ -219,6 +244,7 @@ impl Session {
             last: self.controller.output(),
         });
         let t_now = self.controller.output().t_s;
+        self.last_request = Some(intent.request);
         if self.act(&intent, t_now)? {
             return Ok(Some(End::Quit));
         }
@@ -242,7 +268,11 @@ impl Session {
     /// The intent's notice and actions (push, e-stop, torque off). `true`: the person quit.
     fn act(&mut self, intent: &Intent, t_now: f64) -> Result<bool, RunError> {
         if let Some(notice) = &intent.notice {
-            self.recorder.notice(t_now, notice, true);
+            self.record(&EventRecord::Notice {
+                t_s: t_now,
+                text: notice.clone(),
+                warning: true,
+            });
             self.last_notice = Some(notice.clone());
         }
         for action in &intent.actions {
@@ -255,7 +285,7 @@ impl Session {
                         }
                         AnyBackend::Real(_) => false,
                     };
-                    self.recorder.record(&EventRecord::Push {
+                    self.record(&EventRecord::Push {
                         t_s: t_now,
                         impulse_ns: impulse,
                         applied,
@@ -271,8 +301,7 @@ impl Session {
                             true
                         }
                     };
-                    self.recorder
-                        .record(&EventRecord::TorqueOff { t_s: t_now, limp });
+                    self.record(&EventRecord::TorqueOff { t_s: t_now, limp });
                 }
                 Action::Quit => return Ok(true),
             }
@@ -285,7 +314,11 @@ impl Session {
     fn take_backend_notices(&mut self, t_now: f64) {
         for notice in self.backend.common_mut().take_notices() {
             let warn = notice.severity != Severity::Info;
-            self.recorder.notice(t_now, &notice.text, warn);
+            self.record(&EventRecord::Notice {
+                t_s: t_now,
+                text: notice.text.clone(),
+                warning: warn,
+            });
             self.last_notice = Some(notice.text.clone());
             if notice.severity == Severity::Stop {
                 self.hold(t_now, HoldReason::Fault(notice.text.clone()));
@@ -519,7 +552,7 @@ impl Session {
         } else {
             return None;
         };
-        self.recorder.record(&EventRecord::Fall {
+        self.record(&EventRecord::Fall {
             t_s,
             reason: reason.clone(),
         });

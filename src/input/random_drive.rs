@@ -23,6 +23,7 @@ use std::fmt::Write as _;
 use super::InputConfig;
 use super::{Action, Input, Intent, PollContext, Teleop};
 use crate::controller::{TickOutput, WalkRequest};
+use crate::display::{Cm, Deg};
 use crate::rng::XorShift64;
 use crate::walking::command::Command;
 use crate::walking::walker::PhaseKind;
@@ -310,11 +311,11 @@ fn describe(e: &Entry) -> String {
         Entry::Command(c) => {
             let p = c.placement;
             format!(
-                "F {:.1} cm, S_l {:.1} cm, S_r {:.1} cm, θ {:.0}°, T_ss {:.2} s",
-                100.0 * p.forward[0],
-                100.0 * p.side[0],
-                100.0 * p.side[1],
-                p.turn[0].to_degrees(),
+                "F {} cm, S_l {} cm, S_r {} cm, θ {}°, T_ss {:.2} s",
+                Cm(p.forward[0]),
+                Cm(p.side[0]),
+                Cm(p.side[1]),
+                Deg(p.turn[0]),
                 c.timing.single_support[0]
             )
         }

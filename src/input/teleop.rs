@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::InputConfig;
+use crate::display::{Cm, Deg};
 use crate::walking::command::Command;
 use crate::walking::command::CommandLimits;
 
@@ -235,9 +236,9 @@ impl std::fmt::Display for LimitHeld {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let v = self.value;
         match self.field {
-            DriveField::Forward => write!(f, "forward step held at its limit, {:.1} cm", 100.0 * v),
-            DriveField::Side => write!(f, "side step held at its limit, {:.1} cm", 100.0 * v),
-            DriveField::Turn => write!(f, "turn held at its limit, {:.0}°", v.to_degrees()),
+            DriveField::Forward => write!(f, "forward step held at its limit, {} cm", Cm(v)),
+            DriveField::Side => write!(f, "side step held at its limit, {} cm", Cm(v)),
+            DriveField::Turn => write!(f, "turn held at its limit, {}°", Deg(v)),
             DriveField::SingleSupport => write!(f, "single support held at its limit, {v:.2} s"),
         }
     }

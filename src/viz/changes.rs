@@ -8,6 +8,7 @@ use super::records::{EventRecord, log_record};
 use super::scene::{GREY, top};
 use super::{Frame, VizError, log_err, paths};
 use crate::Side;
+use crate::display::{Cm, Deg};
 use crate::model::SoleFootprint;
 use crate::walking::command::Command;
 use crate::walking::events::WalkEvent;
@@ -91,13 +92,8 @@ pub fn command_change(before: &Command, after: &Command) -> Option<String> {
         .filter(|&i| (b[i] - a[i]).abs() > 1e-9)
         .map(|i| match i {
             0..=3 => format!("{} {:.3} → {:.3} s", NAMES[i], b[i], a[i]),
-            4..=7 => format!("{} {:.1} → {:.1} cm", NAMES[i], 100.0 * b[i], 100.0 * a[i]),
-            _ => format!(
-                "{} {:.1} → {:.1}°",
-                NAMES[i],
-                b[i].to_degrees(),
-                a[i].to_degrees()
-            ),
+            4..=7 => format!("{} {} → {} cm", NAMES[i], Cm(b[i]), Cm(a[i])),
+            _ => format!("{} {} → {}°", NAMES[i], Deg(b[i]), Deg(a[i])),
         })
         .collect();
     (!parts.is_empty()).then(|| parts.join(", "))

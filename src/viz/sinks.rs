@@ -49,19 +49,12 @@ pub(super) fn open_sinks(sinks: &Sinks) -> Result<(Opened, Vec<String>), VizErro
         out.push(Box::new(file));
     }
     if sinks.spawn {
-        match rerun::spawn(&rerun::SpawnOptions::default()) {
-            Ok(info) => {
-                let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
-                match grpc_sink(&url) {
-                    Ok(sink) => out.push(sink),
-                    Err(e) => hints.push(e),
-                }
-            }
-            Err(e) => hints.push(format!(
-                "no viewer spawned ({}); running headless. Install one with `pip install \
-                 rerun-sdk==0.36.3`",
-                first_line(&e.to_string())
-            )),
+        match spawn_viewer("rerun", VIEWER_PORT, &viewer_log_path()) {
+            Ok(url) => match grpc_sink(&url) {
+                Ok(sink) => out.push(sink),
+                Err(e) => hints.push(e),
+            },
+            Err(e) => hints.push(e),
         }
     }
     if let Some(url) = &sinks.connect {
@@ -73,8 +66,75 @@ pub(super) fn open_sinks(sinks: &Sinks) -> Result<(Opened, Vec<String>), VizErro
     Ok((out, hints))
 }
 
-fn first_line(s: &str) -> &str {
-    s.lines().find(|l| !l.trim().is_empty()).unwrap_or(s).trim()
+/// The port a spawned viewer listens on (Rerun's default).
+pub const VIEWER_PORT: u16 = 9876;
+
+/// Where a spawned viewer's own output goes: a file, never the terminal the run draws on.
+#[must_use]
+pub fn viewer_log_path() -> PathBuf {
+    std::env::temp_dir().join("capwalk-viewer.log")
+}
+
+/// Whether something accepts connections on `port` of this machine.
+fn listening(port: u16) -> bool {
+    let address = std::net::SocketAddr::from(([127, 0, 0, 1], port));
+    std::net::TcpStream::connect_timeout(&address, std::time::Duration::from_millis(200)).is_ok()
+}
+
+/// How long a spawned viewer is given to listen (the `pip` launcher starts in a few seconds).
+const VIEWER_START_S: f64 = 20.0;
+
+/// A viewer to stream to: one already listening on `port` (started by the person), or a new one
+/// started here (`exe`, e.g. `rerun` on PATH) with its output in `log`, once it listens. Returns
+/// its URL; the error is the one-line hint of why there is none.
+fn spawn_viewer(exe: &str, port: u16, log: &std::path::Path) -> Result<String, String> {
+    use std::os::unix::process::CommandExt as _;
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    if listening(port) {
+        return Ok(url);
+    }
+    let file = std::fs::File::create(log)
+        .map_err(|e| format!("no viewer: cannot write its log {}: {e}", log.display()))?;
+    let err = file
+        .try_clone()
+        .map_err(|e| format!("no viewer: its log {}: {e}", log.display()))?;
+    let mut child = std::process::Command::new(exe)
+        .arg(format!("--port={port}"))
+        .arg("--memory-limit=75%")
+        .arg("--expect-data-soon")
+        .stdin(std::process::Stdio::null())
+        .stdout(file)
+        .stderr(err)
+        // Its own process group: a Ctrl-C meant for the run does not close the viewer.
+        .process_group(0)
+        .spawn()
+        .map_err(|e| {
+            format!(
+                "no viewer spawned ({e}); running headless. Install one with `pip install \
+                 rerun-sdk==0.36.3`"
+            )
+        })?;
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs_f64() < VIEWER_START_S {
+        if listening(port) {
+            return Ok(url);
+        }
+        // The `pip` launcher starts the viewer and exits 0; anything else is a failure.
+        if let Ok(Some(status)) = child.try_wait()
+            && !status.success()
+        {
+            return Err(format!(
+                "the viewer did not start ({status}; its output: {}); running headless",
+                log.display()
+            ));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Err(format!(
+        "the viewer did not listen on port {port} within {VIEWER_START_S:.0} s (its output: \
+         {}); running headless",
+        log.display()
+    ))
 }
 
 /// A gRPC sink to a viewer at `url`, if something listens there (so that a viewer that is not
@@ -97,4 +157,62 @@ fn grpc_sink(url: &str) -> Result<Box<dyn rerun::sink::LogSink>, String> {
         ));
     }
     Ok(Box::new(rerun::sink::GrpcSink::new(uri)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stand-in for `rerun`: says something on stdout and stderr, then listens on the port it
+    /// is given until killed.
+    const FAKE_VIEWER: &str = "#!/usr/bin/env python3
+import socket, sys, time
+port = int([a for a in sys.argv if a.startswith('--port=')][0].split('=')[1])
+print('viewer: starting', flush=True)
+print('viewer: a warning', file=sys.stderr, flush=True)
+time.sleep(0.3)
+s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+s.bind(('127.0.0.1', port)); s.listen(4)
+time.sleep(30)
+";
+
+    fn free_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .expect("a free port")
+    }
+
+    #[test]
+    fn a_spawned_viewer_is_waited_for_and_its_output_goes_to_its_log() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let dir = std::env::temp_dir().join(format!("capwalk-viewer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let exe = dir.join("rerun");
+        std::fs::write(&exe, FAKE_VIEWER).expect("fake viewer");
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        let log = dir.join("viewer.log");
+        let port = free_port();
+        let url = spawn_viewer(exe.to_str().expect("utf-8 path"), port, &log);
+        assert_eq!(url, Ok(format!("rerun+http://127.0.0.1:{port}/proxy")));
+        let text = std::fs::read_to_string(&log).expect("the log");
+        assert!(
+            text.contains("viewer: starting") && text.contains("viewer: a warning"),
+            "{text}"
+        );
+        // A second run finds it listening and does not start another.
+        assert!(spawn_viewer("/nonexistent/rerun", port, &log).is_ok());
+        let _ = std::process::Command::new("pkill")
+            .args(["-f", exe.to_str().unwrap_or_default()])
+            .status();
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn no_viewer_is_said_only_when_there_is_none() {
+        let log = std::env::temp_dir().join(format!("capwalk-noviewer-{}.log", std::process::id()));
+        let e = spawn_viewer("/nonexistent/rerun", free_port(), &log).expect_err("none");
+        assert!(e.starts_with("no viewer spawned"), "{e}");
+        let _ = std::fs::remove_file(&log);
+    }
 }

@@ -9,6 +9,7 @@ use super::geometry::Pose2;
 use super::manipulation::ZmpPlan;
 use super::step_adjustment::AdjustLimit;
 use crate::Side;
+use crate::display::{Cm, Deg};
 
 /// Why a manipulation happened.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -106,9 +107,9 @@ impl std::fmt::Display for StepAdjustment {
             "step {} adjusted ({} swing): landing moved {:+.1} cm x, {:+.1} cm y (CP {:.1} cm off)",
             self.step,
             self.swing,
-            cm(dx),
-            cm(dy),
-            cm(self.cp_error[0].hypot(self.cp_error[1]))
+            Cm(dx),
+            Cm(dy),
+            Cm(self.cp_error[0].hypot(self.cp_error[1]))
         )?;
         if (self.remaining_after_s - self.remaining_before_s).abs() > 1e-9 {
             write!(
@@ -124,7 +125,7 @@ impl std::fmt::Display for StepAdjustment {
                 AdjustLimit::FootSpeed => "the swing foot's speed",
                 AdjustLimit::Ik => "the IK (refused: next best foothold)",
             };
-            write!(f, "; {:.1} cm short, limited by {why}", cm(short))?;
+            write!(f, "; {:.1} cm short, limited by {why}", Cm(short))?;
         }
         Ok(())
     }
@@ -280,10 +281,6 @@ impl Events {
     }
 }
 
-fn cm(m: f64) -> f64 {
-    m * 100.0
-}
-
 impl std::fmt::Display for WalkEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -297,9 +294,9 @@ impl std::fmt::Display for WalkEvent {
             } => write!(
                 f,
                 "step {step}: {foot} foot lands at ({:.1}, {:.1}) cm, yaw {:.1}°",
-                cm(pose.x),
-                cm(pose.y),
-                pose.yaw.to_degrees()
+                Cm(pose.x),
+                Cm(pose.y),
+                Deg(pose.yaw)
             ),
             WalkEvent::Stopping { .. } => write!(f, "stopping: COM back between the feet"),
             WalkEvent::Stopped { .. } => write!(f, "standing"),
@@ -321,7 +318,7 @@ impl std::fmt::Display for WalkEvent {
             WalkEvent::ZmpClipped { by_m, .. } => write!(
                 f,
                 "desired ZMP clipped to the support polygon (by {:.2} cm)",
-                cm(*by_m)
+                Cm(*by_m)
             ),
             WalkEvent::CorrectionBounded { .. } => write!(f, "ZMP correction at its bound"),
             WalkEvent::IkClamped {
@@ -359,8 +356,8 @@ impl std::fmt::Display for Manipulation {
             self.step,
             self.swing,
             self.reason.name(),
-            cm(self.plan.p),
-            cm(self.plan.q),
+            Cm(self.plan.p),
+            Cm(self.plan.q),
             self.plan.duration_s,
             self.plan.switch_s
         )?;
@@ -405,16 +402,16 @@ fn write_changes(
                 f,
                 "{sep}{} {:.1} → {:.1}°",
                 Placement::NAMES[i],
-                c[i].to_degrees(),
-                a[i].to_degrees()
+                Deg(c[i]),
+                Deg(a[i])
             )?;
         } else {
             write!(
                 f,
                 "{sep}{} {:.1} → {:.1} cm",
                 Placement::NAMES[i],
-                cm(c[i]),
-                cm(a[i])
+                Cm(c[i]),
+                Cm(a[i])
             )?;
         }
     }

@@ -1,0 +1,366 @@
+//! The status panel of a live run: a few lines on stderr, redrawn at 10 Hz, that fit the
+//! terminal's width (80 columns and up; narrower terminals get the lines cut).
+//!
+//! ```text
+//! single support · step 7 · 12.3 s                                   sim, keyboard
+//! asked    F +3.0 cm  S 7.4/7.4 cm  θ +0.0°  T 0.40 s  walk
+//! applied  F +3.0 cm  S 7.4/7.4 cm  θ +0.0°  T 0.40 s  as commanded
+//!  2.1 s ago  desired ZMP clipped (4.0 mm)
+//! loop     worst 5.2 ms of the last second (ΔT 5 ms): on time
+//! keys     ↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop …
+//! ```
+//!
+//! The asked command is the input's (it moves the moment a key or stick does, in double support
+//! too); the applied one is the controller's. Events and warnings stay a few seconds with their
+//! age and never take the key line's place. Rendering ([`Panel::render`]) is pure, so that tests
+//! check it at any width.
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+use crate::bus::stats::BusStats;
+use crate::controller::TickOutput;
+use crate::walking::command::Command;
+use crate::walking::events::{Outcome, WalkEvent};
+use capwalk_core::display::{Cm, Deg};
+
+/// Events shown at most at once.
+const MAX_SHOWN: usize = 3;
+/// How long an event stays, s; it is dimmed after half of it.
+const SHOWN_S: f64 = 8.0;
+
+/// One line of the event list: what, and when (wall clock).
+#[derive(Debug, Clone)]
+struct Shown {
+    text: String,
+    warning: bool,
+    at: Instant,
+}
+
+/// What the panel remembers between draws.
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// What the run drives and with what: `sim, keyboard`.
+    title: String,
+    help: String,
+    last_decision: String,
+    recent: VecDeque<Shown>,
+    last_draw: Option<Instant>,
+    /// Lines drawn last time (to move back over them).
+    drawn: usize,
+}
+
+/// What one draw shows.
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    pub out: &'a TickOutput,
+    /// The command the input asks for now.
+    pub asked: &'a Command,
+    pub walk: bool,
+    pub estopped: bool,
+    /// The longest loop period of the last second, s, and the control period.
+    pub worst_period_s: f64,
+    pub dt_s: f64,
+    pub bus: Option<BusStats>,
+}
+
+impl Panel {
+    /// A panel for a run on `backend` driven by `input`, with the input's key help.
+    #[must_use]
+    pub fn new(backend: &str, input: &str, help: String) -> Self {
+        Self {
+            title: format!("{backend}, {input}"),
+            help,
+            last_decision: "as commanded".into(),
+            recent: VecDeque::new(),
+            last_draw: None,
+            drawn: 0,
+        }
+    }
+
+    /// Adds a line to the event list (a warning, a push, a notice).
+    pub fn note(&mut self, text: &str, warning: bool, at: Instant) {
+        self.recent.push_back(Shown {
+            text: text.to_owned(),
+            warning,
+            at,
+        });
+        while self.recent.len() > MAX_SHOWN {
+            self.recent.pop_front();
+        }
+    }
+
+    /// Takes note of a tick's events: the decision on the last change, and the warnings.
+    pub fn observe(&mut self, out: &TickOutput, at: Instant) {
+        for e in out.events.iter() {
+            match e {
+                WalkEvent::Manipulation(m) => {
+                    self.last_decision = match m.outcome {
+                        Outcome::AsCommanded => "as commanded".into(),
+                        Outcome::Modified => format!("modified (λ {:.2})", m.lambda),
+                        Outcome::KeptPrevious => "infeasible: previous kept".into(),
+                        Outcome::PreviousOutsideRegion => "infeasible: outside region".into(),
+                        Outcome::NoSolution => "no solution".into(),
+                        Outcome::Recovering => "recovering: the landing follows the CP".into(),
+                    };
+                    if m.outcome != Outcome::AsCommanded {
+                        self.note(&e.to_string(), true, at);
+                    }
+                }
+                e if e.is_warning() => self.note(&e.to_string(), true, at),
+                _ => {}
+            }
+        }
+    }
+
+    /// The panel's lines at `width` columns (each at most `width` characters), at `now`.
+    #[must_use]
+    pub fn render(&self, v: &View<'_>, width: usize, now: Instant) -> Vec<String> {
+        let width = width.max(20);
+        let out = v.out;
+        let mut lines = Vec::new();
+        let state = if v.estopped {
+            "E-STOP: posture held, walking stopped".to_owned()
+        } else {
+            format!(
+                "{} · step {} · {:.1} s",
+                out.phase.name().replace('_', " "),
+                out.step,
+                out.t_s
+            )
+        };
+        lines.push(two_sides(&state, &self.title, width));
+        let command = |c: &Command| {
+            let p = &c.placement;
+            format!(
+                "F {:+} cm  S {}/{} cm  θ {:+}°  T {:.2} s",
+                Cm(p.forward[0]),
+                Cm(p.side[0]),
+                Cm(p.side[1]),
+                Deg(p.turn[0]),
+                c.timing.single_support[0]
+            )
+        };
+        let walk = if v.walk { "walk" } else { "stand" };
+        lines.push(format!("asked    {}  {walk}", command(v.asked)));
+        lines.push(format!(
+            "applied  {}  {}",
+            command(&out.applied),
+            self.last_decision
+        ));
+        for s in &self.recent {
+            let age = now.saturating_duration_since(s.at).as_secs_f64();
+            if age > SHOWN_S {
+                continue;
+            }
+            let mark = if s.warning { "!" } else { " " };
+            lines.push(format!("{mark}{age:4.1} s ago  {}", s.text));
+        }
+        let worst_ms = 1e3 * v.worst_period_s;
+        let verdict = if v.worst_period_s <= 1.5 * v.dt_s {
+            "on time"
+        } else {
+            "late ticks delay the wall clock, not the control"
+        };
+        let mut loop_line = format!(
+            "loop     worst {worst_ms:.1} ms of the last second (ΔT {:.0} ms): {verdict}",
+            1e3 * v.dt_s
+        );
+        if let Some(b) = v.bus {
+            loop_line.push_str(&format!(
+                "; bus {:.1} ms, {} timeouts, {} lost",
+                1e-3 * b.tick_us,
+                b.timeouts,
+                b.lost
+            ));
+        }
+        lines.push(loop_line);
+        let help = if v.estopped {
+            "the controller is stopped and the servos hold  Esc or Ctrl-C ends the run".to_owned()
+        } else {
+            self.help.clone()
+        };
+        lines.extend(wrap("keys     ", &help, width));
+        lines
+            .into_iter()
+            .map(|l| l.chars().take(width).collect())
+            .collect()
+    }
+
+    /// Draws the panel on stderr at most every 100 ms, over the last draw.
+    pub fn draw(&mut self, v: &View<'_>) {
+        use std::io::Write as _;
+        let now = Instant::now();
+        if self
+            .last_draw
+            .is_some_and(|t| now.duration_since(t) < Duration::from_millis(100))
+        {
+            return;
+        }
+        self.last_draw = Some(now);
+        // A pseudo-terminal may report no size at all.
+        let width = crossterm::terminal::size()
+            .ok()
+            .map(|(w, _)| usize::from(w))
+            .filter(|&w| w >= 20)
+            .unwrap_or(80);
+        // One column short: a full last column makes some terminals wrap.
+        let lines = self.render(v, width.saturating_sub(1), now);
+        let mut s = String::new();
+        if self.drawn > 1 {
+            s.push_str(&format!("\r\x1b[{}A", self.drawn - 1));
+        } else {
+            s.push('\r');
+        }
+        for (i, l) in lines.iter().enumerate() {
+            if i > 0 {
+                s.push_str("\r\n");
+            }
+            s.push_str("\x1b[2K");
+            s.push_str(l);
+        }
+        // Lines left over from a longer panel are cleared.
+        for _ in lines.len()..self.drawn {
+            s.push_str("\r\n\x1b[2K");
+        }
+        if self.drawn > lines.len() {
+            s.push_str(&format!("\x1b[{}A", self.drawn - lines.len()));
+        }
+        self.drawn = lines.len();
+        let mut err = std::io::stderr();
+        // The panel is best effort: a closed stderr does not stop the robot.
+        let _ = write!(err, "{s}");
+        let _ = err.flush();
+    }
+
+    /// Leaves the panel where it is and moves below it.
+    pub fn close(&mut self) {
+        use std::io::Write as _;
+        if self.drawn > 0 {
+            let _ = write!(std::io::stderr(), "\r\n");
+            self.drawn = 0;
+        }
+    }
+}
+
+impl Drop for Panel {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// `left` and `right` on one line of `width`, `right` against the right edge when both fit.
+fn two_sides(left: &str, right: &str, width: usize) -> String {
+    let (l, r) = (left.chars().count(), right.chars().count());
+    if l + 2 + r <= width {
+        format!("{left}{}{right}", " ".repeat(width - l - r))
+    } else {
+        left.to_owned()
+    }
+}
+
+/// `text` (items separated by two spaces) on lines of `width` after `label`, breaking between
+/// items.
+fn wrap(label: &str, text: &str, width: usize) -> Vec<String> {
+    let indent = " ".repeat(label.chars().count());
+    let mut lines = Vec::new();
+    let mut line = label.to_owned();
+    let mut empty = true;
+    for item in text.split("  ").map(str::trim).filter(|s| !s.is_empty()) {
+        let sep = if empty { "" } else { "  " };
+        if !empty && line.chars().count() + sep.len() + item.chars().count() > width {
+            lines.push(std::mem::replace(&mut line, indent.clone()));
+            empty = true;
+        }
+        if !empty {
+            line.push_str("  ");
+        }
+        line.push_str(item);
+        empty = false;
+    }
+    lines.push(line);
+    lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::controller::{Controller, RunChoices};
+
+    const KEYS: &str = "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  \
+                        x e-stop  T torque off  p push (along the last arrow)  Esc quit";
+
+    fn output() -> (TickOutput, Command) {
+        let config = Config::default_config().expect("config");
+        let c = Controller::new(&config, &RunChoices::from_config(&config)).expect("controller");
+        let mut asked = config.initial_command();
+        asked.placement.forward = [-0.000_01, -0.000_01];
+        asked.placement.turn = [15f64.to_radians(); 2];
+        (c.output().clone(), asked)
+    }
+
+    fn view<'a>(out: &'a TickOutput, asked: &'a Command, estopped: bool) -> View<'a> {
+        View {
+            out,
+            asked,
+            walk: true,
+            estopped,
+            worst_period_s: 0.0052,
+            dt_s: 0.005,
+            bus: None,
+        }
+    }
+
+    #[test]
+    fn the_panel_fits_80_and_160_columns_and_keeps_every_key() {
+        let (out, asked) = output();
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let now = Instant::now();
+        panel.note("desired ZMP clipped (4.0 mm)", true, now);
+        panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
+        for width in [80, 160] {
+            let lines = panel.render(&view(&out, &asked, false), width, now);
+            assert!(
+                lines.iter().all(|l| l.chars().count() <= width),
+                "{lines:#?}"
+            );
+            let text = lines.join("\n");
+            for key in [
+                "↑↓", "←→", "q/e", "[ ]", "space", "x e-stop", "p push", "Esc quit",
+            ] {
+                assert!(text.contains(key), "{width}: {key} missing:\n{text}");
+            }
+            assert!(text.contains("asked    F +0.0 cm"), "{text}");
+            assert!(text.contains("θ +15.0°"), "{text}");
+            assert!(text.contains("push: (1.00"), "{text}");
+            assert!(text.contains("on time"), "{text}");
+            assert!(!text.contains("-0.0"), "{text}");
+        }
+        // At 160 columns the keys take one line, at 80 two.
+        let keys = |w| {
+            panel
+                .render(&view(&out, &asked, false), w, now)
+                .iter()
+                .filter(|l| l.starts_with("keys") || l.starts_with("         "))
+                .count()
+        };
+        assert_eq!(keys(160), 1);
+        assert_eq!(keys(80), 2);
+    }
+
+    #[test]
+    fn old_events_go_and_an_estop_says_what_holds_and_how_to_end() {
+        let (out, asked) = output();
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let then = Instant::now();
+        panel.note("push: (1.00, 0.00) N·s on the torso", true, then);
+        let later = then + Duration::from_secs_f64(SHOWN_S + 1.0);
+        let lines = panel
+            .render(&view(&out, &asked, true), 80, later)
+            .join("\n");
+        assert!(!lines.contains("push"), "{lines}");
+        assert!(lines.contains("E-STOP"), "{lines}");
+        assert!(lines.contains("Esc or Ctrl-C ends the run"), "{lines}");
+    }
+}
