@@ -95,7 +95,7 @@ struct RunArgs {
     #[arg(long, conflicts_with = "save")]
     no_save: bool,
     /// End after this many seconds of simulated time.
-    #[arg(long)]
+    #[arg(long, value_parser = positive_seconds)]
     max_duration: Option<f64>,
     /// `cp`: CP tracking and ZMP control; `none`: the nominal COM goes straight to the IK.
     #[arg(long, value_enum, default_value = "cp")]
@@ -229,6 +229,14 @@ fn cm_triple(s: &str) -> Result<[f64; 3], String> {
             .ok_or_else(|| format!("{v:?} is not a number of cm"))
     };
     Ok([cm(x)? / 100.0, cm(y)? / 100.0, cm(z)? / 100.0])
+}
+
+/// A count of at least 1 (clap value parser).
+fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("must be a whole number of at least 1, not {s}")),
+    }
 }
 
 /// A positive, finite number of seconds (clap value parser).
@@ -382,7 +390,7 @@ enum Commands {
         #[arg(long)]
         json: bool,
         /// Steady-walk ticks to time.
-        #[arg(long, default_value_t = 20_000)]
+        #[arg(long, default_value_t = 20_000, value_parser = at_least_one)]
         ticks: usize,
     },
 }

@@ -836,6 +836,22 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let lambda = value_at(&r.series["plots/mwpg/lambda"], *t_change);
     assert!((lambda - 0.845).abs() < 0.01, "λ {lambda}");
     assert_inspect_matches(&rrd, &s);
+    // Cut short, it is called truncated; something else is not a recording.
+    let bytes = std::fs::read(&rrd).unwrap();
+    for (n, what) in [(0, "truncated"), (3, "truncated"), (100, "truncated")] {
+        let cut = dir.join(format!("cut-{n}.rrd"));
+        std::fs::write(&cut, &bytes[..n]).unwrap();
+        let e = capwalk::app::inspect::inspect(&cut)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(what), "{n} bytes: {e}");
+    }
+    let other = dir.join("other.rrd");
+    std::fs::write(&other, b"name = \"not a recording\"\n").unwrap();
+    let e = capwalk::app::inspect::inspect(&other)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not a readable Rerun recording"), "{e}");
     // A file cut short is summarised as far as it goes, with a warning; garbage is refused.
     let bytes = std::fs::read(&rrd).unwrap();
     let cut = dir.join("cut.rrd");
@@ -1050,6 +1066,18 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     );
     let report = capwalk::app::inspect::inspect(&rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+    // The recording covers the whole run, the held part too.
+    assert!(
+        (report.duration_s - live.run.recorded_span_s).abs() < 1e-6,
+        "{} vs {}",
+        report.duration_s,
+        live.run.recorded_span_s
+    );
+    assert!(
+        report.duration_s > e_stop + 0.4 - 0.01,
+        "{}",
+        report.duration_s
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -2,7 +2,8 @@
 //! [`crate::viz::paths`]), so it works on any capwalk recording, simulator or robot, complete or
 //! cut short.
 //!
-//! - duration and ticks: the span and rows of `plots/cp/error` (logged every tick);
+//! - duration and ticks: the span and rows of `plots/robot/torso_height` (logged every tick,
+//!   those held after an e-stop too);
 //! - each tick's phase (`plots/robot/phase`, latest-at), CP error, measured ZMP
 //!   (`plots/zmp/{x,y}/measured`) and regions (`world/zmp/region`, `world/zmp/robot_region`,
 //!   latest-at) go through [`Tracking::observe`], the run's own definition: CP error RMS and max
@@ -33,6 +34,11 @@ pub enum InspectError {
     Read(#[from] ReadError),
     #[error("{path}: no capwalk data in it (no `plots/cp/error`)")]
     Empty { path: String },
+    #[error(
+        "{path}: truncated: the file ends before any tick of capwalk data ({why}); was it cut \
+         short, or is it still being written?"
+    )]
+    Truncated { path: String, why: String },
 }
 
 /// One modification by Algorithm 1 (method.md §3.6), SI.
@@ -106,8 +112,9 @@ struct Collected {
     events: Vec<(i64, String, Option<EventRecord>)>,
 }
 
-const SCALARS: [&str; 4] = [
+const SCALARS: [&str; 5] = [
     paths::CP_ERROR,
+    paths::TORSO_HEIGHT,
     paths::PHASE,
     paths::ZMP_X_MEASURED,
     paths::ZMP_Y_MEASURED,
@@ -181,7 +188,18 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
     c.events.sort_by_key(|(t, _, _)| *t);
     let errors = c.scalars.get(paths::CP_ERROR).cloned().unwrap_or_default();
     if errors.is_empty() {
-        return Err(InspectError::Empty { path: name });
+        return Err(if status.closed && status.problems.is_empty() {
+            InspectError::Empty { path: name }
+        } else {
+            InspectError::Truncated {
+                path: name,
+                why: status
+                    .problems
+                    .first()
+                    .cloned()
+                    .unwrap_or_else(|| "no footer".into()),
+            }
+        });
     }
     let empty = Series::new();
     let phase = c.scalars.get(paths::PHASE).unwrap_or(&empty);
@@ -223,10 +241,16 @@ pub fn inspect(path: &Path) -> Result<InspectReport, InspectError> {
         });
     }
     let secs = |t: i64| t as f64 * 1e-9;
+    // Every tick logs the torso, held ones (after an e-stop) too: the run's span.
+    let torso = c.scalars.get(paths::TORSO_HEIGHT).unwrap_or(&errors);
+    let span = match (torso.first(), torso.last()) {
+        (Some(a), Some(b)) => secs(b.0 - a.0),
+        _ => 0.0,
+    };
     let mut report = InspectReport {
         file: name,
-        ticks: errors.len(),
-        duration_s: secs(errors[errors.len() - 1].0 - errors[0].0),
+        ticks: torso.len(),
+        duration_s: span,
         steps: 0,
         falls: Vec::new(),
         cp_error_rms_m: tracking.cp_error_rms_m(),

@@ -345,6 +345,8 @@ impl Session {
             .update(&frame, &planned_feet(self.controller.output()), dt);
         let t = t_now + self.held_ticks as f64 * dt;
         let tick = self.controller.output().tick + self.held_ticks;
+        // The run's span goes on while held.
+        self.metrics.last_t = t;
         let truth = self
             .backend
             .truth()

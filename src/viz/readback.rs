@@ -19,6 +19,9 @@ pub enum ReadError {
     Unreadable { path: String, message: String },
 }
 
+/// The first bytes of every `.rrd` file.
+const RRD_MAGIC: &[u8] = b"RRF2";
+
 /// How far a file could be read.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct ReadStatus {
@@ -41,7 +44,34 @@ pub fn for_each_chunk(path: &Path, mut f: impl FnMut(&Chunk)) -> Result<ReadStat
         path: name(),
         source,
     })?;
+    // An `.rrd` file starts with the magic bytes `RRF2`; anything else is not one (a file cut
+    // inside them is a cut recording).
+    let mut head = Vec::with_capacity(RRD_MAGIC.len());
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(&file, RRD_MAGIC.len() as u64),
+        &mut head,
+    )
+    .map_err(|source| ReadError::Open {
+        path: name(),
+        source,
+    })?;
+    if !RRD_MAGIC.starts_with(&head) {
+        return Err(ReadError::Unreadable {
+            path: name(),
+            message: "it does not start as an .rrd file does".into(),
+        });
+    }
+    let file = std::fs::File::open(path).map_err(|source| ReadError::Open {
+        path: name(),
+        source,
+    })?;
     let mut status = ReadStatus::default();
+    if head.len() < RRD_MAGIC.len() {
+        status
+            .problems
+            .push(format!("the file ends after {} bytes", head.len()));
+        return Ok(status);
+    }
     let mut messages = 0usize;
     let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
     for msg in decoder.by_ref() {
