@@ -78,8 +78,13 @@ impl Panel {
         }
     }
 
-    /// Adds a line to the event list (a warning, a push, a notice).
+    /// Adds a line to the event list (a warning, a push, a notice). A line about the same thing
+    /// as one shown (the same text up to its first `:`, e.g. the same step's adjustment, made
+    /// again the next tick) takes that one's place.
     pub fn note(&mut self, text: &str, warning: bool, at: Instant) {
+        let key = |t: &str| t.split(':').next().unwrap_or(t).to_owned();
+        let k = key(text);
+        self.recent.retain(|s| key(&s.text) != k);
         self.recent.push_back(Shown {
             text: text.to_owned(),
             warning,
@@ -347,6 +352,22 @@ mod tests {
         };
         assert_eq!(keys(160), 1);
         assert_eq!(keys(80), 2);
+    }
+
+    #[test]
+    fn a_repeated_event_takes_its_own_place_not_the_others() {
+        let (out, asked) = output();
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let now = Instant::now();
+        panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
+        for dx in ["-1.3", "-1.2", "-1.2", "-1.1"] {
+            let text = format!("step 9 adjusted (right swing): landing moved {dx} cm x");
+            panel.note(&text, true, now);
+        }
+        let lines = panel.render(&view(&out, &asked, false), 80, now).join("\n");
+        assert!(lines.contains("push: (1.00"), "{lines}");
+        assert_eq!(lines.matches("step 9 adjusted").count(), 1, "{lines}");
+        assert!(lines.contains("-1.1 cm x"), "{lines}");
     }
 
     #[test]
