@@ -110,6 +110,8 @@ pub const BUS: [&str; 7] = [
 pub const WALL_TIME: &str = super::columns::WALL_TIME;
 
 pub const TOP_FOOTPRINTS: &str = "top/footprints";
+/// Extension: what the top view's colours mean (a static markdown document).
+pub const TOP_LEGEND: &str = "legend/top";
 pub const TOP_SUPPORT: &str = "top/support";
 pub const TOP_TARGET: &str = "top/target";
 pub const TOP_REGION: &str = "top/region";

@@ -22,6 +22,37 @@ fn point_color(path: &str) -> Color {
     }
 }
 
+/// The colour of a plotted series: the same meaning has the same colour in every panel and in
+/// the 3D scene (the reference CP green, the measured CP blue, the desired ZMP orange, the
+/// measured ZMP red); P and Q, and left and right, differ. `None`: the viewer's own.
+pub(super) fn series_color(path: &str) -> Option<Color> {
+    let (r, g, b) = match path {
+        paths::CP_X_REFERENCE | paths::CP_Y_REFERENCE => (30, 190, 60),
+        paths::CP_X_MEASURED | paths::CP_Y_MEASURED => (40, 110, 255),
+        paths::ZMP_X_DESIRED | paths::ZMP_Y_DESIRED => (255, 150, 0),
+        paths::ZMP_X_MEASURED | paths::ZMP_Y_MEASURED => (230, 40, 40),
+        paths::CP_ERROR => (40, 110, 255),
+        paths::MWPG_P => (170, 60, 220),
+        paths::MWPG_Q => (0, 200, 170),
+        paths::MWPG_T => (240, 220, 0),
+        paths::MWPG_TSW => (255, 120, 190),
+        paths::MWPG_LAMBDA => (255, 255, 255),
+        p if p.ends_with("_l") || p.contains("/left/") => (80, 160, 255),
+        p if p.ends_with("_r") || p.contains("/right/") => (255, 110, 110),
+        _ => return None,
+    };
+    Some(Color::from_rgb(r, g, b))
+}
+
+/// What the colours of the top view mean (its legend, [`paths::TOP_LEGEND`]).
+pub(super) const TOP_LEGEND: &str = "**top view** (x forward →, y left ↑, m)\n\n\
+     - red dot: measured ZMP · orange: desired ZMP\n\
+     - blue dot: measured CP · green: reference CP, and its curve over the phase\n\
+     - cyan dot: estimated COM\n\
+     - white outline: support foot · yellow: where the swing foot lands\n\
+     - grey / pink outlines: the landing commanded / adjusted by a step adjustment\n\
+     - purple: the allowable ZMP region (dim: the robot's own)";
+
 /// The 3D points of a tick.
 const POINT_PATHS: [&str; 10] = [
     paths::ZMP_MEASURED,
@@ -81,6 +112,11 @@ pub(super) fn log_static_scene(
 ) -> Result<Vec<String>, VizError> {
     rec.log_static(paths::WORLD, &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())
         .map_err(log_err)?;
+    rec.log_static(
+        paths::TOP_LEGEND,
+        &rerun::TextDocument::new(TOP_LEGEND).with_media_type(rerun::MediaType::markdown()),
+    )
+    .map_err(log_err)?;
     for path in POINT_PATHS {
         let radius = if path.starts_with("world/com") {
             0.006
@@ -100,7 +136,7 @@ pub(super) fn log_static_scene(
         rec.log_static(
             path,
             &rerun::Points2D::update_fields()
-                .with_radii([0.004])
+                .with_radii([0.006])
                 .with_colors([point_color(&world)]),
         )
         .map_err(log_err)?;
@@ -116,6 +152,9 @@ pub(super) fn log_static_scene(
             None => path.rsplit('/').next().unwrap_or(path).to_owned(),
         };
         let mut lines = rerun::SeriesLines::new().with_names([name.as_str()]);
+        if let Some(color) = series_color(path) {
+            lines = lines.with_colors([color]);
+        }
         // Logged on change: drawn as a staircase, never as ramps between changes.
         if path.starts_with("plots/mwpg/")
             || path.starts_with("plots/command/")
