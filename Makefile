@@ -11,7 +11,7 @@ demo:
 
 # Every test.
 test:
-	./scripts/system-deps.sh
+	./scripts/system-deps.sh test
 	cargo test --workspace --all-targets
 
 # The speed figures of the README.

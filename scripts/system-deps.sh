@@ -1,9 +1,12 @@
 #!/usr/bin/env bash
 # Installs the system packages the build needs (Debian/Ubuntu): libudev-dev and pkg-config for
-# gilrs (gamepads). Does nothing when they are already there.
+# gilrs (gamepads); with `test`, also Chromium and its WebDriver, in which a test loads the web
+# viewer. Does nothing when they are already there.
 set -euo pipefail
+packages=(libudev-dev pkg-config)
+if [[ "${1:-}" == "test" ]]; then packages+=(chromium chromium-driver); fi
 missing=()
-for pkg in libudev-dev pkg-config; do
+for pkg in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
 if ((${#missing[@]})); then

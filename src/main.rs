@@ -91,6 +91,10 @@ struct RunArgs {
     /// Save the recording (.rrd) here; default recordings/<date-time>-<input or scenario>.rrd.
     #[arg(long)]
     save: Option<PathBuf>,
+    /// Serve the viewer in the browser on localhost (http://127.0.0.1:9090, the URL is
+    /// printed; opened where there is a display): no Python or native viewer needed.
+    #[arg(long)]
+    web: bool,
     /// Do not save a recording.
     #[arg(long, conflicts_with = "save")]
     no_save: bool,
@@ -598,6 +602,7 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         stabilizer: args.stabilizer.into(),
         reference: args.reference.map(ReferenceMode::from),
         use_truth: args.use_truth,
+        web: args.web,
         status: !args.json && std::io::stderr().is_terminal(),
     };
     launch::check_fast(&request)?;
@@ -609,10 +614,10 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
     let scenario = launch::scenario_for(&request, kind, config)?;
     // Said before the keyboard takes the terminal.
     let spawn = launch::spawn_viewer(&request, launch::viewer_available());
-    if !spawn && args.connect.is_none() && !args.headless && !args.fast {
+    if !spawn && args.connect.is_none() && !args.headless && !args.fast && !args.web {
         eprintln!(
-            "capwalk: no viewer (none on PATH or no display): headless; `pip install \
-             rerun-sdk==0.36.3` for one"
+            "capwalk: no viewer (none on PATH or no display): headless; `--web` serves one in \
+             the browser, or `pip install rerun-sdk==0.36.3` for a native one"
         );
     }
     // The keyboard owns the terminal (raw mode) until `input` is dropped, on every exit path.

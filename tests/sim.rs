@@ -1148,3 +1148,165 @@ fn seeded_random_drives_do_not_make_it_fall() {
         assert!(d.zmp_in_region_share > 0.8, "{}", report.to_text());
     }
 }
+
+/// A small WebDriver client (W3C protocol, JSON over HTTP/1.1) for Debian's chromedriver.
+mod webdriver {
+    use std::io::{Read as _, Write as _};
+
+    /// One request; the `value` of the answer.
+    pub fn call(port: u16, method: &str, path: &str, body: &str) -> serde_json::Value {
+        let mut s = std::net::TcpStream::connect(("127.0.0.1", port)).expect("chromedriver");
+        s.set_read_timeout(Some(std::time::Duration::from_secs(120)))
+            .expect("timeout");
+        write!(
+            s,
+            "{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n\
+             Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        )
+        .expect("request");
+        // The answer: headers, then `Content-Length` bytes (the driver may keep the connection).
+        let mut answer = Vec::new();
+        let mut chunk = [0u8; 65536];
+        let body_len = loop {
+            let n = s.read(&mut chunk).unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+            assert!(n > 0, "{method} {path}: the driver closed the connection");
+            answer.extend_from_slice(&chunk[..n]);
+            let Some(end) = answer.windows(4).position(|w| w == b"\r\n\r\n") else {
+                continue;
+            };
+            let head = String::from_utf8_lossy(&answer[..end]).to_ascii_lowercase();
+            let len = head
+                .lines()
+                .find_map(|l| l.strip_prefix("content-length:"))
+                .and_then(|v| v.trim().parse::<usize>().ok())
+                .expect("Content-Length");
+            answer.drain(..end + 4);
+            break len;
+        };
+        while answer.len() < body_len {
+            let n = s.read(&mut chunk).unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+            assert!(n > 0, "{method} {path}: the answer was cut short");
+            answer.extend_from_slice(&chunk[..n]);
+        }
+        let v: serde_json::Value = serde_json::from_slice(&answer[..body_len]).expect("JSON");
+        v["value"].clone()
+    }
+
+    pub fn free_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map(|a| a.port())
+            .expect("a free port")
+    }
+}
+
+/// How many pixels of `png` are within 40 (per channel) of `rgb`.
+fn pixels_near(png: &[u8], rgb: [u8; 3]) -> usize {
+    let decoder = png::Decoder::new(std::io::Cursor::new(png));
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let info = reader.next_frame(&mut buf).expect("a frame");
+    let channels = info.color_type.samples();
+    buf[..info.buffer_size()]
+        .chunks(channels)
+        .filter(|p| {
+            p.len() >= 3 && (0..3).all(|i| (i32::from(p[i]) - i32::from(rgb[i])).abs() <= 40)
+        })
+        .count()
+}
+
+/// `capwalk run --web`: the app serves the web viewer and its data; headless Chromium (Debian's,
+/// installed by `make test`'s set-up) loads the page and shows the robot's plots: its screenshot
+/// holds the reference CP's green and the measured CP's blue lines.
+#[test]
+fn the_web_viewer_shows_the_run_in_a_browser() {
+    use base64::Engine as _;
+    let config = Config::default_config().unwrap();
+    let driver_port = webdriver::free_port();
+    let mut driver = std::process::Command::new("chromedriver")
+        .arg(format!("--port={driver_port}"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("chromedriver (installed by scripts/system-deps.sh test)");
+    let web = capwalk::viz::WebViewer {
+        page_port: webdriver::free_port(),
+        data_port: webdriver::free_port(),
+        open_browser: false,
+    };
+    let sinks = capwalk::viz::Sinks {
+        web: Some(web),
+        ..Default::default()
+    };
+    let model = config.model.robot_model().unwrap();
+    let (recorder, hints) = capwalk::viz::Recorder::open(
+        &sinks,
+        "web",
+        &model,
+        capwalk::viz::RecorderParams::default(),
+    )
+    .unwrap();
+    assert!(hints.iter().any(|h| h.starts_with("web viewer: http://127.0.0.1:")), "{hints:?}");
+    let url = recorder.web_url().expect("a web viewer").to_owned();
+    let scenario = scenario_file("paper-1.toml");
+    let backend = capwalk::backend::AnyBackend::Simulated(Box::new(
+        Simulator::new(&model, SimParams::default(), config.servo, config.control.dt).unwrap(),
+    ));
+    let mut session = capwalk::app::session::Session::new(
+        &config,
+        &RunChoices::from_config(&config),
+        false,
+        backend,
+        recorder,
+        "web",
+    )
+    .unwrap();
+    let mut input = capwalk::input::script::ScriptInput::new(scenario);
+    for _ in 0..800 {
+        session.tick(&mut input, None).unwrap();
+    }
+    session.recorder().flush().unwrap();
+    // The driver listens within a few seconds.
+    let start = std::time::Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", driver_port)).is_err() {
+        assert!(start.elapsed().as_secs() < 20, "chromedriver did not start");
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    // No waiting for the page's "load": the viewer streams from the data server for as long as
+    // it is open.
+    let caps = r#"{"capabilities":{"alwaysMatch":{"browserName":"chrome","pageLoadStrategy":"none","goog:chromeOptions":
+        {"binary":"/usr/bin/chromium","args":["--headless=new","--no-sandbox",
+        "--use-angle=swiftshader","--enable-unsafe-swiftshader","--ignore-gpu-blocklist",
+        "--window-size=1400,900"]}}}}"#;
+    let id = webdriver::call(driver_port, "POST", "/session", caps)["sessionId"]
+        .as_str()
+        .expect("a browser session")
+        .to_owned();
+    let body = serde_json::json!({ "url": url }).to_string();
+    webdriver::call(driver_port, "POST", &format!("/session/{id}/url"), &body);
+    // The viewer's Wasm compiles in software (tens of seconds here): look until the plots show.
+    let (mut green, mut blue) = (0, 0);
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 150 && (green < 300 || blue < 300) {
+        std::thread::sleep(std::time::Duration::from_secs(5));
+        let shot = webdriver::call(driver_port, "GET", &format!("/session/{id}/screenshot"), "");
+        let png = base64::engine::general_purpose::STANDARD
+            .decode(shot.as_str().expect("base64 PNG"))
+            .expect("a PNG");
+        std::fs::write(std::env::temp_dir().join("capwalk-web.png"), &png).ok();
+        green = pixels_near(&png, [30, 190, 60]);
+        blue = pixels_near(&png, [40, 110, 255]);
+    }
+    webdriver::call(driver_port, "DELETE", &format!("/session/{id}"), "");
+    let _ = driver.kill();
+    let _ = driver.wait();
+    let summary = session.finish(false);
+    assert!(summary.fall.is_none());
+    assert!(
+        green >= 300 && blue >= 300,
+        "the page shows no CP plots ({green} green, {blue} blue pixels; screenshot in \
+         {}/capwalk-web.png)",
+        std::env::temp_dir().display()
+    );
+}

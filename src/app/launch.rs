@@ -14,7 +14,7 @@ use crate::input::gamepad::{GamepadError, GamepadInput};
 use crate::input::keyboard::{KeyboardError, KeyboardInput, Terminal};
 use crate::input::script::ScriptInput;
 use crate::scenario::{Scenario, ScenarioError};
-use crate::viz::Sinks;
+use crate::viz::{Sinks, WebViewer};
 use crate::walking::reference_cp::ReferenceMode;
 
 /// The demo scenario a run walks when nothing else drives it.
@@ -58,6 +58,8 @@ pub struct RunRequest {
     pub stabilizer: Stabilizer,
     pub reference: Option<ReferenceMode>,
     pub use_truth: bool,
+    /// Serve the web viewer on localhost (`--web`).
+    pub web: bool,
     /// Show the status line (not with `--json`, and only on a terminal).
     pub status: bool,
 }
@@ -151,21 +153,25 @@ pub fn scenario_for(
     }
 }
 
+/// Whether there is a display to show a window on.
+#[must_use]
+pub fn display_available() -> bool {
+    std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some()
+}
+
 /// Whether a viewer can be started here: `rerun` on PATH and a display to show it on.
 #[must_use]
 pub fn viewer_available() -> bool {
-    let display =
-        std::env::var_os("DISPLAY").is_some() || std::env::var_os("WAYLAND_DISPLAY").is_some();
     let on_path = std::env::var_os("PATH")
         .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("rerun").is_file()));
-    display && on_path
+    display_available() && on_path
 }
 
-/// Whether to start a viewer: when asked, or by default where one can run (never with `--fast`
-/// or `--headless`).
+/// Whether to start a native viewer: when asked, or by default where one can run (never with
+/// `--fast`, `--headless` or `--web`).
 #[must_use]
 pub fn spawn_viewer(request: &RunRequest, available: bool) -> bool {
-    request.spawn || (!request.headless && !request.fast && available)
+    request.spawn || (!request.headless && !request.fast && !request.web && available)
 }
 
 /// Opens the input: the gamepad, the keyboard (which takes the terminal in raw mode until the
@@ -244,6 +250,10 @@ pub fn live_options(
             save,
             spawn,
             connect: request.connect.clone(),
+            web: request.web.then(|| WebViewer {
+                open_browser: display_available(),
+                ..WebViewer::default()
+            }),
         },
         paced: !request.fast,
         max_duration_s: request.max_duration_s.or(scenario.map(|s| s.max_duration)),
@@ -271,6 +281,7 @@ mod tests {
             stabilizer: Stabilizer::Cp,
             reference: None,
             use_truth: false,
+            web: false,
             status: false,
         }
     }

@@ -55,7 +55,7 @@ use tick::{SteppedState, TickIds};
 
 pub use changes::{MAX_FOOTPRINTS, command_change};
 pub use sender::compact;
-pub use sinks::Sinks;
+pub use sinks::{Sinks, WebViewer};
 
 /// Why a recording could not be made.
 #[derive(Debug, thiserror::Error)]
@@ -142,6 +142,8 @@ pub struct Recorder {
     file: Option<PathBuf>,
     /// Stamp everything with the wall time too (robot runs).
     wall_time: bool,
+    /// The web viewer served while the recording is open.
+    web: Option<sinks::ServedWebViewer>,
 }
 
 impl Recorder {
@@ -167,6 +169,7 @@ impl Recorder {
             log_ns: Vec::new(),
             file: None,
             wall_time: false,
+            web: None,
         }
     }
 
@@ -203,7 +206,7 @@ impl Recorder {
         model: &RobotModel,
         params: RecorderParams,
     ) -> Result<(Self, Vec<String>), VizError> {
-        let (out, hints) = sinks::open_sinks(sinks)?;
+        let (out, hints, web) = sinks::open_sinks(sinks)?;
         if out.is_empty() {
             return Ok((Self::disabled(), hints));
         }
@@ -229,6 +232,7 @@ impl Recorder {
         );
         recorder.rec = Some(rec);
         recorder.file = sinks.save.clone();
+        recorder.web = web;
         if let Err(e) = recorder.log_static(model) {
             recorder.fail(e);
         }
@@ -239,6 +243,12 @@ impl Recorder {
     #[must_use]
     pub fn failure(&self) -> Option<&str> {
         self.failure.as_deref()
+    }
+
+    /// The web viewer's address, while one is served (`Sinks::web`).
+    #[must_use]
+    pub fn web_url(&self) -> Option<&str> {
+        self.web.as_ref().map(|w| w.url.as_str())
     }
 
     /// Whether anything is being recorded.

@@ -14,24 +14,111 @@ pub struct Sinks {
     pub spawn: bool,
     /// Stream to a running viewer, e.g. `rerun+http://127.0.0.1:9876/proxy`.
     pub connect: Option<String>,
+    /// Serve the web viewer and the data on this machine (`run --web`): no Python needed.
+    pub web: Option<WebViewer>,
+}
+
+/// The web viewer a run serves on localhost: the page (HTML and Wasm, shipped inside the `rerun`
+/// crate) on `page_port`, the data over gRPC on `data_port`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WebViewer {
+    pub page_port: u16,
+    pub data_port: u16,
+    /// Open the page in the default browser (where there is a display).
+    pub open_browser: bool,
+}
+
+impl Default for WebViewer {
+    /// Rerun's web port, and the gRPC port after a native viewer's.
+    fn default() -> Self {
+        Self {
+            page_port: 9090,
+            data_port: 9877,
+            open_browser: false,
+        }
+    }
 }
 
 impl Sinks {
     /// No sink at all.
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.save.is_none() && !self.spawn && self.connect.is_none()
+        self.save.is_none() && !self.spawn && self.connect.is_none() && self.web.is_none()
     }
 }
 
 /// Rerun's ends of the sinks that could be opened.
 pub(super) type Opened = Vec<Box<dyn rerun::sink::LogSink>>;
 
+/// A web viewer being served: the page's server (it stops when dropped) and its address.
+pub struct ServedWebViewer {
+    _page: re_web_viewer_server::WebViewerServer,
+    /// The page, with the data's address in it: what a browser opens.
+    pub url: String,
+}
+
+/// `rerun+http://…` as a URL query value.
+fn percent_encode(s: &str) -> String {
+    s.bytes()
+        .map(|b| match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' => {
+                char::from(b).to_string()
+            }
+            _ => format!("%{b:02X}"),
+        })
+        .collect()
+}
+
+/// Starts the web viewer's two servers on 127.0.0.1: the data (a gRPC sink the recording logs
+/// to, which keeps what it was sent for a browser that connects later) and the page.
+///
+/// # Errors
+/// A one-line hint: a port is taken, or the page cannot be served.
+pub(super) fn serve_web(
+    web: &WebViewer,
+) -> Result<(Box<dyn rerun::sink::LogSink>, ServedWebViewer), String> {
+    let taken = |port: u16, what: &str| {
+        format!(
+            "no web viewer: port {port} ({what}) is in use on this machine; running without it"
+        )
+    };
+    if std::net::TcpListener::bind(("127.0.0.1", web.data_port)).is_err() {
+        return Err(taken(web.data_port, "the data"));
+    }
+    let data = rerun::grpc_server::GrpcServerSink::new(
+        "127.0.0.1",
+        web.data_port,
+        rerun::ServerOptions::default(),
+    )
+    .map_err(|e| format!("no web viewer: {e}"))?;
+    let data_url = format!("rerun+http://127.0.0.1:{}/proxy", web.data_port);
+    let page = rerun::web_viewer::WebViewerConfig {
+        bind_ip: "127.0.0.1".into(),
+        web_port: re_web_viewer_server::WebViewerServerPort(web.page_port),
+        connect_to: vec![data_url.clone()],
+        open_browser: web.open_browser,
+        ..Default::default()
+    }
+    .host_web_viewer()
+    .map_err(|e| format!("{}: {e}", taken(web.page_port, "the page")))?;
+    let url = format!(
+        "http://127.0.0.1:{}/?url={}",
+        web.page_port,
+        percent_encode(&data_url)
+    );
+    Ok((
+        Box::new(data),
+        ServedWebViewer { _page: page, url },
+    ))
+}
+
 /// The sinks' Rerun ends, and one-line hints for those left out (no viewer).
 ///
 /// # Errors
 /// Only if the file cannot be created.
-pub(super) fn open_sinks(sinks: &Sinks) -> Result<(Opened, Vec<String>), VizError> {
+pub(super) fn open_sinks(
+    sinks: &Sinks,
+) -> Result<(Opened, Vec<String>, Option<ServedWebViewer>), VizError> {
     use rerun::sink::LogSink;
     let mut hints = Vec::new();
     let mut out: Vec<Box<dyn LogSink>> = Vec::new();
@@ -57,13 +144,24 @@ pub(super) fn open_sinks(sinks: &Sinks) -> Result<(Opened, Vec<String>), VizErro
             Err(e) => hints.push(e),
         }
     }
+    let mut served = None;
+    if let Some(web) = &sinks.web {
+        match serve_web(web) {
+            Ok((sink, page)) => {
+                out.push(sink);
+                hints.push(format!("web viewer: {} (open it in a browser)", page.url));
+                served = Some(page);
+            }
+            Err(e) => hints.push(e),
+        }
+    }
     if let Some(url) = &sinks.connect {
         match grpc_sink(url) {
             Ok(sink) => out.push(sink),
             Err(e) => hints.push(e),
         }
     }
-    Ok((out, hints))
+    Ok((out, hints, served))
 }
 
 /// The port a spawned viewer listens on (Rerun's default).
