@@ -1169,7 +1169,9 @@ mod webdriver {
         let mut answer = Vec::new();
         let mut chunk = [0u8; 65536];
         let body_len = loop {
-            let n = s.read(&mut chunk).unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+            let n = s
+                .read(&mut chunk)
+                .unwrap_or_else(|e| panic!("{method} {path}: {e}"));
             assert!(n > 0, "{method} {path}: the driver closed the connection");
             answer.extend_from_slice(&chunk[..n]);
             let Some(end) = answer.windows(4).position(|w| w == b"\r\n\r\n") else {
@@ -1185,7 +1187,9 @@ mod webdriver {
             break len;
         };
         while answer.len() < body_len {
-            let n = s.read(&mut chunk).unwrap_or_else(|e| panic!("{method} {path}: {e}"));
+            let n = s
+                .read(&mut chunk)
+                .unwrap_or_else(|e| panic!("{method} {path}: {e}"));
             assert!(n > 0, "{method} {path}: the answer was cut short");
             answer.extend_from_slice(&chunk[..n]);
         }
@@ -1247,11 +1251,22 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         capwalk::viz::RecorderParams::default(),
     )
     .unwrap();
-    assert!(hints.iter().any(|h| h.starts_with("web viewer: http://127.0.0.1:")), "{hints:?}");
+    assert!(
+        hints
+            .iter()
+            .any(|h| h.starts_with("web viewer: http://127.0.0.1:")),
+        "{hints:?}"
+    );
     let url = recorder.web_url().expect("a web viewer").to_owned();
     let scenario = scenario_file("paper-1.toml");
     let backend = capwalk::backend::AnyBackend::Simulated(Box::new(
-        Simulator::new(&model, SimParams::default(), config.servo, config.control.dt).unwrap(),
+        Simulator::new(
+            &model,
+            SimParams::default(),
+            config.servo,
+            config.control.dt,
+        )
+        .unwrap(),
     ));
     let mut session = capwalk::app::session::Session::new(
         &config,

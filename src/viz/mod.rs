@@ -210,14 +210,19 @@ impl Recorder {
         if out.is_empty() {
             return Ok((Self::disabled(), hints));
         }
-        let rec = rerun::RecordingStreamBuilder::new("capwalk")
-            .recording_name(name)
-            .with_default_blueprint(blueprint::default_blueprint())
-            .set_sinks(out)
-            .map_err(|e| VizError::Open {
-                path: "rerun".into(),
-                message: e.to_string(),
-            })?;
+        let builder = rerun::RecordingStreamBuilder::new("capwalk").recording_name(name);
+        // A browser may show the data before a default layout arrives and keep its own: there
+        // the layout is made active; elsewhere it is the default, so that a person's own layout
+        // in the native viewer stays.
+        let builder = if web.is_some() {
+            builder.with_blueprint(blueprint::default_blueprint())
+        } else {
+            builder.with_default_blueprint(blueprint::default_blueprint())
+        };
+        let rec = builder.set_sinks(out).map_err(|e| VizError::Open {
+            path: "rerun".into(),
+            message: e.to_string(),
+        })?;
         rec.set_log_time_enabled(false);
         let mut recorder = Self::disabled();
         recorder.params = RecorderParams {

@@ -78,9 +78,7 @@ pub(super) fn serve_web(
     web: &WebViewer,
 ) -> Result<(Box<dyn rerun::sink::LogSink>, ServedWebViewer), String> {
     let taken = |port: u16, what: &str| {
-        format!(
-            "no web viewer: port {port} ({what}) is in use on this machine; running without it"
-        )
+        format!("no web viewer: port {port} ({what}) is in use on this machine; running without it")
     };
     if std::net::TcpListener::bind(("127.0.0.1", web.data_port)).is_err() {
         return Err(taken(web.data_port, "the data"));
@@ -106,10 +104,7 @@ pub(super) fn serve_web(
         web.page_port,
         percent_encode(&data_url)
     );
-    Ok((
-        Box::new(data),
-        ServedWebViewer { _page: page, url },
-    ))
+    Ok((Box::new(data), ServedWebViewer { _page: page, url }))
 }
 
 /// The sinks' Rerun ends, and one-line hints for those left out (no viewer).
