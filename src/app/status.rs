@@ -6,7 +6,7 @@
 //! asked    F +3.0 cm  S 7.4/7.4 cm  θ +0.0°  T 0.40 s  walk
 //! applied  F +3.0 cm  S 7.4/7.4 cm  θ +0.0°  T 0.40 s  as commanded
 //!  2.1 s ago  desired ZMP clipped (4.0 mm)
-//! loop     worst 5.2 ms of the last second (ΔT 5 ms): on time
+//! loop     worst 5.2 ms in the last second (ΔT 5 ms): on time
 //! keys     ↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop …
 //! ```
 //!
@@ -165,10 +165,10 @@ impl Panel {
         let verdict = if v.worst_period_s <= 1.5 * v.dt_s {
             "on time"
         } else {
-            "late ticks delay the wall clock, not the control"
+            "late: wall clock slips only"
         };
         let mut loop_line = format!(
-            "loop     worst {worst_ms:.1} ms of the last second (ΔT {:.0} ms): {verdict}",
+            "loop     worst {worst_ms:.1} ms in the last second (ΔT {:.0} ms): {verdict}",
             1e3 * v.dt_s
         );
         if let Some(b) = v.bus {
@@ -342,6 +342,13 @@ mod tests {
             assert!(text.contains("on time"), "{text}");
             assert!(!text.contains("-0.0"), "{text}");
         }
+        // A late loop is said within 80 columns too.
+        let late = View {
+            worst_period_s: 0.0182,
+            ..view(&out, &asked, false)
+        };
+        let lines = panel.render(&late, 80, now).join("\n");
+        assert!(lines.contains("late: wall clock slips only"), "{lines}");
         // At 160 columns the keys take one line, at 80 two.
         let keys = |w| {
             panel
