@@ -357,7 +357,7 @@ fn run_with(
 /// The issue's calibration target: with the simulated torso COM 2 cm forward of the model's and
 /// the offset `calibrate` finds written into the configuration, scenario 1 meets its targets
 /// (CP error RMS < 10 mm, max < 30 mm, ZMP in the region ≥ 95 %). Measured: 9.5 / 27.8 mm, 97 %
-/// (9.5 / 32.1 mm, 96 % before; 2 cm back is the hard side, README "capwalk calibrate").
+/// (9.5 / 32.1 mm, 96 % before; 2 cm back is the hard side, docs/simulator.md "`capwalk calibrate`").
 #[test]
 fn after_calibrating_a_displaced_torso_com_scenario_1_meets_its_targets() {
     use capwalk::app::backends::BackendChoice;
@@ -397,7 +397,7 @@ fn after_calibrating_a_displaced_torso_com_scenario_1_meets_its_targets() {
 }
 
 /// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
-/// with every landing within 1 cm; its tracking is a little worse (README "Simulator"). With
+/// with every landing within 1 cm; its tracking is a little worse (docs/simulator.md). With
 /// `--use-truth` too: the truth is fed in the plan's frame (the robot drifts ~8 cm in the world
 /// over the walk), so the controller tracks as well as on its estimate.
 #[test]
@@ -451,7 +451,7 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 }
 
 /// Few support-foot FSRs at 0 in single support, and the ticks excused as an early touchdown (the
-/// swing foot loaded in its landing before the planned one, README "Decisions") few: landings
+/// swing foot loaded in its landing before the planned one, docs/decisions.md) few: landings
 /// at most 50 ms early on average. On the ideal simulator there were none; on the realistic one
 /// (backlash in the ankles: the sole rocks by ±10 arcmin) a corner unloads for a period or two
 /// now and then: 0 of 1106 single-support ticks on scenario 1, 8 of 801 on scenario 2, 50 of
@@ -509,7 +509,7 @@ fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
 }
 
 /// method.md/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
-/// (README "Simulator", `scripts/push-table.sh`): sideways towards the swing foot, during step
+/// (docs/simulator.md, `scripts/push-table.sh`): sideways towards the swing foot, during step
 /// 4's single support, on the realistic simulator the CP controller survives 0.8 N·s, the bare
 /// MWPG 0.5 (on the ideal one 2.2 and 2.0).
 #[test]
@@ -668,7 +668,7 @@ fn a_commanded_zmp_shift_moves_the_measured_zmp_the_same_way() {
 }
 
 /// The issue's limit walks: the longest forward step that walks cleanly (8 cm; 9 and 10 cm do not
-/// fall but the swing foot drags, README "Simulator"), turning in place at 20° per step, and
+/// fall but the swing foot drags, docs/simulator.md), turning in place at 20° per step, and
 /// stepping sideways; no fall over 20 steps, and no foot slipping or stumbling (each lands within
 /// 1 cm of its plan).
 #[test]
@@ -873,7 +873,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let err = capwalk::app::inspect::inspect(&garbage).unwrap_err();
     assert!(err.to_string().contains("garbage.rrd"), "{err}");
     assert!(capwalk::app::inspect::inspect(&dir.join("missing.rrd")).is_err());
-    // A minute of walking fits in 20 MB (README "Speed").
+    // A minute of walking fits in 20 MB (docs/benchmarks.md).
     let mb_per_min = std::fs::metadata(&rrd).unwrap().len() as f64 / 1e6 / (s.duration_s / 60.0);
     assert!(mb_per_min < 20.0, "{mb_per_min:.1} MB/min");
 
@@ -890,7 +890,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // The same targets. The reduced region (P ±3 mm, Q 2.5 / −1.5 mm) is a planning constraint
     // (method.md §3.5): the MWPG's nominal ZMP stays in it throughout (that is what makes step 3
     // infeasible), while the measured ZMP, which the CP feedback moves by several mm, is held to
-    // the robot's allowable region, the one the sole can carry (README "Simulator": a decision).
+    // the robot's allowable region, the one the sole can carry (docs/decisions.md).
     assert!(
         s2.cp_error_rms_m < 0.01,
         "CP error RMS {}",
@@ -1114,7 +1114,7 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
 /// Seeded random gamepad-like drives (`capwalk stress`'s generator: mid-step changes, reversals,
 /// period changes, stick release, stand and walk again, pushes) do not make the robot fall, and
 /// keep the CP near the reference and the ZMP in the region. A few 20 s drives; `capwalk stress
-/// --drives 200` is the full measure (README "Stress").
+/// --drives 200` is the full measure (docs/stress.md).
 #[test]
 fn seeded_random_drives_do_not_make_it_fall() {
     use capwalk::app::stress::{StressOptions, stress};
@@ -1135,7 +1135,7 @@ fn seeded_random_drives_do_not_make_it_fall() {
     let report = stress(&config, &options, &stop, |_, _, _| {}).unwrap();
     assert_eq!(report.completed, 4);
     assert_eq!(report.falls + report.errors, 0, "{}", report.to_text());
-    // What every drive keeps (the targets proper are `capwalk stress`'s, README "Stress"): before
+    // What every drive keeps (the targets proper are `capwalk stress`'s, docs/stress.md): before
     // the reference was fixed the same kind of drives had CP errors of 136 mm (median) and fell
     // in 4 of 24.
     for d in &report.per_drive {

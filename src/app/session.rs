@@ -669,7 +669,7 @@ pub(super) fn planned_feet(out: &TickOutput) -> [Pose2; 2] {
 
 /// The simulator's truth in the controller's frame. The controller, the estimate and everything
 /// the viewer shows of the plan live in the plan's frame; the simulated robot slides and yaws a
-/// few centimetres over a walk (README "Simulator": the world drift), so its world coordinates
+/// few centimetres over a walk (docs/simulator.md: the world drift), so its world coordinates
 /// are not the plan's. A loaded foot is where the plan has it: the truth is moved (x, y, yaw) so
 /// that the loaded feet's real ground poses land on their planned ones, blended by the estimate's
 /// anchor weights (as the estimate blends its anchors; by the larger load in the air). The drawn

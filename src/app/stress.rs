@@ -148,7 +148,7 @@ pub struct Targets {
     pub zmp_in_region_median: f64,
 }
 
-/// The targets of `capwalk stress` (README "Stress").
+/// The targets of `capwalk stress` (docs/stress.md).
 pub const TARGETS: Targets = Targets {
     cp_error_rms_median_m: 0.010,
     cp_error_max_m: 0.040,

@@ -214,7 +214,7 @@ impl SimParams {
 
     /// The fast physics preset (`--physics fast`): one 5 ms step per control period with 3
     /// solver iterations (3 substeps, one collision detection per control period). About 1.8×
-    /// the default's speed, with worse tracking on long steps (README "Simulator").
+    /// the default's speed, with worse tracking on long steps (docs/simulator.md).
     #[must_use]
     pub fn fast() -> Self {
         Self {

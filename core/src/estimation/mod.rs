@@ -108,7 +108,7 @@ pub struct EstimatorParams {
 impl Default for EstimatorParams {
     /// τ 0.5 s, gate 2.5 m/s², no gyro bias, velocity τ 30 ms with the LIPM prediction trusted
     /// within ±20 % of the mean load, 2 m/s, ZMP from 2 N, contact on at 3 N and off below 1.5 N
-    /// (the DARwIn-OP weighs 28.7 N). README "Simulator" has what the prediction and τ changed.
+    /// (the DARwIn-OP weighs 28.7 N). docs/simulator.md has what the prediction and τ changed.
     fn default() -> Self {
         Self {
             attitude_time_constant_s: 0.5,

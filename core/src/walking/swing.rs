@@ -15,7 +15,7 @@
 //! touches down 40–75 ms early, on its heel or edge, and for the rest of the single support the
 //! ZMP is shared with it and leaves the support foot's region. Measured in the simulator on
 //! scenario 1: landing at rest, the measured ZMP is in the region in 85 % of single support;
-//! at 0.5 m/s, 95 % (README "Simulator"). The ROBOTIS gait's sine height profile lands at
+//! at 0.5 m/s, 95 % (docs/simulator.md). The ROBOTIS gait's sine height profile lands at
 //! π·h/T_swing ≈ 0.24 m/s for the same lift.
 
 use super::geometry::Pose2;
