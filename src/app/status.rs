@@ -22,7 +22,6 @@ use crate::bus::stats::BusStats;
 use crate::controller::TickOutput;
 use crate::walking::command::Command;
 use crate::walking::events::{Outcome, WalkEvent};
-use capwalk_core::display::{Cm, Deg};
 
 /// Events shown at most at once.
 const MAX_SHOWN: usize = 3;
@@ -135,17 +134,7 @@ impl Panel {
             )
         };
         lines.push(two_sides(&state, &self.title, width));
-        let command = |c: &Command| {
-            let p = &c.placement;
-            format!(
-                "F {:+} cm  S {}/{} cm  θ {:+}°  T {:.2} s",
-                Cm(p.forward[0]),
-                Cm(p.side[0]),
-                Cm(p.side[1]),
-                Deg(p.turn[0]),
-                c.timing.single_support[0]
-            )
-        };
+        let command = Command::drive_text;
         let walk = if v.walk { "walk" } else { "stand" };
         lines.push(format!("asked    {}  {walk}", command(v.asked)));
         lines.push(format!(

@@ -23,7 +23,6 @@ use std::fmt::Write as _;
 use super::InputConfig;
 use super::{Action, Input, Intent, PollContext, Teleop};
 use crate::controller::{TickOutput, WalkRequest};
-use crate::display::{Cm, Deg};
 use crate::rng::XorShift64;
 use crate::walking::command::Command;
 use crate::walking::walker::PhaseKind;
@@ -308,17 +307,7 @@ fn array(c: &Command) -> String {
 
 fn describe(e: &Entry) -> String {
     match e {
-        Entry::Command(c) => {
-            let p = c.placement;
-            format!(
-                "F {} cm, S_l {} cm, S_r {} cm, θ {}°, T_ss {:.2} s",
-                Cm(p.forward[0]),
-                Cm(p.side[0]),
-                Cm(p.side[1]),
-                Deg(p.turn[0]),
-                c.timing.single_support[0]
-            )
-        }
+        Entry::Command(c) => c.drive_text(),
         Entry::Walk(true) => "walk".into(),
         Entry::Walk(false) => "stand".into(),
         Entry::Push(p) => format!("push ({:.2}, {:.2}) N·s", p[0], p[1]),

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::geometry::Pose2;
 use crate::Side;
+use crate::display::{Cm, Deg};
 use crate::validate::{Invalid, non_negative, ordered, positive};
 
 /// The timing part of the command, s. Indexed by the *stepping* leg.
@@ -174,6 +175,23 @@ impl Command {
     #[must_use]
     pub fn is_finite(&self) -> bool {
         self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+impl Command {
+    /// The drive a person reads (the leading leg's values, as the sticks set them): "F +2.0 cm
+    /// S 7.4/7.4 cm  θ +0.0°  T 0.40 s" (cm, degrees, s; `crate::display`'s rounding).
+    #[must_use]
+    pub fn drive_text(&self) -> String {
+        let p = &self.placement;
+        format!(
+            "F {:+} cm  S {}/{} cm  θ {:+}°  T {:.2} s",
+            Cm(p.forward[0]),
+            Cm(p.side[0]),
+            Cm(p.side[1]),
+            Deg(p.turn[0]),
+            self.timing.single_support[0]
+        )
     }
 }
 
