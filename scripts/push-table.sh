@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prints the README's push table (markdown): the largest impulse on the torso the robot survives
+# Prints the push table of docs/simulator.md (markdown): the largest impulse on the torso the robot survives
 # while stepping in place, 0.1 s into step 4's single support (right foot supporting), per
 # direction, with the CP controller and with `--stabilizer none`; bisected to 0.1 N·s in
 # [0, 4] N·s. Extra arguments go to `capwalk run` (e.g. `--sim-model ideal`). Needs a built
@@ -11,20 +11,7 @@ cd "$(dirname "$0")/.."
 survives() { # x y stabilizer extra...
   local x=$1 y=$2 stab=$3; shift 3
   local f="$tmp/push-$x-$y-$stab.toml"
-  cat > "$f" <<TOML
-name = "push"
-units = "paper"
-first_swing = "right"
-region = "paper"
-initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]
-stop_after_step = 8
-max_duration = 20
-
-[[push]]
-step = 4
-into_single_support = 0.1
-impulse = [$x, $y]
-TOML
+  push_scenario "$f" 0 8 20 4 0.1 "$x" "$y"
   "$bin" run --input script --scenario "$f" --fast --no-save --stabilizer "$stab" "$@" > /dev/null 2>&1
 }
 echo "| direction | CP control | \`--stabilizer none\` |"

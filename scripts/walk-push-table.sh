@@ -11,20 +11,7 @@ cd "$(dirname "$0")/.."
 survives() { # x y phase extra...
   local x=$1 y=$2 phase=$3; shift 3
   local f="$tmp/push-$x-$y-$phase.toml"
-  cat > "$f" <<TOML
-name = "walking-push"
-units = "paper"
-first_swing = "right"
-region = "paper"
-initial = [0.4, 0.4, 0.4, 0.4, 4, 4, 7.4, 7.4, 0, 0]
-stop_after_step = 12
-max_duration = 25
-
-[[push]]
-step = 6
-into_single_support = $phase
-impulse = [$x, $y]
-TOML
+  push_scenario "$f" 4 12 25 6 "$phase" "$x" "$y"
   "$bin" run --input script --scenario "$f" --fast --no-save "$@" > /dev/null 2>&1
 }
 echo "| direction | early SS (0.05 s) | mid SS (0.2 s) | late SS (0.35 s) | DS (0.1 s) |"
