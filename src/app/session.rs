@@ -36,6 +36,9 @@ pub enum End {
     Quit,
 }
 
+/// Lines kept for the status panel until it takes them.
+const MAX_NOTES: usize = 16;
+
 /// What one controlled period measured, for the metrics, the landings and the recording.
 struct ControlStep {
     /// The estimate the controller's tick used.
@@ -198,8 +201,12 @@ impl Session {
         std::mem::take(&mut self.notes)
     }
 
-    /// Records an event of the run and keeps its line for the status panel.
+    /// Records an event of the run and keeps its line for the status panel (the newest
+    /// [`MAX_NOTES`]: a run without a panel never takes them, and must not grow for it).
     fn record(&mut self, record: &EventRecord) {
+        if self.notes.len() >= MAX_NOTES {
+            self.notes.remove(0);
+        }
         self.notes.push((record.to_string(), record.is_warning()));
         self.recorder.record(record);
     }
