@@ -214,6 +214,18 @@ fn line_of(text: &str, offset: usize) -> usize {
 }
 
 impl Scenario {
+    /// The paper's scenario 1 as shipped (`assets/scenarios/paper-1.toml`, compiled in: the
+    /// demo and the benchmark run from anywhere).
+    ///
+    /// # Errors
+    /// Only if the shipped file is broken.
+    pub fn paper_1() -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml_str(
+            include_str!("../assets/scenarios/paper-1.toml"),
+            Path::new("assets/scenarios/paper-1.toml"),
+        )
+    }
+
     /// Reads a scenario file.
     pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {

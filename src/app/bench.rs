@@ -67,13 +67,9 @@ pub struct SimBench {
     pub solver_iterations: usize,
 }
 
-/// The paper's scenario 1, as shipped (compiled in: the benchmark runs from anywhere).
+/// The paper's scenario 1, as shipped.
 fn paper_1() -> Result<crate::scenario::Scenario, BenchError> {
-    crate::scenario::Scenario::from_toml_str(
-        include_str!("../../assets/scenarios/paper-1.toml"),
-        std::path::Path::new("assets/scenarios/paper-1.toml"),
-    )
-    .map_err(BenchError::from)
+    Ok(crate::scenario::Scenario::paper_1()?)
 }
 
 /// Runs scenario 1 on the simulator: headless and recording (to a temporary file) with the

@@ -2,7 +2,7 @@
 //! which sinks, which setup, and the guards that keep a real robot safe. `main.rs` only parses
 //! the arguments into a [`RunRequest`] and prints what comes back.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use super::backends::{BackendChoice, RobotPort};
 use super::live::{LiveOptions, default_recording_path};
@@ -16,9 +16,6 @@ use crate::input::script::ScriptInput;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::viz::{Sinks, WebViewer};
 use crate::walking::reference_cp::ReferenceMode;
-
-/// The demo scenario a run walks when nothing else drives it.
-const DEMO_SCENARIO: &str = include_str!("../../assets/scenarios/paper-1.toml");
 
 /// `run --backend robot --fast` (the emulator's pty only): how long answers are awaited, ms.
 const FAST_REPLY_MARGIN_MS: f64 = 100.0;
@@ -144,10 +141,8 @@ pub fn scenario_for(
             s.check_limits(&config.limits)?;
             Ok(Some(s))
         }
-        (None, InputKind::Script) => Ok(Some(Scenario::from_toml_str(
-            DEMO_SCENARIO,
-            Path::new("assets/scenarios/paper-1.toml"),
-        )?)),
+        // The demo: the paper's scenario 1.
+        (None, InputKind::Script) => Ok(Some(Scenario::paper_1()?)),
         (Some(_), _) => Err(LaunchError::ScenarioWithoutScript),
         (None, _) => Ok(None),
     }
