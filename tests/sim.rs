@@ -456,10 +456,12 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 /// (backlash in the ankles: the sole rocks by ±10 arcmin) a corner unloads for a period or two
 /// now and then: 0 of 1106 single-support ticks on scenario 1, 8 of 801 on scenario 2, 50 of
 /// 1840 on the 8 cm steps, 44 of 1841 turning in place, 59 of 2754 on the slow steps of
-/// stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
+/// stretch-to-t-max (docs/simulator.md). These counts are one sample each of a spread: turning in
+/// place with the mass scaled by 1 ± 0.0001…0.0003 (or with the patched rapier, whose rounding
+/// differs) counts 44–69 (2.4–3.7 %; docs/physics-speed.md). Bound: 4 % of single support.
 fn assert_no_tipping(s: &capwalk::app::summary::RunSummary) {
     assert!(
-        f64::from(s.support_unloaded_ticks) <= 0.03 * f64::from(s.single_support_ticks),
+        f64::from(s.support_unloaded_ticks) <= 0.04 * f64::from(s.single_support_ticks),
         "{}: support foot FSR at 0 in {} of {} single-support ticks",
         s.scenario,
         s.support_unloaded_ticks,

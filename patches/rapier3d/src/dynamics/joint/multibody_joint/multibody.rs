@@ -62,6 +62,7 @@ fn concat_rb_mass_matrix(
     result
 }
 
+#[cfg(feature = "dim2")]
 /// PATCH(capwalk): `out[cols, cols] += Jᵀ·m·J` restricted to the columns `cols` of `j` (every
 /// other column of `j` must be zero); `work` is a workspace.
 fn add_sparse_quadform(
@@ -77,6 +78,34 @@ fn add_sparse_quadform(
             .map(|&c| m * j.fixed_view::<SPATIAL_DIM, 1>(0, c)),
     );
     add_sparse_jt_w(out, j, cols, work);
+}
+
+/// PATCH(capwalk): the largest multibody (in dofs) whose augmented mass is also kept inverted.
+const DENSE_INVERSE_MAX_DOFS: usize = 64;
+
+/// PATCH(capwalk): `out[cols, cols] += Jᵀ·m·J` for a symmetric `m` (see `add_sparse_quadform`): the upper triangle of the
+/// product is computed and mirrored.
+fn add_sparse_symmetric_quadform(
+    out: &mut DMatrix<Real>,
+    m: &SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM>,
+    j: &Jacobian<Real>,
+    cols: &[usize],
+    work: &mut Vec<SVector<Real, SPATIAL_DIM>>,
+) {
+    work.clear();
+    work.extend(
+        cols.iter()
+            .map(|&c| m * j.fixed_view::<SPATIAL_DIM, 1>(0, c)),
+    );
+    for (a, &ca) in cols.iter().enumerate() {
+        let ja = j.fixed_view::<SPATIAL_DIM, 1>(0, ca);
+        out[(ca, ca)] += ja.dot(&work[a]);
+        for (&cb, wb) in cols[a + 1..].iter().zip(&work[a + 1..]) {
+            let v = ja.dot(wb);
+            out[(ca, cb)] += v;
+            out[(cb, ca)] += v;
+        }
+    }
 }
 
 /// PATCH(capwalk): `out[cols[a], cols[b]] += j[:, cols[a]] · w[b]`.
@@ -143,6 +172,9 @@ pub struct Multibody {
     // TODO: use sparse matrices?
     augmented_mass: DMatrix<Real>,
     inv_augmented_mass: LU<Real, Dyn, Dyn>,
+    /// PATCH(capwalk): the explicit inverse of the augmented mass (the LU's block), for
+    /// [`Self::inv_augmented_mass_solve_mut`]; `None` where it does not exist or is not used.
+    inv_augmented_mass_dense: Option<DMatrix<Real>>,
     // The indexing sequence for moving all kinematics degrees of
     // freedoms to the end of the generalized coordinates vector.
     augmented_mass_indices: IndexSequence,
@@ -190,6 +222,7 @@ impl Multibody {
             body_jacobians: Vec::new(),
             augmented_mass: DMatrix::zeros(0, 0),
             inv_augmented_mass: LU::new(DMatrix::zeros(0, 0)),
+            inv_augmented_mass_dense: None,
             acc_augmented_mass: DMatrix::zeros(0, 0),
             acc_inv_augmented_mass: LU::new(DMatrix::zeros(0, 0)),
             augmented_mass_indices: IndexSequence::new(),
@@ -1042,13 +1075,15 @@ impl Multibody {
                 }
                 l = li.parent_internal_id;
             }
-            add_sparse_quadform(
+            // The mass matrix without the gyroscopic term is symmetric: its upper triangle only.
+            add_sparse_symmetric_quadform(
                 &mut self.augmented_mass,
                 &rb_mass_matrix_wo_gyro,
                 body_jacobian,
                 &cols,
                 &mut work,
             );
+            #[cfg(feature = "dim2")]
             add_sparse_quadform(
                 &mut self.acc_augmented_mass,
                 &rb_mass_matrix,
@@ -1058,16 +1093,16 @@ impl Multibody {
             );
 
             // PATCH(capwalk): in 3D, the Coriolis terms below on the link's columns only (see
-            // `sparse_coriolis`); the dense original is kept for 2D.
+            // `sparse_coriolis`), and `Jᵀ·M·J + Jᵀ·i_coriolis_dt` as one product
+            // `Jᵀ·(M·J + i_coriolis_dt)`; the dense original is kept for 2D.
             #[cfg(feature = "dim3")]
             {
                 self.sparse_coriolis(i, dt, bodies, &cols, &mut work);
-                add_sparse_jt_w(
-                    &mut self.acc_augmented_mass,
-                    &self.body_jacobians[i],
-                    &cols,
-                    &work,
-                );
+                let rb_j = &self.body_jacobians[i];
+                for (w, &c) in work.iter_mut().zip(&cols) {
+                    *w += rb_mass_matrix * rb_j.fixed_view::<SPATIAL_DIM, 1>(0, c);
+                }
+                add_sparse_jt_w(&mut self.acc_augmented_mass, rb_j, &cols, &work);
             }
             #[cfg(feature = "dim2")]
             {
@@ -1262,6 +1297,43 @@ impl Multibody {
                 .view((0, 0), (effective_dim, effective_dim))
                 .into_owned(),
         );
+        // PATCH(capwalk): every constraint on the multibody solves with this matrix (several
+        // per joint dof and contact point each substep); one inverse, then a product per
+        // solve, costs less than an LU solve each from about `ndofs` solves on.
+        self.inv_augmented_mass_dense = if effective_dim <= DENSE_INVERSE_MAX_DOFS {
+            self.inv_augmented_mass.try_inverse()
+        } else {
+            None
+        };
+    }
+
+    /// PATCH(capwalk): `x ← M⁻¹·x` with the augmented mass `M` (`x` in the LU's row order):
+    /// the product with its explicit inverse where there is one, else the LU solve.
+    pub(crate) fn inv_augmented_mass_solve_mut<S: StorageMut<Real, Dyn>>(
+        &self,
+        x: &mut na::Matrix<Real, Dyn, na::U1, S>,
+    ) {
+        let n = x.nrows();
+        match &self.inv_augmented_mass_dense {
+            Some(inv) if inv.nrows() == n && n <= DENSE_INVERSE_MAX_DOFS => {
+                let mut y = [0.0 as Real; DENSE_INVERSE_MAX_DOFS];
+                let a = inv.as_slice();
+                for c in 0..n {
+                    let xc = x[c];
+                    if xc != 0.0 {
+                        for (yr, m) in y[..n].iter_mut().zip(&a[c * n..(c + 1) * n]) {
+                            *yr += m * xc;
+                        }
+                    }
+                }
+                for (r, yr) in y[..n].iter().enumerate() {
+                    x[r] = *yr;
+                }
+            }
+            _ => {
+                self.inv_augmented_mass.solve_mut(x);
+            }
+        }
     }
 
     /// Per-DoF inverse joint-space inertia `diag(M⁻¹)` at the current configuration, where `M`
@@ -1823,7 +1895,7 @@ impl Multibody {
             let mut out_invm_j = jacobians.rows_mut(wj_id, self.ndofs);
             self.augmented_mass_indices
                 .with_rearranged_rows_mut(&mut out_invm_j, |out_invm_j| {
-                    self.inv_augmented_mass.solve_mut(out_invm_j);
+                    self.inv_augmented_mass_solve_mut(out_invm_j);
                 });
         }
 
@@ -1896,7 +1968,7 @@ impl Multibody {
             let mut out_invm_j = jacobians.rows_mut(wj_id, self.ndofs);
             self.augmented_mass_indices
                 .with_rearranged_rows_mut(&mut out_invm_j, |out_invm_j| {
-                    self.inv_augmented_mass.solve_mut(out_invm_j);
+                    self.inv_augmented_mass_solve_mut(out_invm_j);
                 });
         }
 

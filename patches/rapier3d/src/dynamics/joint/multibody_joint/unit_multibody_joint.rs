@@ -243,9 +243,7 @@ fn unit_dof_jacobian(
     jacobians.rows_mut(j_id, ndofs * 2).fill(0.0);
     jacobians[dof_j_id] = 1.0;
     jacobians[dof_j_id + ndofs] = 1.0;
-    multibody
-        .inv_augmented_mass()
-        .solve_mut(&mut jacobians.rows_mut(j_id + ndofs, ndofs));
+    multibody.inv_augmented_mass_solve_mut(&mut jacobians.rows_mut(j_id + ndofs, ndofs));
     *shared = Some(j_id);
 }
 
