@@ -20,7 +20,7 @@ perf record -q -F 2000 -o "$data" -- "$bin" run --input script \
 perf report -i "$data" --no-children --sort sym --stdio 2>/dev/null | python3 -c '
 import re, sys
 parts = [  # (part, patterns on the symbol), first match wins
-    ("mass matrix (assembly, LU factorisation)", r"update_mass_matrix|add_sparse|sparse_coriolis|quadform|LU<T,R,C>::new|rearrange|gemm"),
+    ("mass matrix (assembly, LU factorisation)", r"update_mass_matrix|add_sparse|sparse_coriolis|quadform|LU<T,R,C>::new|try_inverse|rearrange|gemm"),
     ("constraint jacobians (M^-1 J solves)", r"solve_mut|solve_upper|solve_lower|fill_jacobians|unit_dof_jacobian|unit_joint|lock_jacobians|velocity_constraints|ConstraintBuilder"),
     ("constraint solver (PGS iterations)", r"::solve$|solve_pass|GenericRhs|dvel|run_worker|solve_generic"),
     ("multibody kinematics and integration", r"forward_kinematics|body_to_parent|update_acceleration|update_velocities|integrate|update_rigid_bodies|update_body_jacobians"),
