@@ -1158,4 +1158,65 @@ mod tests {
         }
         assert_eq!(bilinear_split(&p, &[0.0; 4]), [0.0; 4]);
     }
+
+    /// The patched rapier's sparse mass matrix (`patches/`) against the closed form of a tree:
+    /// a fixed base with a two-link chain (hinges about z at the origin and at `l1` along x, the
+    /// links' centres of mass offset along x) and a one-link branch. Straight along x, the
+    /// joint-space inertia is `M11 = I1 + m1·c1² + I2 + m2·(l1 + c2)²`, `M12 = I2 + m2·(c2² + l1·c2)`,
+    /// `M22 = I2 + m2·c2²`, `M33 = I3 + m3·c3²`, nothing between the branches; rapier's
+    /// `dof_inverse_inertia` is diag(M⁻¹).
+    #[test]
+    fn the_multibody_mass_matrix_is_the_closed_form_of_a_branched_tree() {
+        let mut bodies = RigidBodySet::new();
+        let mut joints = MultibodyJointSet::new();
+        let base = bodies.insert(RigidBodyBuilder::fixed());
+        let (m1, c1, i1, l1) = (0.7_f32, 0.05_f32, 0.002_f32, 0.12_f32);
+        let (m2, c2, i2) = (0.4_f32, 0.04_f32, 0.001_f32);
+        let (m3, c3, i3) = (0.3_f32, -0.03_f32, 0.0015_f32);
+        let link = |bodies: &mut RigidBodySet, x: f32, m: f32, c: f32, i: f32| {
+            bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(Vector::new(x, 0.0, 0.0))
+                    .additional_mass_properties(MassProperties::new(
+                        Vector::new(c, 0.0, 0.0),
+                        m,
+                        Vector::new(i, i, i),
+                    )),
+            )
+        };
+        let b1 = link(&mut bodies, 0.0, m1, c1, i1);
+        let b2 = link(&mut bodies, l1, m2, c2, i2);
+        let b3 = link(&mut bodies, 0.0, m3, c3, i3);
+        let colliders = ColliderSet::new();
+        for b in [b1, b2, b3] {
+            if let Some(body) = bodies.get_mut(b) {
+                body.recompute_mass_properties_from_colliders(&colliders);
+            }
+        }
+        let hinge = RevoluteJointBuilder::new(Vector::Z);
+        let h = joints.insert(base, b1, hinge, true).expect("a tree");
+        joints
+            .insert(b1, b2, hinge.local_anchor1(Vector::new(l1, 0.0, 0.0)), true)
+            .expect("a tree");
+        joints.insert(base, b3, hinge, true).expect("a tree");
+        let (mb, _) = joints.get_mut(h).expect("the multibody");
+        let inv = mb.dof_inverse_inertia(&bodies);
+        let m11 = f64::from(i1 + m1 * c1 * c1 + i2 + m2 * (l1 + c2) * (l1 + c2));
+        let m12 = f64::from(i2 + m2 * (c2 * c2 + l1 * c2));
+        let m22 = f64::from(i2 + m2 * c2 * c2);
+        let m33 = f64::from(i3 + m3 * c3 * c3);
+        let det = m11 * m22 - m12 * m12;
+        let mut want = [m22 / det, m11 / det, 1.0 / m33];
+        let mut got: Vec<f64> = inv.iter().map(|v| f64::from(*v)).collect();
+        assert_eq!(got.len(), 3, "{got:?}");
+        // The branches' order in the multibody is rapier's: compare as sets.
+        got.sort_by(f64::total_cmp);
+        want.sort_by(f64::total_cmp);
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= 1e-4 * w,
+                "diag(M⁻¹) {got:?}, closed form {want:?}"
+            );
+        }
+    }
 }
