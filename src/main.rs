@@ -207,6 +207,13 @@ struct SimRobotArgs {
     /// (`capwalk calibrate` measures it).
     #[arg(long, value_name = "X,Y,Z", value_parser = cm_triple, allow_hyphen_values = true)]
     torso_com_offset: Option<[f64; 3]>,
+    /// The physics step, ms, instead of the `--physics` preset's (it must divide the 5 ms
+    /// control period; docs/physics-speed.md measures the choices).
+    #[arg(long, value_name = "MS")]
+    physics_step: Option<f64>,
+    /// Solver iterations (rapier's substeps) per physics step, instead of the preset's (1–16).
+    #[arg(long, value_name = "N")]
+    solver_iterations: Option<usize>,
 }
 
 impl SimRobotArgs {
@@ -215,6 +222,12 @@ impl SimRobotArgs {
         let mut params = physics.params(self.sim_model);
         if let Some(offset) = self.torso_com_offset {
             params.mismatch.torso_com_offset_m = offset;
+        }
+        if let Some(ms) = self.physics_step {
+            params.physics_dt = ms / 1000.0;
+        }
+        if let Some(n) = self.solver_iterations {
+            params.solver_iterations = n;
         }
         params
     }

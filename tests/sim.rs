@@ -456,12 +456,15 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 /// (backlash in the ankles: the sole rocks by ±10 arcmin) a corner unloads for a period or two
 /// now and then: 0 of 1106 single-support ticks on scenario 1, 8 of 801 on scenario 2, 50 of
 /// 1840 on the 8 cm steps, 44 of 1841 turning in place, 59 of 2754 on the slow steps of
-/// stretch-to-t-max (docs/simulator.md). These counts are one sample each of a spread: turning in
-/// place with the mass scaled by 1 ± 0.0001…0.0003 (or with the patched rapier, whose rounding
-/// differs) counts 44–69 (2.4–3.7 %; docs/physics-speed.md). Bound: 4 % of single support.
+/// stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
 fn assert_no_tipping(s: &capwalk::app::summary::RunSummary) {
+    assert_no_tipping_within(s, 0.03);
+}
+
+/// [`assert_no_tipping`] with the support-foot FSRs at 0 on at most `share` of single support.
+fn assert_no_tipping_within(s: &capwalk::app::summary::RunSummary, share: f64) {
     assert!(
-        f64::from(s.support_unloaded_ticks) <= 0.04 * f64::from(s.single_support_ticks),
+        f64::from(s.support_unloaded_ticks) <= share * f64::from(s.single_support_ticks),
         "{}: support foot FSR at 0 in {} of {} single-support ticks",
         s.scenario,
         s.support_unloaded_ticks,
@@ -684,7 +687,15 @@ fn long_steps_turning_and_sideways_walk_twenty_steps_without_a_fall() {
         assert!(s.fall.is_none(), "{name}: fell: {:?}", s.fall);
         assert!(s.finished && s.steps >= 20, "{name}: {} steps", s.steps);
         assert_landings_within_1_cm(&s);
-        assert_no_tipping(&s);
+        // Turning in place counts 44–69 tipping ticks of 1841 (2.4–3.7 %) when the mass is
+        // scaled by 1 ± 0.0001…0.0003 or rapier rounds differently (docs/physics-speed.md): one
+        // sample of that spread is no figure to hold at 3 %.
+        let share = if name == "turn-in-place.toml" {
+            0.04
+        } else {
+            0.03
+        };
+        assert_no_tipping_within(&s, share);
     }
 }
 

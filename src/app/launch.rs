@@ -330,8 +330,20 @@ mod tests {
             .expect("the demo")
             .expect("a scenario");
         let (options, _) = live_options(&r, &config, Some(&scenario), "paper-1", false);
-        assert_eq!(options.setup.first_swing, scenario.first_swing);
         assert_eq!(options.max_duration_s, Some(scenario.max_duration));
+        // Both differ from the shipped configuration's (right swing first, the paper's region).
+        let other = Scenario::from_toml_str(
+            "name = \"left\"\nunits = \"paper\"\nfirst_swing = \"left\"\nregion = \"reduced\"\n\
+             initial = [0.4, 0.4, 0.4, 0.4, 0, 0, 7.4, 7.4, 0, 0]\nstop_after_step = 2\n",
+            std::path::Path::new("left.toml"),
+        )
+        .expect("a scenario");
+        let defaults = RunChoices::from_config(&config);
+        assert_ne!(other.first_swing, defaults.first_swing);
+        assert_ne!(other.region, defaults.region);
+        let (options, _) = live_options(&r, &config, Some(&other), "left", false);
+        assert_eq!(options.setup.first_swing, other.first_swing);
+        assert_eq!(options.setup.region, other.region);
         assert!(options.sinks.save.is_none());
         assert!(matches!(
             scenario_for(

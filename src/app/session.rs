@@ -19,7 +19,7 @@ use crate::estimation::{Estimate, Estimator, EstimatorParams, GyroCalibration};
 use crate::input::{Action, Input, Intent, PollContext};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::viz::records::{EventRecord, HoldReason};
-use crate::viz::{Frame, Recorder, command_change};
+use crate::viz::{Frame, Recorder};
 use crate::walking::events::WalkEvent;
 use crate::walking::geometry::Pose2;
 use crate::walking::polygon::ConvexPolygon;
@@ -423,7 +423,7 @@ impl Session {
         let out = self.controller.output();
         let m = &mut self.metrics;
         // Changes after the first tick (the recording's event log has each of them).
-        let changed = m.first_t.is_some() && command_change(&step.before, &out.desired).is_some();
+        let changed = m.first_t.is_some() && step.before.differs(&out.desired);
         m.observe_events(out.t_s, changed, out.events.as_slice());
         m.tilt_max = m.tilt_max.max(self.estimate.torso_tilt_rad);
         let e = Vector2::from(out.nominal.reference_cp) - Vector2::from(step.measured.cp);

@@ -121,6 +121,15 @@ impl Panel {
     #[must_use]
     pub fn render(&self, v: &View<'_>, width: usize, now: Instant) -> Vec<String> {
         let width = width.max(20);
+        self.lines(v, width, now)
+            .into_iter()
+            .map(|l| l.chars().take(width).collect())
+            .collect()
+    }
+
+    /// The panel's lines as laid out for `width` columns (at least 20), before the cut to the
+    /// terminal's width that [`Panel::render`] makes.
+    fn lines(&self, v: &View<'_>, width: usize, now: Instant) -> Vec<String> {
         let out = v.out;
         let mut lines = Vec::new();
         let state = if v.estopped {
@@ -176,9 +185,6 @@ impl Panel {
         };
         lines.extend(wrap("keys     ", &help, width));
         lines
-            .into_iter()
-            .map(|l| l.chars().take(width).collect())
-            .collect()
     }
 
     /// Draws the panel on stderr at most every 100 ms, over the last draw.
@@ -314,7 +320,8 @@ mod tests {
         panel.note("desired ZMP clipped (4.0 mm)", true, now);
         panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
         for width in [80, 160] {
-            let lines = panel.render(&view(&out, &asked, false), width, now);
+            // Laid out to fit, not cut to fit.
+            let lines = panel.lines(&view(&out, &asked, false), width, now);
             assert!(
                 lines.iter().all(|l| l.chars().count() <= width),
                 "{lines:#?}"

@@ -88,8 +88,8 @@ pub fn command_change(before: &Command, after: &Command) -> Option<String> {
         "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "θ_l", "θ_r",
     ];
     let (b, a) = (before.to_array(), after.to_array());
-    let parts: Vec<String> = (0..10)
-        .filter(|&i| (b[i] - a[i]).abs() > 1e-9)
+    let parts: Vec<String> = before
+        .changed_fields(after)
         .map(|i| match i {
             0..=3 => format!("{} {:.3} → {:.3} s", NAMES[i], b[i], a[i]),
             4..=7 => format!("{} {} → {} cm", NAMES[i], Cm(b[i]), Cm(a[i])),

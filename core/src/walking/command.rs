@@ -162,6 +162,20 @@ impl Command {
         ]
     }
 
+    /// Whether any of the ten numbers differs from `other`'s by more than 1e-9 (SI): what
+    /// counts as a command change, in the run's figures and in the event log alike.
+    #[must_use]
+    pub fn differs(&self, other: &Command) -> bool {
+        self.changed_fields(other).next().is_some()
+    }
+
+    /// The indices (into [`Command::to_array`]) of the numbers that differ from `other`'s by more
+    /// than 1e-9 (SI).
+    pub fn changed_fields(&self, other: &Command) -> impl Iterator<Item = usize> {
+        let (a, b) = (self.to_array(), other.to_array());
+        (0..10).filter(move |&i| (a[i] - b[i]).abs() > 1e-9)
+    }
+
     /// This command with another placement.
     #[must_use]
     pub fn with_placement(&self, placement: Placement) -> Command {
