@@ -4,9 +4,10 @@
 # Usage: scripts/compare-runs.sh OLD_BINARY NEW_BINARY [SCENARIO.toml ...]
 # (default: the paper's two scenarios, forward-8 and reversal-mid-step).
 set -euo pipefail
-old=${1:?old binary}; new=${2:?new binary}; shift 2
+old=$(realpath "${1:?old binary}"); new=$(realpath "${2:?new binary}"); shift 2
+scenarios=()
+for s in "$@"; do scenarios+=("$(realpath "$s")"); done
 cd "$(dirname "$0")/.."
-scenarios=("$@")
 [ ${#scenarios[@]} -gt 0 ] || scenarios=(assets/scenarios/{paper-1,paper-2,forward-8,reversal-mid-step}.toml)
 dir=$(mktemp -d)
 summary() {
@@ -16,6 +17,9 @@ summary() {
 for s in "${scenarios[@]}"; do
   summary "$old" "$s" > "$dir/old.json"
   summary "$new" "$s" > "$dir/new.json"
+  for side in old new; do
+    [ -s "$dir/$side.json" ] || { echo "$(basename "$s" .toml): the $side binary gave no summary" >&2; exit 1; }
+  done
   if cmp -s "$dir/old.json" "$dir/new.json"; then
     echo "$(basename "$s" .toml): the same"
   else

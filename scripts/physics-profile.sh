@@ -3,20 +3,25 @@
 # `perf` (Debian's linux-perf package, installed here if missing) and prints the self time by
 # part of the physics step (docs/physics-speed.md), then the 25 hottest functions.
 # usage: scripts/physics-profile.sh [standard|accurate|fast] [perf.data]
-# Needs a release build (cargo build --release; CAPWALK=path overrides the binary).
+# Needs a built capwalk (CAPWALK, default target/release/capwalk: cargo build --release).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 preset=${1:-standard}
 data=${2:-$(mktemp -d)/perf.data}
-bin=${CAPWALK:-${CARGO_TARGET_DIR:-target}/release/capwalk}
-[ -x "$bin" ] || { echo "physics-profile: no $bin (cargo build --release first, or set CAPWALK)" >&2; exit 2; }
+. scripts/capwalk-bin.sh
 if ! command -v perf >/dev/null; then
   sudo=""; [ "$(id -u)" -ne 0 ] && sudo=sudo
-  $sudo apt-get install -y -qq linux-perf >/dev/null
+  $sudo apt-get update -qq && $sudo apt-get install -y -qq linux-perf >/dev/null
 fi
-perf record -q -F 2000 -o "$data" -- "$bin" run --input script \
+log=$(mktemp)
+if ! perf record -q -F 2000 -o "$data" -- "$bin" run --input script \
   --scenario assets/scenarios/paper-1.toml --fast --headless --no-save --physics "$preset" \
-  >/dev/null 2>&1
+  >"$log" 2>&1; then
+  # e.g. kernel.perf_event_paranoid forbids sampling: say what perf or capwalk said
+  echo "physics-profile: perf record failed:" >&2
+  tail -5 "$log" >&2
+  exit 1
+fi
 perf report -i "$data" --no-children --sort sym --stdio 2>/dev/null | python3 -c '
 import re, sys
 parts = [  # (part, patterns on the symbol), first match wins

@@ -62,29 +62,12 @@ fn concat_rb_mass_matrix(
     result
 }
 
-#[cfg(feature = "dim2")]
-/// PATCH(capwalk): `out[cols, cols] += Jᵀ·m·J` restricted to the columns `cols` of `j` (every
-/// other column of `j` must be zero); `work` is a workspace.
-fn add_sparse_quadform(
-    out: &mut DMatrix<Real>,
-    m: &SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM>,
-    j: &Jacobian<Real>,
-    cols: &[usize],
-    work: &mut Vec<SVector<Real, SPATIAL_DIM>>,
-) {
-    work.clear();
-    work.extend(
-        cols.iter()
-            .map(|&c| m * j.fixed_view::<SPATIAL_DIM, 1>(0, c)),
-    );
-    add_sparse_jt_w(out, j, cols, work);
-}
-
 /// PATCH(capwalk): the largest multibody (in dofs) whose augmented mass is also kept inverted.
 const DENSE_INVERSE_MAX_DOFS: usize = 64;
 
-/// PATCH(capwalk): `out[cols, cols] += Jᵀ·m·J` for a symmetric `m` (see `add_sparse_quadform`): the upper triangle of the
-/// product is computed and mirrored.
+/// PATCH(capwalk): `out[cols, cols] += Jᵀ·m·J` for a symmetric `m`, restricted to the columns
+/// `cols` of `j` (every other column of `j` must be zero): the upper triangle is computed and
+/// mirrored. `work` is a workspace.
 fn add_sparse_symmetric_quadform(
     out: &mut DMatrix<Real>,
     m: &SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM>,
@@ -173,8 +156,12 @@ pub struct Multibody {
     augmented_mass: DMatrix<Real>,
     inv_augmented_mass: LU<Real, Dyn, Dyn>,
     /// PATCH(capwalk): the explicit inverse of the augmented mass (the LU's block), for
-    /// [`Self::inv_augmented_mass_solve_mut`]; `None` where it does not exist or is not used.
-    inv_augmented_mass_dense: Option<DMatrix<Real>>,
+    /// [`Self::inv_augmented_mass_solve_mut`], valid when `inv_augmented_mass_dense_ok`.
+    inv_augmented_mass_dense: DMatrix<Real>,
+    inv_augmented_mass_dense_ok: bool,
+    /// PATCH(capwalk): workspaces of [`Self::add_link_mass_sparse`].
+    sparse_cols: Vec<usize>,
+    sparse_work: Vec<SVector<Real, SPATIAL_DIM>>,
     // The indexing sequence for moving all kinematics degrees of
     // freedoms to the end of the generalized coordinates vector.
     augmented_mass_indices: IndexSequence,
@@ -222,7 +209,10 @@ impl Multibody {
             body_jacobians: Vec::new(),
             augmented_mass: DMatrix::zeros(0, 0),
             inv_augmented_mass: LU::new(DMatrix::zeros(0, 0)),
-            inv_augmented_mass_dense: None,
+            inv_augmented_mass_dense: DMatrix::zeros(0, 0),
+            inv_augmented_mass_dense_ok: false,
+            sparse_cols: Vec::new(),
+            sparse_work: Vec::new(),
             acc_augmented_mass: DMatrix::zeros(0, 0),
             acc_inv_augmented_mass: LU::new(DMatrix::zeros(0, 0)),
             augmented_mass_indices: IndexSequence::new(),
@@ -881,6 +871,51 @@ impl Multibody {
         }
     }
 
+    /// PATCH(capwalk): link `i`'s terms of [`Self::assemble_mass_matrices`] (3D): `Jᵀ·M·J` into
+    /// `augmented_mass` and `Jᵀ·(M_gyro·J + I·C·dt)` into `acc_augmented_mass`, computed on the
+    /// columns of the link's own and its ancestors' dofs only. Its jacobian and Coriolis terms
+    /// are zero in every other column, so the dense products add nothing there: they cost
+    /// O(ndofs²) per link, these O(k²) with k the link's depth in dofs.
+    #[cfg(feature = "dim3")]
+    fn add_link_mass_sparse(
+        &mut self,
+        i: usize,
+        dt: Real,
+        bodies: &RigidBodySet,
+        rb_mass_matrix_wo_gyro: &SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM>,
+        rb_mass_matrix: &SMatrix<Real, SPATIAL_DIM, SPATIAL_DIM>,
+    ) {
+        let mut cols = core::mem::take(&mut self.sparse_cols);
+        let mut work = core::mem::take(&mut self.sparse_work);
+        cols.clear();
+        let mut l = i;
+        loop {
+            let li = &self.links[l];
+            cols.extend(li.assembly_id..li.assembly_id + li.joint.ndofs());
+            if l == 0 {
+                break;
+            }
+            // Parents come before their children (the body jacobians rely on it too).
+            debug_assert!(li.parent_internal_id < l);
+            l = li.parent_internal_id;
+        }
+        add_sparse_symmetric_quadform(
+            &mut self.augmented_mass,
+            rb_mass_matrix_wo_gyro,
+            &self.body_jacobians[i],
+            &cols,
+            &mut work,
+        );
+        self.sparse_coriolis(i, dt, bodies, &cols, &mut work);
+        let rb_j = &self.body_jacobians[i];
+        for (w, &c) in work.iter_mut().zip(&cols) {
+            *w += rb_mass_matrix * rb_j.fixed_view::<SPATIAL_DIM, 1>(0, c);
+        }
+        add_sparse_jt_w(&mut self.acc_augmented_mass, rb_j, &cols, &work);
+        self.sparse_cols = cols;
+        self.sparse_work = work;
+    }
+
     /// PATCH(capwalk): the Coriolis part of `update_mass_matrix` for link `i` (3D), computed on
     /// the columns `cols` of its own and its ancestors' dofs only (every other column of the
     /// link's Coriolis terms is zero, as for its jacobian); leaves the columns `cols` of
@@ -992,6 +1027,90 @@ impl Multibody {
         if self.ndofs == 0 {
             return; // Nothing to do.
         }
+        // PATCH(capwalk): the assembly is its own function, sparse in 3D.
+        self.assemble_mass_matrices(dt, bodies, cfg!(feature = "dim3"));
+
+        /*
+         * Damping and armature.
+         *
+         * Damping is a velocity-proportional force made implicit, so it adds
+         * `dt · d` to the mass-matrix diagonal. Armature is a "reflected
+         * rotor inertia" (additional inertia to account for the joint’s
+         * mass and geometry itself): it adds to the diagonal directly.
+         */
+        for i in 0..self.ndofs {
+            let diag = self.damping[i] * dt + self.armature[i];
+            self.acc_augmented_mass[(i, i)] += diag;
+            self.augmented_mass[(i, i)] += diag;
+        }
+
+        // Implicit joint springs: `dt²·k` on the mass-matrix diagonal (force term in `update_acceleration`)
+        // keeps a stiff spring on a low-inertia link stable where an explicit position motor injects energy.
+        // The spring lives on the link's `MultibodyJoint` so it travels with the link through topology changes.
+        let dt2 = dt * dt;
+        for li in 0..self.links.len() {
+            let mut idx = self.links[li].assembly_id;
+            let locked = self.links[li].joint.data.locked_axes.bits();
+            for a in 0..SPATIAL_DIM {
+                if (locked >> a) & 1 == 0 {
+                    let k = self.links[li].joint.spring_stiffness[a];
+                    if k != 0.0 {
+                        let d = k * dt2;
+                        self.acc_augmented_mass[(idx, idx)] += d;
+                        self.augmented_mass[(idx, idx)] += d;
+                    }
+                    idx += 1;
+                }
+            }
+        }
+
+        let effective_dim = self
+            .augmented_mass_indices
+            .dim_after_removal(self.acc_augmented_mass.nrows());
+
+        // PERF: since we clone the matrix anyway for LU, should be directly output
+        //       a new matrix instead of applying permutations?
+        self.augmented_mass_indices
+            .rearrange_columns(&mut self.acc_augmented_mass, true);
+        self.augmented_mass_indices
+            .rearrange_columns(&mut self.augmented_mass, true);
+
+        self.augmented_mass_indices
+            .rearrange_rows(&mut self.acc_augmented_mass, true);
+        self.augmented_mass_indices
+            .rearrange_rows(&mut self.augmented_mass, true);
+
+        // TODO: avoid allocation inside LU at each timestep.
+        self.acc_inv_augmented_mass = LU::new(
+            self.acc_augmented_mass
+                .view((0, 0), (effective_dim, effective_dim))
+                .into_owned(),
+        );
+        self.inv_augmented_mass = LU::new(
+            self.augmented_mass
+                .view((0, 0), (effective_dim, effective_dim))
+                .into_owned(),
+        );
+        // PATCH(capwalk): every constraint on the multibody solves with this matrix (several
+        // per joint dof and contact point each substep), mostly on a sparse right-hand side:
+        // one inverse, then a product that skips the zeros, costs less than an LU solve each.
+        let n = effective_dim;
+        self.inv_augmented_mass_dense_ok = n <= DENSE_INVERSE_MAX_DOFS && {
+            if self.inv_augmented_mass_dense.nrows() != n {
+                self.inv_augmented_mass_dense = DMatrix::zeros(n, n);
+            }
+            self.inv_augmented_mass
+                .try_inverse_to(&mut self.inv_augmented_mass_dense)
+        };
+    }
+
+    /// PATCH(capwalk): the assembly part of [`Self::update_mass_matrix`] (the original code):
+    /// `augmented_mass` and `acc_augmented_mass` before damping, springs and reordering. With
+    /// `sparse` (3D), each link's products are computed on its own and its ancestors' columns
+    /// only ([`Self::add_link_mass_sparse`]); without it, densely as upstream.
+    fn assemble_mass_matrices(&mut self, dt: Real, bodies: &RigidBodySet, sparse: bool) {
+        #[cfg(feature = "dim2")]
+        let _ = sparse;
 
         if self.augmented_mass.ncols() != self.ndofs {
             // TODO: do a resize instead of a full reallocation.
@@ -1014,9 +1133,6 @@ impl Multibody {
         }
 
         let mut curr_assembly_id = 0;
-        // PATCH(capwalk): workspaces of the sparse products below.
-        let mut cols: Vec<usize> = Vec::with_capacity(self.ndofs);
-        let mut work: Vec<SVector<Real, SPATIAL_DIM>> = Vec::with_capacity(self.ndofs);
 
         for i in 0..self.links.len() {
             let link = &self.links[i];
@@ -1062,50 +1178,18 @@ impl Multibody {
             let rb_mass_matrix_wo_gyro = concat_rb_mass_matrix(rb_mass, rb_inertia.into());
             #[allow(clippy::useless_conversion)] // Needed in 3D, no-op in 2D
             let rb_mass_matrix = concat_rb_mass_matrix(rb_mass, augmented_inertia.into());
-            // PATCH(capwalk): a link's jacobian is zero outside the columns of its own and its
-            // ancestors' dofs, so `Jᵀ·M·J` only touches `cols × cols`: the dense quadform cost
-            // O(ndofs²) per link, this costs O(k²) with k the link's depth in dofs.
-            cols.clear();
-            let mut l = i;
-            loop {
-                let li = &self.links[l];
-                cols.extend(li.assembly_id..li.assembly_id + li.joint.ndofs());
-                if l == 0 {
-                    break;
-                }
-                l = li.parent_internal_id;
-            }
-            // The mass matrix without the gyroscopic term is symmetric: its upper triangle only.
-            add_sparse_symmetric_quadform(
-                &mut self.augmented_mass,
-                &rb_mass_matrix_wo_gyro,
-                body_jacobian,
-                &cols,
-                &mut work,
-            );
-            #[cfg(feature = "dim2")]
-            add_sparse_quadform(
-                &mut self.acc_augmented_mass,
-                &rb_mass_matrix,
-                body_jacobian,
-                &cols,
-                &mut work,
-            );
-
-            // PATCH(capwalk): in 3D, the Coriolis terms below on the link's columns only (see
-            // `sparse_coriolis`), and `Jᵀ·M·J + Jᵀ·i_coriolis_dt` as one product
-            // `Jᵀ·(M·J + i_coriolis_dt)`; the dense original is kept for 2D.
+            // PATCH(capwalk): in 3D, this link's products on its own and its ancestors' columns
+            // only ([`Self::add_link_mass_sparse`]); below, the dense original.
             #[cfg(feature = "dim3")]
-            {
-                self.sparse_coriolis(i, dt, bodies, &cols, &mut work);
-                let rb_j = &self.body_jacobians[i];
-                for (w, &c) in work.iter_mut().zip(&cols) {
-                    *w += rb_mass_matrix * rb_j.fixed_view::<SPATIAL_DIM, 1>(0, c);
-                }
-                add_sparse_jt_w(&mut self.acc_augmented_mass, rb_j, &cols, &work);
+            if sparse {
+                self.add_link_mass_sparse(i, dt, bodies, &rb_mass_matrix_wo_gyro, &rb_mass_matrix);
+                continue;
             }
-            #[cfg(feature = "dim2")]
-            {
+            self.augmented_mass
+                .quadform(1.0, &rb_mass_matrix_wo_gyro, body_jacobian, 1.0);
+            self.acc_augmented_mass
+                .quadform(1.0, &rb_mass_matrix, body_jacobian, 1.0);
+
             /*
              *
              * Coriolis matrix.
@@ -1233,78 +1317,7 @@ impl Multibody {
 
             self.acc_augmented_mass
                 .gemm_tr(1.0, rb_j, &self.i_coriolis_dt, 1.0);
-            }
         }
-
-        /*
-         * Damping and armature.
-         *
-         * Damping is a velocity-proportional force made implicit, so it adds
-         * `dt · d` to the mass-matrix diagonal. Armature is a "reflected
-         * rotor inertia" (additional inertia to account for the joint’s
-         * mass and geometry itself): it adds to the diagonal directly.
-         */
-        for i in 0..self.ndofs {
-            let diag = self.damping[i] * dt + self.armature[i];
-            self.acc_augmented_mass[(i, i)] += diag;
-            self.augmented_mass[(i, i)] += diag;
-        }
-
-        // Implicit joint springs: `dt²·k` on the mass-matrix diagonal (force term in `update_acceleration`)
-        // keeps a stiff spring on a low-inertia link stable where an explicit position motor injects energy.
-        // The spring lives on the link's `MultibodyJoint` so it travels with the link through topology changes.
-        let dt2 = dt * dt;
-        for li in 0..self.links.len() {
-            let mut idx = self.links[li].assembly_id;
-            let locked = self.links[li].joint.data.locked_axes.bits();
-            for a in 0..SPATIAL_DIM {
-                if (locked >> a) & 1 == 0 {
-                    let k = self.links[li].joint.spring_stiffness[a];
-                    if k != 0.0 {
-                        let d = k * dt2;
-                        self.acc_augmented_mass[(idx, idx)] += d;
-                        self.augmented_mass[(idx, idx)] += d;
-                    }
-                    idx += 1;
-                }
-            }
-        }
-
-        let effective_dim = self
-            .augmented_mass_indices
-            .dim_after_removal(self.acc_augmented_mass.nrows());
-
-        // PERF: since we clone the matrix anyway for LU, should be directly output
-        //       a new matrix instead of applying permutations?
-        self.augmented_mass_indices
-            .rearrange_columns(&mut self.acc_augmented_mass, true);
-        self.augmented_mass_indices
-            .rearrange_columns(&mut self.augmented_mass, true);
-
-        self.augmented_mass_indices
-            .rearrange_rows(&mut self.acc_augmented_mass, true);
-        self.augmented_mass_indices
-            .rearrange_rows(&mut self.augmented_mass, true);
-
-        // TODO: avoid allocation inside LU at each timestep.
-        self.acc_inv_augmented_mass = LU::new(
-            self.acc_augmented_mass
-                .view((0, 0), (effective_dim, effective_dim))
-                .into_owned(),
-        );
-        self.inv_augmented_mass = LU::new(
-            self.augmented_mass
-                .view((0, 0), (effective_dim, effective_dim))
-                .into_owned(),
-        );
-        // PATCH(capwalk): every constraint on the multibody solves with this matrix (several
-        // per joint dof and contact point each substep); one inverse, then a product per
-        // solve, costs less than an LU solve each from about `ndofs` solves on.
-        self.inv_augmented_mass_dense = if effective_dim <= DENSE_INVERSE_MAX_DOFS {
-            self.inv_augmented_mass.try_inverse()
-        } else {
-            None
-        };
     }
 
     /// PATCH(capwalk): `x ← M⁻¹·x` with the augmented mass `M` (`x` in the LU's row order):
@@ -1314,8 +1327,9 @@ impl Multibody {
         x: &mut na::Matrix<Real, Dyn, na::U1, S>,
     ) {
         let n = x.nrows();
-        match &self.inv_augmented_mass_dense {
-            Some(inv) if inv.nrows() == n && n <= DENSE_INVERSE_MAX_DOFS => {
+        let inv = &self.inv_augmented_mass_dense;
+        match self.inv_augmented_mass_dense_ok && inv.nrows() == n {
+            true => {
                 let mut y = [0.0 as Real; DENSE_INVERSE_MAX_DOFS];
                 let a = inv.as_slice();
                 for c in 0..n {
@@ -1330,7 +1344,7 @@ impl Multibody {
                     x[r] = *yr;
                 }
             }
-            _ => {
+            false => {
                 self.inv_augmented_mass.solve_mut(x);
             }
         }
@@ -2302,5 +2316,107 @@ mod test {
             vec,
             DVector::from(vec![0.0, 10.0, 0.0, 0.0, 0.0, 50.0, 60.0, 0.0, 80.0, 0.0])
         );
+    }
+}
+
+/// PATCH(capwalk): the sparse assembly and the kept inverse against the dense original, on a
+/// moving free-floating tree of two branches (every link's ancestor columns are a proper,
+/// non-contiguous subset of the dofs).
+#[cfg(all(test, feature = "dim3"))]
+mod sparse_assembly_tests {
+    use crate::math::{DVector, Real};
+    use crate::prelude::*;
+    use na::DMatrix;
+
+    fn moving_tree() -> (RigidBodySet, MultibodyJointSet, MultibodyJointHandle) {
+        let mut bodies = RigidBodySet::new();
+        let mut joints = MultibodyJointSet::new();
+        let mut link = |p: [Real; 3], k: Real| {
+            bodies.insert(
+                RigidBodyBuilder::dynamic()
+                    .translation(Vector::new(p[0], p[1], p[2]))
+                    .additional_mass_properties(MassProperties::new(
+                        Vector::new(0.02 * k, -0.01, 0.03),
+                        0.3 + 0.1 * k,
+                        Vector::new(0.01 * k, 0.02, 0.015),
+                    )),
+            )
+        };
+        let root = link([0.0, 0.0, 0.0], 1.0);
+        let a1 = link([0.1, 0.0, 0.0], 2.0);
+        let a2 = link([0.2, 0.0, 0.0], 3.0);
+        let b1 = link([0.0, 0.1, 0.0], 4.0);
+        let b2 = link([0.0, 0.2, 0.0], 5.0);
+        let colliders = ColliderSet::new();
+        for h in [root, a1, a2, b1, b2] {
+            bodies[h].recompute_mass_properties_from_colliders(&colliders);
+        }
+        let x = Vector::new(0.1, 0.0, 0.0);
+        let y = Vector::new(0.0, 0.1, 0.0);
+        let h = joints
+            .insert(root, a1, RevoluteJointBuilder::new(Vector::Z).local_anchor1(x), true)
+            .unwrap();
+        joints
+            .insert(a1, a2, RevoluteJointBuilder::new(Vector::Y).local_anchor1(x), true)
+            .unwrap();
+        joints
+            .insert(root, b1, RevoluteJointBuilder::new(Vector::X).local_anchor1(y), true)
+            .unwrap();
+        joints
+            .insert(b1, b2, RevoluteJointBuilder::new(Vector::Z).local_anchor1(y), true)
+            .unwrap();
+        {
+            let (mb, _) = joints.get_mut(h).unwrap();
+            for (k, v) in mb.generalized_velocity_mut().iter_mut().enumerate() {
+                *v = 0.4 + 0.37 * k as Real;
+            }
+            mb.forward_kinematics(&bodies, false);
+            mb.update_velocities(&mut bodies);
+        }
+        (bodies, joints, h)
+    }
+
+    fn max_abs(m: &DMatrix<Real>) -> Real {
+        m.iter().fold(0.0, |a, v| a.max(v.abs()))
+    }
+
+    #[test]
+    fn sparse_assembly_equals_the_dense_original() {
+        let (bodies, mut joints, h) = moving_tree();
+        let (mb, _) = joints.get_mut(h).unwrap();
+        assert_eq!(mb.ndofs(), 10);
+        let dt = 0.01;
+        mb.assemble_mass_matrices(dt, &bodies, true);
+        let (sparse, sparse_acc) = (mb.augmented_mass.clone(), mb.acc_augmented_mass.clone());
+        mb.assemble_mass_matrices(dt, &bodies, false);
+        let (dense, dense_acc) = (mb.augmented_mass.clone(), mb.acc_augmented_mass.clone());
+        for (s, d) in [(&sparse, &dense), (&sparse_acc, &dense_acc)] {
+            let err = max_abs(&(s - d));
+            assert!(err <= 1e-6 * max_abs(d), "sparse − dense: {err} of {}", max_abs(d));
+        }
+        // The Coriolis and gyroscopic terms are there: the two matrices differ.
+        assert!(max_abs(&(&dense_acc - &dense)) > 1e-4 * max_abs(&dense));
+    }
+
+    #[test]
+    fn the_kept_inverse_solves_as_the_lu_does() {
+        let (bodies, mut joints, h) = moving_tree();
+        let (mb, _) = joints.get_mut(h).unwrap();
+        mb.update_mass_matrix(0.01, &bodies);
+        assert!(mb.inv_augmented_mass_dense_ok);
+        let n = mb.ndofs();
+        for k in 0..n {
+            // A unit right-hand side (a joint row) and a dense one (a contact row).
+            let unit = DVector::from_fn(n, |r, _| if r == k { 1.0 } else { 0.0 });
+            let dense = DVector::from_fn(n, |r, _| (r as Real * 0.7 + k as Real).sin());
+            for rhs in [unit, dense] {
+                let mut by_lu = rhs.clone();
+                mb.inv_augmented_mass.solve_mut(&mut by_lu);
+                let mut by_inverse = rhs.clone();
+                mb.inv_augmented_mass_solve_mut(&mut by_inverse);
+                let err = (&by_lu - &by_inverse).amax();
+                assert!(err <= 1e-5 * by_lu.amax(), "{err} of {}", by_lu.amax());
+            }
+        }
     }
 }

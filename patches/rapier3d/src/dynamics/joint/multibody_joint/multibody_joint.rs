@@ -1,7 +1,7 @@
 use crate::dynamics::solver::GenericJointConstraint;
 use crate::dynamics::{
     FixedJointBuilder, GenericJoint, IntegrationParameters, Multibody, MultibodyLink,
-    RigidBodyVelocity,
+    RigidBodyVelocity, joint,
 };
 use crate::math::{
     ANG_DIM, DIM, DVector, JacobianViewMut, Pose, Real, Rotation, SPATIAL_DIM, SpatialVector,
@@ -324,8 +324,6 @@ impl MultibodyJoint {
 
         for i in 0..DIM {
             if (locked_bits & (1 << i)) == 0 {
-                // PATCH(capwalk): this dof's constraints share one `M⁻¹·J`.
-                let mut shared = None;
                 let limits = if (limit_bits & (1 << i)) != 0 {
                     Some([self.data.limits[i].min, self.data.limits[i].max])
                 } else {
@@ -333,7 +331,7 @@ impl MultibodyJoint {
                 };
 
                 if (motor_bits & (1 << i)) != 0 {
-                    super::unit_multibody_joint::unit_joint_motor_constraint_shared(
+                    joint::unit_joint_motor_constraint(
                         params,
                         multibody,
                         link,
@@ -345,12 +343,11 @@ impl MultibodyJoint {
                         jacobians,
                         constraints,
                         &mut num_constraints,
-                        &mut shared,
                     );
                 }
 
                 if (limit_bits & (1 << i)) != 0 {
-                    super::unit_multibody_joint::unit_joint_limit_constraint_shared(
+                    joint::unit_joint_limit_constraint(
                         params,
                         multibody,
                         link,
@@ -362,7 +359,6 @@ impl MultibodyJoint {
                         constraints,
                         &mut num_constraints,
                         self.data.softness,
-                        &mut shared,
                     );
                 }
                 // Dry joint friction (MuJoCo `frictionloss`), keyed per-DoF on
@@ -370,7 +366,7 @@ impl MultibodyJoint {
                 // default) emits nothing.
                 let friction = multibody.frictions()[link.assembly_id + curr_free_dof];
                 if friction > 0.0 {
-                    super::unit_multibody_joint::unit_joint_friction_constraint_shared(
+                    joint::unit_joint_friction_constraint(
                         params,
                         multibody,
                         link,
@@ -381,7 +377,6 @@ impl MultibodyJoint {
                         constraints,
                         &mut num_constraints,
                         self.data.softness,
-                        &mut shared,
                     );
                 }
                 curr_free_dof += 1;
@@ -404,11 +399,9 @@ impl MultibodyJoint {
         // TODO: we should make special cases for multi-angular-dofs limits/motors
         for i in DIM..SPATIAL_DIM {
             if (locked_bits & (1 << i)) == 0 {
-                // PATCH(capwalk): this dof's constraints share one `M⁻¹·J`.
-                let mut shared = None;
                 let limits = if (limit_bits & (1 << i)) != 0 {
                     let limits = [self.data.limits[i].min, self.data.limits[i].max];
-                    super::unit_multibody_joint::unit_joint_limit_constraint_shared(
+                    joint::unit_joint_limit_constraint(
                         params,
                         multibody,
                         link,
@@ -420,7 +413,6 @@ impl MultibodyJoint {
                         constraints,
                         &mut num_constraints,
                         self.data.softness,
-                        &mut shared,
                     );
                     Some(limits)
                 } else {
@@ -428,7 +420,7 @@ impl MultibodyJoint {
                 };
 
                 if (motor_bits & (1 << i)) != 0 {
-                    super::unit_multibody_joint::unit_joint_motor_constraint_shared(
+                    joint::unit_joint_motor_constraint(
                         params,
                         multibody,
                         link,
@@ -440,7 +432,6 @@ impl MultibodyJoint {
                         jacobians,
                         constraints,
                         &mut num_constraints,
-                        &mut shared,
                     );
                 }
 
@@ -449,7 +440,7 @@ impl MultibodyJoint {
                 // default) emits nothing.
                 let friction = multibody.frictions()[link.assembly_id + curr_free_dof];
                 if friction > 0.0 {
-                    super::unit_multibody_joint::unit_joint_friction_constraint_shared(
+                    joint::unit_joint_friction_constraint(
                         params,
                         multibody,
                         link,
@@ -460,7 +451,6 @@ impl MultibodyJoint {
                         constraints,
                         &mut num_constraints,
                         self.data.softness,
-                        &mut shared,
                     );
                 }
                 curr_free_dof += 1;

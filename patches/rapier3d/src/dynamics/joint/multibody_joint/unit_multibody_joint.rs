@@ -8,7 +8,7 @@ use crate::math::{DVector, Real};
 
 /// Initializes and generate the velocity constraints applicable to the multibody links attached
 /// to this multibody_joint.
-pub(crate) fn unit_joint_limit_constraint_shared(
+pub fn unit_joint_limit_constraint(
     params: &IntegrationParameters,
     multibody: &Multibody,
     link: &MultibodyLink,
@@ -20,7 +20,6 @@ pub(crate) fn unit_joint_limit_constraint_shared(
     constraints: &mut [GenericJointConstraint],
     insert_at: &mut usize,
     softness: SpringCoefficients<Real>,
-    shared: &mut Option<usize>,
 ) {
     let ndofs = multibody.ndofs();
     let min_enabled = curr_pos < limits[0];
@@ -31,16 +30,10 @@ pub(crate) fn unit_joint_limit_constraint_shared(
     // constraint over no dof instead of paying for the `M⁻¹·J` solve: the result is the same.
     if !min_enabled && !max_enabled {
         constraints[*insert_at] = GenericJointConstraint {
-            is_rigid_body1: false,
-            solver_vel1: u32::MAX,
             ndofs1: 0,
             j_id1: 0,
-            is_rigid_body2: false,
-            solver_vel2: u32::MAX,
             ndofs2: 0,
             j_id2: *j_id,
-            joint_id: usize::MAX,
-            impulse: 0.0,
             impulse_bounds: [0.0, 0.0],
             inv_lhs: 0.0,
             rhs: 0.0,
@@ -48,6 +41,7 @@ pub(crate) fn unit_joint_limit_constraint_shared(
             cfm_coeff: 0.0,
             cfm_gain: 0.0,
             writeback_id: WritebackId::Limit(dof_id),
+            ..GenericJointConstraint::invalid()
         };
         *insert_at += 1;
         *j_id += 2 * ndofs;
@@ -62,7 +56,10 @@ pub(crate) fn unit_joint_limit_constraint_shared(
     let rhs_wo_bias = 0.0;
 
     let dof_j_id = *j_id + dof_id + link.assembly_id;
-    unit_dof_jacobian(multibody, dof_j_id, *j_id, jacobians, shared);
+    jacobians.rows_mut(*j_id, ndofs * 2).fill(0.0);
+    jacobians[dof_j_id] = 1.0;
+    jacobians[dof_j_id + ndofs] = 1.0;
+    multibody.inv_augmented_mass_solve_mut(&mut jacobians.rows_mut(*j_id + ndofs, ndofs));
 
     let lhs = jacobians[dof_j_id + ndofs]; // = J^t * M^-1 J
     let impulse_bounds = [
@@ -104,7 +101,7 @@ pub(crate) fn unit_joint_limit_constraint_shared(
 /// `softness` supplies the CFM compliance (MuJoCo's `solreffriction`); only CFM
 /// applies, never ERP, since there is no position error for a bias to chase.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn unit_joint_friction_constraint_shared(
+pub fn unit_joint_friction_constraint(
     params: &IntegrationParameters,
     multibody: &Multibody,
     link: &MultibodyLink,
@@ -115,13 +112,15 @@ pub(crate) fn unit_joint_friction_constraint_shared(
     constraints: &mut [GenericJointConstraint],
     insert_at: &mut usize,
     softness: SpringCoefficients<Real>,
-    shared: &mut Option<usize>,
 ) {
     let ndofs = multibody.ndofs();
     let cfm_coeff = softness.cfm_coeff(params.dt);
 
     let dof_j_id = *j_id + dof_id + link.assembly_id;
-    unit_dof_jacobian(multibody, dof_j_id, *j_id, jacobians, shared);
+    jacobians.rows_mut(*j_id, ndofs * 2).fill(0.0);
+    jacobians[dof_j_id] = 1.0;
+    jacobians[dof_j_id + ndofs] = 1.0;
+    multibody.inv_augmented_mass_solve_mut(&mut jacobians.rows_mut(*j_id + ndofs, ndofs));
 
     let lhs = jacobians[dof_j_id + ndofs]; // = J^t * M^-1 J
     let max_impulse = friction * params.dt;
@@ -155,7 +154,7 @@ pub(crate) fn unit_joint_friction_constraint_shared(
 
 /// Initializes and generate the velocity constraints applicable to the multibody links attached
 /// to this multibody_joint.
-pub(crate) fn unit_joint_motor_constraint_shared(
+pub fn unit_joint_motor_constraint(
     params: &IntegrationParameters,
     multibody: &Multibody,
     link: &MultibodyLink,
@@ -167,14 +166,16 @@ pub(crate) fn unit_joint_motor_constraint_shared(
     jacobians: &mut DVector,
     constraints: &mut [GenericJointConstraint],
     insert_at: &mut usize,
-    shared: &mut Option<usize>,
 ) {
     let inv_dt = params.inv_dt();
     let ndofs = multibody.ndofs();
     let motor_params = motor.motor_params(params.dt);
 
     let dof_j_id = *j_id + dof_id + link.assembly_id;
-    unit_dof_jacobian(multibody, dof_j_id, *j_id, jacobians, shared);
+    jacobians.rows_mut(*j_id, ndofs * 2).fill(0.0);
+    jacobians[dof_j_id] = 1.0;
+    jacobians[dof_j_id + ndofs] = 1.0;
+    multibody.inv_augmented_mass_solve_mut(&mut jacobians.rows_mut(*j_id + ndofs, ndofs));
 
     let lhs = jacobians[dof_j_id + ndofs]; // = J^t * M^-1 J
     let impulse_bounds = [-motor_params.max_impulse, motor_params.max_impulse];
@@ -220,94 +221,4 @@ pub(crate) fn unit_joint_motor_constraint_shared(
     *insert_at += 1;
 
     *j_id += 2 * ndofs;
-}
-
-/// PATCH(capwalk): writes the jacobian of one generalized dof (a unit vector, at `dof_j_id` in
-/// the `2·ndofs` rows from `j_id`) and its `M⁻¹·J` into `jacobians`. The motor, limit and
-/// friction constraints of one dof share the same pair: `shared` holds where the first of them
-/// wrote it (set here), and the others copy it instead of solving with the LU again.
-fn unit_dof_jacobian(
-    multibody: &Multibody,
-    dof_j_id: usize,
-    j_id: usize,
-    jacobians: &mut DVector,
-    shared: &mut Option<usize>,
-) {
-    let ndofs = multibody.ndofs();
-    if let Some(src) = *shared {
-        jacobians
-            .as_mut_slice()
-            .copy_within(src..src + 2 * ndofs, j_id);
-        return;
-    }
-    jacobians.rows_mut(j_id, ndofs * 2).fill(0.0);
-    jacobians[dof_j_id] = 1.0;
-    jacobians[dof_j_id + ndofs] = 1.0;
-    multibody.inv_augmented_mass_solve_mut(&mut jacobians.rows_mut(j_id + ndofs, ndofs));
-    *shared = Some(j_id);
-}
-
-/// Initializes and generate the velocity constraints applicable to the multibody links attached
-/// to this multibody_joint.
-#[allow(clippy::too_many_arguments)]
-pub fn unit_joint_limit_constraint(
-    params: &IntegrationParameters,
-    multibody: &Multibody,
-    link: &MultibodyLink,
-    limits: [Real; 2],
-    curr_pos: Real,
-    dof_id: usize,
-    j_id: &mut usize,
-    jacobians: &mut DVector,
-    constraints: &mut [GenericJointConstraint],
-    insert_at: &mut usize,
-    softness: SpringCoefficients<Real>,
-) {
-    unit_joint_limit_constraint_shared(
-        params, multibody, link, limits, curr_pos, dof_id, j_id, jacobians, constraints,
-        insert_at, softness, &mut None,
-    );
-}
-
-/// Generates the dry-friction (MuJoCo `frictionloss`) velocity constraint for
-/// one generalized DoF.
-#[allow(clippy::too_many_arguments)]
-pub fn unit_joint_friction_constraint(
-    params: &IntegrationParameters,
-    multibody: &Multibody,
-    link: &MultibodyLink,
-    friction: Real,
-    dof_id: usize,
-    j_id: &mut usize,
-    jacobians: &mut DVector,
-    constraints: &mut [GenericJointConstraint],
-    insert_at: &mut usize,
-    softness: SpringCoefficients<Real>,
-) {
-    unit_joint_friction_constraint_shared(
-        params, multibody, link, friction, dof_id, j_id, jacobians, constraints, insert_at,
-        softness, &mut None,
-    );
-}
-
-/// Initializes and generate the velocity constraints applicable to the multibody links attached
-/// to this multibody_joint.
-#[allow(clippy::too_many_arguments)]
-pub fn unit_joint_motor_constraint(
-    params: &IntegrationParameters,
-    multibody: &Multibody,
-    link: &MultibodyLink,
-    motor: &JointMotor,
-    curr_pos: Real,
-    limits: Option<[Real; 2]>,
-    dof_id: usize,
-    j_id: &mut usize,
-    jacobians: &mut DVector,
-    constraints: &mut [GenericJointConstraint],
-    insert_at: &mut usize,
-) {
-    unit_joint_motor_constraint_shared(
-        params, multibody, link, motor, curr_pos, limits, dof_id, j_id, jacobians, constraints,
-        insert_at, &mut None,
-    );
 }
