@@ -14,7 +14,7 @@ test:
 	./scripts/system-deps.sh test
 	cargo test --workspace --all-targets
 
-# The speed figures of the README.
+# The speed figures of docs/benchmarks.md.
 bench:
 	./scripts/system-deps.sh
 	cargo run --release -- bench

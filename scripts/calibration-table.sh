@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prints the README's calibration table (markdown): scenario 1 on the realistic simulator with the
+# Prints docs/simulator.md's calibration table (markdown): scenario 1 on the realistic simulator with the
 # torso COM displaced by ±2 cm (x), before and after `capwalk calibrate`. Needs a built capwalk
 # (CAPWALK, default target/release/capwalk or, failing that, target/debug/capwalk) and python3.
 set -euo pipefail

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Prints the README's "ideal vs realistic simulator" table (markdown): scenarios 1, 2 and the 8 cm
+# Prints docs/simulator.md's "ideal vs realistic simulator" table (markdown): scenarios 1, 2 and the 8 cm
 # steps on the realistic simulator (default), the ideal one (--sim-model ideal) and, with
 # `--gains`, the realistic one on other leg P gains. Needs a built capwalk (CAPWALK, default
 # target/release/capwalk or, failing that, target/debug/capwalk) and python3.

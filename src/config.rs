@@ -172,7 +172,7 @@ impl Config {
     /// The initial command.
     #[must_use]
     pub fn initial_command(&self) -> Command {
-        Command::from_array(self.gait.initial_command)
+        self.controller().initial_command()
     }
 
     /// Checks every value; the error names the key.

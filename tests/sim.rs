@@ -532,7 +532,7 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
 }
 
 /// Issue 13: a push towards the swing foot harder than the sole alone catches (0.8 N·s with the
-/// step adjustment off, 1.0 N·s with it on: README) is caught by stepping out; without a push no
+/// step adjustment off, 1.0 N·s with it on: docs/stepping.md) is caught by stepping out; without a push no
 /// step is adjusted.
 #[test]
 fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
@@ -803,8 +803,8 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     // The issue's targets: CP error RMS below 1 cm and max below 3 cm; the support foot never
     // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
-    // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. README
-    // "Simulator" has the figures (CP RMS 8.7 mm).
+    // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. docs/simulator.md
+    // has the figures.
     assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
     assert_no_tipping(&s);
     assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);

@@ -223,12 +223,6 @@ impl Session {
         self.backend.common().name()
     }
 
-    /// The simulator's true state now (`None` on a real robot).
-    #[must_use]
-    pub fn truth(&self) -> Option<GroundTruth> {
-        self.backend.truth()
-    }
-
     /// Holds the posture of the last targets from now on (e-stop, a persistent fault).
     fn hold(&mut self, t_s: f64, why: HoldReason) {
         if self.held.is_none() {

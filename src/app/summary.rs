@@ -137,8 +137,8 @@ pub struct RunSummary {
     pub tipping: Vec<TippingEpisode>,
     /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
     /// down again and borne load (the estimator's contact) in its landing: within two periods of
-    /// the planned landing, or descending with its planned sole height under 1 cm (README
-    /// "Decisions"). The real single support had ended; a support FSR at 0 there is not counted.
+    /// the planned landing, or descending with its planned sole height under 1 cm
+    /// (docs/decisions.md). The real single support had ended; a support FSR at 0 there is not counted.
     pub touchdown_ticks: u32,
     /// Single-support ticks in the first two periods on which the swing foot had not yet left
     /// the ground (still the double support's weight transfer): a support FSR at 0 there is not

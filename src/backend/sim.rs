@@ -201,8 +201,8 @@ impl SimParams {
 
     /// The accurate physics preset (`--physics accurate`): five 1 ms steps per control period
     /// with 2 solver iterations (10 substeps of 0.5 ms) instead of the default's two 2.5 ms steps
-    /// with 3 (6 substeps of 0.83 ms). About half as fast; it tracks much the same (README
-    /// "Simulator": the default is where the figures stop improving with finer steps).
+    /// with 3 (6 substeps of 0.83 ms). About half as fast; it tracks much the same
+    /// (docs/simulator.md: the default is where the figures stop improving with finer steps).
     #[must_use]
     pub fn accurate() -> Self {
         Self {

@@ -45,7 +45,7 @@ pub struct DriveParams {
 
 impl Default for DriveParams {
     /// 30 s drives, a change every 0.3–3 s, 80 % of them in the middle of a single support,
-    /// 0–3 pushes of 0.2–0.6 N·s (half the smallest push limit of the README's push table).
+    /// 0–3 pushes of 0.2–0.6 N·s (half the smallest push limit of docs/stepping.md's push table).
     fn default() -> Self {
         Self {
             duration_s: 30.0,

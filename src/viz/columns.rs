@@ -1,7 +1,7 @@
 //! Per-tick values buffered as columns and sent to Rerun every few ticks with `send_columns`:
 //! one call per entity per batch instead of one `log` per entity per tick, made on a thread of
-//! its own. That keeps the logging work on the control loop's thread to a few µs per tick (README
-//! "Speed") at the cost of the live viewer being one batch (default 25 ticks, 125 ms) behind.
+//! its own. That keeps the logging work on the control loop's thread to a few µs per tick
+//! (docs/benchmarks.md) at the cost of the live viewer being one batch (default 25 ticks, 125 ms) behind.
 
 use rerun::{RecordingStream, TimeColumn};
 

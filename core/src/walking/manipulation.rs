@@ -82,7 +82,7 @@ impl StepFunction {
 /// somewhere else (turning in place asks for exactly that: the periodic turning gait's sagittal
 /// state differs from the in-place one by a fraction of a millimetre, both at rest), so when the
 /// constant has no solution the sagittal axis uses the lateral kind of step function, P then −P
-/// switching at `p_switch_s`, over the commanded remaining time (an extension, README).
+/// switching at `p_switch_s`, over the commanded remaining time (an extension, docs/decisions.md).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ZmpPlan {
     /// Sagittal ZMP `P`, m: held for the whole remaining time (the paper), or until `p_switch_s`

@@ -6,7 +6,7 @@
 //! of the nominal COM at the end of double support, where ξ̇ = ẋ (constant velocity).
 //! The *exact* reference is the CP of the nominal trajectory itself, step function included.
 //!
-//! Decisions where the paper is silent (also in README):
+//! Decisions where the paper is silent (also in docs/decisions.md):
 //! - ξ0 is the nominal CP at the start of a single support (where the double-support cubic ends
 //!   on it, so the reference is continuous). At a mid-step manipulation ξ0 is the nominal CP too
 //!   ([`ReferenceAnchor::Nominal`], method.md §3.8's text): the reference is open loop from ξ0, so any
