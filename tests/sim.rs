@@ -1008,7 +1008,8 @@ impl capwalk::input::keyboard::KeySource for TimedKeys {
 }
 
 /// The keyboard drives the same loop as a script: start, two presses of ↑ (2 cm steps), a push,
-/// an e-stop (the posture is held: the joint targets stop changing), Esc. The recording says so.
+/// an e-stop (the posture is held: the joint targets stop changing), a resume (two presses of
+/// `r`: the first only arms it), walking again, Esc. The recording says so.
 #[test]
 fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     use crossterm::event::KeyCode;
@@ -1023,8 +1024,14 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
             (300, KeyCode::Up),
             (300, KeyCode::Up),
             (900, KeyCode::Char('p')),
-            (1200, KeyCode::Char('x')),
-            (1300, KeyCode::Esc),
+            // In the double support after step 7 (an e-stop in single support leaves the robot
+            // on one foot, and it tips).
+            (1220, KeyCode::Char('x')),
+            (1400, KeyCode::Char('r')),
+            (1500, KeyCode::Char('r')),
+            (1800, KeyCode::Char(' ')),
+            (2600, KeyCode::Char(' ')),
+            (3000, KeyCode::Esc),
         ],
     };
     let mut input = capwalk::input::keyboard::KeyboardInput::new(keys, &config.input());
@@ -1046,10 +1053,9 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
     assert_eq!(live.ended, capwalk::app::summary::RunEnd::Quit);
     assert!(live.run.fall.is_none(), "{:?}", live.run.fall);
     assert!(live.run.steps >= 4, "{} steps", live.run.steps);
-    assert_eq!(
-        live.run.command_changes, 1,
-        "the two presses came in one poll"
-    );
+    // The two presses of ↑ (one poll), walking again after the resume (a resumed walker
+    // stands in place, as after a stop), the stop.
+    assert_eq!(live.run.command_changes, 3);
     let r = read_back(&rrd);
     let forward = &r.series["plots/command/F_r"];
     assert!(
@@ -1068,15 +1074,41 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
             .iter()
             .any(|(_, e)| e.starts_with("push: (1.00, 0.00)"))
     );
-    // Held: no controller tick after the e-stop (the plots end there), and the robot is up.
-    let last_plot = r.series["plots/cp/error"].last().unwrap().0;
-    assert!(last_plot <= e_stop + 1e-9, "plots go on after the e-stop");
-    // …but time goes on: the held robot and its torso are still logged until the quit.
-    let last_tilt = r.series["plots/robot/torso_tilt"].last().unwrap().0;
+    let at = |prefix: &str| {
+        r.events
+            .iter()
+            .filter(|(_, e)| e.starts_with(prefix))
+            .map(|(t, _)| *t)
+            .collect::<Vec<_>>()
+    };
+    // The first `r` only arms the resume; the second resumes.
+    let armed = at("resume: press again");
+    let resumed = at("resumed:");
+    assert_eq!(armed.len(), 1, "{armed:?}");
+    assert_eq!(resumed.len(), 1, "{resumed:?}");
+    let resumed = resumed[0];
+    assert!(e_stop + 0.9 < armed[0] && armed[0] + 0.4 < resumed, "{e_stop} {armed:?} {resumed}");
+    // Held: no controller tick between the e-stop and the resume (the plots pause there), and
+    // the robot is up…
+    let cp = &r.series["plots/cp/error"];
     assert!(
-        last_tilt > e_stop + 0.4,
-        "nothing logged while held ({last_tilt} vs {e_stop})"
+        !cp.iter().any(|(t, _)| *t > e_stop + 1e-9 && *t < resumed - 1e-9),
+        "plots go on after the e-stop"
     );
+    // …but time goes on: the held robot and its torso are logged while held.
+    let tilt = &r.series["plots/robot/torso_tilt"];
+    assert!(
+        tilt.iter().any(|(t, _)| *t > e_stop + 0.4 && *t < resumed),
+        "nothing logged while held"
+    );
+    // Standing control again, then walking again on space: steps land after the resume.
+    let landings_after = r
+        .events
+        .iter()
+        .filter(|(t, e)| *t > resumed && e.contains("foot lands at"))
+        .count();
+    assert!(landings_after >= 4, "{landings_after} landings after the resume");
+    assert!(cp.last().unwrap().0 > resumed + 5.0, "the controller runs after the resume");
     let report = capwalk::app::inspect::inspect(&rrd).unwrap();
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
     // The recording covers the whole run, the held part too.

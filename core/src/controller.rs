@@ -304,6 +304,27 @@ impl Controller {
         Ok(controller)
     }
 
+    /// Standing control again where the robot is: both feet on the ground at `feet` (world
+    /// ground poses, `[left, right]`; a foot in the air is put down there), the COM at rest at
+    /// `com` (world, m; clipped to the feet's support polygon), from time `t_s` and tick `tick`
+    /// on (`Walker::stand_on`). Every feedback state starts from zero, and the output is the
+    /// standing posture there. What resuming after an e-stop does (the app blends the held
+    /// joints into it); the walk must be asked for again.
+    pub fn stand_on(&mut self, feet: [Pose2; 2], com: [f64; 2], t_s: f64, tick: u64) {
+        self.walker.stand_on(feet, com, t_s);
+        self.zmp_control.reset();
+        self.ankle.reset();
+        self.levelling_weight = [0.0; 2];
+        self.levelling_offset = [0.0; 2];
+        self.clipping = false;
+        self.ik_clamped = [false; 2];
+        self.measurement_rejected = false;
+        self.output = self.compose_output(tick, None, None, [0.0; 2], false);
+        let mut events = Events::default();
+        self.solve_body(&mut events);
+        self.output.events = events;
+    }
+
     /// The LIPM in use (Zc from the model, or as stated: `posture.zc_source`).
     #[must_use]
     pub fn lipm(&self) -> &Lipm {

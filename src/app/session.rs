@@ -39,6 +39,33 @@ pub enum End {
 /// Lines kept for the status panel until it takes them.
 const MAX_NOTES: usize = 16;
 
+/// A resume after an e-stop takes a second press within this time, s (the first only arms it).
+pub const RESUME_CONFIRM_S: f64 = 3.0;
+
+/// How long the held joint targets take to blend into the standing posture on a resume, s: the
+/// resumed controller's COM sits midway between the feet, the held one wherever the e-stop
+/// caught it (a few centimetres apart), and a servo goal should not jump by that.
+pub const RESUME_BLEND_S: f64 = 1.0;
+
+/// The held joint targets blending into the controller's after a resume.
+#[derive(Debug, Clone, Copy)]
+struct Blend {
+    from: Joints<f64>,
+    /// Periods since the resume.
+    ticks: u64,
+    /// Periods the blend lasts.
+    total: u64,
+}
+
+impl Blend {
+    /// `(1 − s)·from + s·to`, s from 0 to 1 over the blend (smoothstep: no jump in rate either).
+    fn apply(&self, to: &Joints<f64>) -> Joints<f64> {
+        let r = (self.ticks as f64 / self.total.max(1) as f64).clamp(0.0, 1.0);
+        let s = r * r * (3.0 - 2.0 * r);
+        Joints::from_fn(|id| self.from[id] + s * (to[id] - self.from[id]))
+    }
+}
+
 /// What one controlled period measured, for the metrics, the landings and the recording.
 struct ControlStep {
     /// The estimate the controller's tick used.
@@ -73,8 +100,13 @@ pub struct Session {
     pending: Vec<(u32, Side, Pose2, Pose2)>,
     steps: u32,
     fall: Option<(f64, String)>,
-    /// Joint targets held since an e-stop.
-    held: Option<Joints<f64>>,
+    /// Joint targets held since an e-stop or a fault, and why.
+    held: Option<(Joints<f64>, HoldReason)>,
+    /// The held period at which a resume press armed the resume (a second press within
+    /// [`RESUME_CONFIRM_S`] confirms it).
+    resume_armed: Option<u64>,
+    /// Since a resume: the held targets blending into the controller's.
+    blend: Option<Blend>,
     /// Periods since the hold began.
     held_ticks: u64,
     estimate: Estimate,
@@ -148,6 +180,8 @@ impl Session {
             steps: 0,
             fall: None,
             held: None,
+            resume_armed: None,
+            blend: None,
             held_ticks: 0,
             estimate,
             name: name.to_owned(),
@@ -223,12 +257,88 @@ impl Session {
         self.backend.common().name()
     }
 
-    /// Holds the posture of the last targets from now on (e-stop, a persistent fault).
+    /// Holds the posture of the last targets sent from now on (e-stop, a persistent fault).
     fn hold(&mut self, t_s: f64, why: HoldReason) {
         if self.held.is_none() {
-            self.held = Some(self.controller.output().joints);
+            let joints = self.sent_joints();
+            self.held = Some((joints, why.clone()));
+            self.blend = None;
+            self.resume_armed = None;
             self.record(&EventRecord::Held { t_s, why });
         }
+    }
+
+    /// The joint targets the backend got last (the controller's, or a resume's blend of them).
+    fn sent_joints(&self) -> Joints<f64> {
+        let out = &self.controller.output().joints;
+        self.blend.map_or(*out, |b| b.apply(out))
+    }
+
+    /// The run's time now, s: the controller's, and on while the posture is held.
+    fn now_s(&self) -> f64 {
+        self.controller.output().t_s + self.held_ticks as f64 * self.dt_s()
+    }
+
+    /// A resume press. Only an e-stop can be resumed (a fault or torque off needs a new run),
+    /// only while a foot carries the robot, and only on a second press within
+    /// [`RESUME_CONFIRM_S`]. Then the controller stands again where the robot is
+    /// (`Controller::stand_on`: the feet where the plan has them, a swing foot put down below
+    /// where it is, the COM at rest where it is estimated) and the held targets blend into its
+    /// over [`RESUME_BLEND_S`]. Each refusal says why.
+    fn resume(&mut self, t_s: f64) {
+        let say = |text: String, warning: bool| EventRecord::Notice {
+            t_s,
+            text,
+            warning,
+        };
+        let notice = match &self.held {
+            None => say("resume: nothing to resume (no e-stop holds the posture)".into(), false),
+            Some((_, HoldReason::EStop)) => {
+                let loaded = self.estimate.loaded;
+                let confirm_ticks = (RESUME_CONFIRM_S / self.dt_s()).round() as u64;
+                if !loaded[0] && !loaded[1] {
+                    say(
+                        "resume refused: no foot carries the robot (it is tipping or in the air)"
+                            .into(),
+                        true,
+                    )
+                } else if self
+                    .resume_armed
+                    .is_none_or(|armed| self.held_ticks > armed + confirm_ticks)
+                {
+                    self.resume_armed = Some(self.held_ticks);
+                    say(
+                        format!(
+                            "resume: press again within {RESUME_CONFIRM_S:.0} s to resume standing \
+                             control"
+                        ),
+                        true,
+                    )
+                } else {
+                    let Some((from, _)) = self.held.take() else {
+                        return;
+                    };
+                    let tick = self.controller.output().tick + self.held_ticks;
+                    let feet = planned_feet(self.controller.output());
+                    let com = [self.estimate.com[0], self.estimate.com[1]];
+                    self.controller.stand_on(feet, com, t_s, tick);
+                    self.held_ticks = 0;
+                    self.resume_armed = None;
+                    self.blend = Some(Blend {
+                        from,
+                        ticks: 0,
+                        total: (RESUME_BLEND_S / self.dt_s()).round() as u64,
+                    });
+                    self.record(&EventRecord::Resumed { t_s });
+                    return;
+                }
+            }
+            Some((_, why)) => say(
+                format!("resume refused: only an e-stop can be resumed, this hold is a {why}"),
+                true,
+            ),
+        };
+        self.record(&notice);
     }
 
     /// One control period, in the steps it performs: the input's intent and actions, the
@@ -243,8 +353,9 @@ impl Session {
         let intent = input.poll(&PollContext {
             dt_s: self.dt_s(),
             last: self.controller.output(),
+            held: self.held.is_some(),
         });
-        let t_now = self.controller.output().t_s;
+        let t_now = self.now_s();
         self.last_request = Some(intent.request);
         if self.act(&intent, t_now)? {
             return Ok(Some(End::Quit));
@@ -252,9 +363,14 @@ impl Session {
         self.take_backend_notices(t_now);
         self.ticks += 1;
         if self.held.is_some() {
-            return self.held_tick(t_now, loop_period_s);
+            return self.held_tick(loop_period_s);
         }
-        let step = self.control(&intent.request)?;
+        // Walking waits for a resume's blend to end.
+        let request = WalkRequest {
+            walk: intent.request.walk && self.blend.is_none(),
+            ..intent.request
+        };
+        let step = self.control(&request)?;
         let changed = self.observe(&step);
         self.judge_landings(step.raw_truth_after.as_ref());
         self.log(&step, changed, loop_period_s);
@@ -293,6 +409,7 @@ impl Session {
                     });
                 }
                 Action::EStop => self.hold(t_now, HoldReason::EStop),
+                Action::Resume => self.resume(t_now),
                 Action::TorqueOff => {
                     self.hold(t_now, HoldReason::TorqueOff);
                     let limp = match &mut self.backend {
@@ -329,12 +446,8 @@ impl Session {
 
     /// A period while the posture is held: the controller no longer runs; the servos hold where
     /// they were, and time goes on (the recording and the fall check too).
-    fn held_tick(
-        &mut self,
-        t_now: f64,
-        loop_period_s: Option<f64>,
-    ) -> Result<Option<End>, RunError> {
-        let Some(held) = self.held else {
+    fn held_tick(&mut self, loop_period_s: Option<f64>) -> Result<Option<End>, RunError> {
+        let Some(held) = self.held.as_ref().map(|(joints, _)| *joints) else {
             return Ok(None);
         };
         let dt = self.dt_s();
@@ -344,7 +457,7 @@ impl Session {
         self.estimate = *self
             .estimator
             .update(&frame, &planned_feet(self.controller.output()), dt);
-        let t = t_now + self.held_ticks as f64 * dt;
+        let t = self.now_s();
         let tick = self.controller.output().tick + self.held_ticks;
         // The run's span goes on while held.
         self.metrics.last_t = t;
@@ -387,7 +500,17 @@ impl Session {
         }
         let before = self.controller.output().desired;
         let out = self.controller.tick(request, &measurement);
-        self.backend.common_mut().step(&out.joints)?;
+        let joints = match &mut self.blend {
+            Some(blend) => {
+                blend.ticks += 1;
+                blend.apply(&out.joints)
+            }
+            None => out.joints,
+        };
+        if self.blend.is_some_and(|b| b.ticks >= b.total) {
+            self.blend = None;
+        }
+        self.backend.common_mut().step(&joints)?;
         let frame = self.backend.common().sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);
         let raw_truth_after = self.backend.truth();

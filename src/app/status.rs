@@ -42,6 +42,8 @@ pub struct Panel {
     /// What the run drives and with what: `sim, keyboard`.
     title: String,
     help: String,
+    /// What the panel says while the posture is held: how to resume, how to end.
+    held_help: String,
     last_decision: String,
     recent: VecDeque<Shown>,
     last_draw: Option<Instant>,
@@ -64,12 +66,22 @@ pub struct View<'a> {
 }
 
 impl Panel {
-    /// A panel for a run on `backend` driven by `input`, with the input's key help.
+    /// A panel for a run on `backend` driven by `input`, with the input's key help and its
+    /// resume key (`Input::resume_key`).
     #[must_use]
-    pub fn new(backend: &str, input: &str, help: String) -> Self {
+    pub fn new(backend: &str, input: &str, help: String, resume_key: Option<&str>) -> Self {
+        let end = "Esc or Ctrl-C ends the run";
+        let held_help = match resume_key {
+            Some(key) => format!(
+                "{key} twice within {:.0} s resumes standing control  {end}",
+                super::session::RESUME_CONFIRM_S
+            ),
+            None => format!("the controller is stopped and the servos hold  {end}"),
+        };
         Self {
             title: format!("{backend}, {input}"),
             help,
+            held_help,
             last_decision: "as commanded".into(),
             recent: VecDeque::new(),
             last_draw: None,
@@ -179,11 +191,11 @@ impl Panel {
         }
         lines.push(loop_line);
         let help = if v.estopped {
-            "the controller is stopped and the servos hold  Esc or Ctrl-C ends the run".to_owned()
+            &self.held_help
         } else {
-            self.help.clone()
+            &self.help
         };
-        lines.extend(wrap("keys     ", &help, width));
+        lines.extend(wrap("keys     ", help, width));
         lines
     }
 
@@ -315,7 +327,7 @@ mod tests {
     #[test]
     fn the_panel_fits_80_and_160_columns_and_keeps_every_key() {
         let (out, asked) = output();
-        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let now = Instant::now();
         panel.note("desired ZMP clipped (4.0 mm)", true, now);
         panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
@@ -360,7 +372,7 @@ mod tests {
     #[test]
     fn a_repeated_event_takes_its_own_place_not_the_others() {
         let (out, asked) = output();
-        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let now = Instant::now();
         panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
         for dx in ["-1.3", "-1.2", "-1.2", "-1.1"] {
@@ -376,7 +388,7 @@ mod tests {
     #[test]
     fn old_events_go_and_an_estop_says_what_holds_and_how_to_end() {
         let (out, asked) = output();
-        let mut panel = Panel::new("sim", "keyboard", KEYS.into());
+        let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let then = Instant::now();
         panel.note("push: (1.00, 0.00) N·s on the torso", true, then);
         let later = then + Duration::from_secs_f64(SHOWN_S + 1.0);
@@ -386,5 +398,6 @@ mod tests {
         assert!(!lines.contains("push"), "{lines}");
         assert!(lines.contains("E-STOP"), "{lines}");
         assert!(lines.contains("Esc or Ctrl-C ends the run"), "{lines}");
+        assert!(lines.contains("r twice within 3 s resumes"), "{lines}");
     }
 }

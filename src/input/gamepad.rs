@@ -98,6 +98,9 @@ pub struct GamepadConfig {
     pub start_stop: PadButton,
     /// E-stop: hold the posture at once.
     pub estop: PadButton,
+    /// After an e-stop, pressed twice within 3 s: resume standing control.
+    #[serde(default = "default_resume")]
+    pub resume: PadButton,
     /// Push the torso (simulator).
     pub push: PadButton,
     /// Torque off (robot): the servos go limp. Deliberate: never bind it next to e-stop.
@@ -116,6 +119,7 @@ impl GamepadConfig {
         let buttons = [
             self.start_stop,
             self.estop,
+            self.resume,
             self.push,
             self.torque_off,
             self.period_down,
@@ -128,6 +132,11 @@ impl GamepadConfig {
         }
         Ok(())
     }
+}
+
+/// The resume button of a configuration that names none: Start, free in the default bindings.
+fn default_resume() -> PadButton {
+    PadButton::Start
 }
 
 /// Axis values (−1..1, up and right positive as gilrs reports them) and button values (0..1) of
@@ -259,6 +268,8 @@ impl GamepadMapping {
                 self.state.walk = !self.state.walk;
             } else if b == p.estop {
                 actions.push(Action::EStop);
+            } else if b == p.resume {
+                actions.push(Action::Resume);
             } else if b == p.push {
                 // Robot frame here; `poll` turns it into the world's.
                 actions.push(Action::Push(self.aim.impulse()));
@@ -423,8 +434,12 @@ impl Input for GamepadInput {
         let actions = match self.active {
             Some(id) => {
                 let state = self.read_state(id);
-                self.mapping
-                    .update(&state, ctx.dt_s)
+                let actions = self.mapping.update(&state, ctx.dt_s);
+                if ctx.held && actions.contains(&Action::Resume) {
+                    // Back to standing: the walk is asked for again with start/stop.
+                    self.mapping.state.walk = false;
+                }
+                actions
                     .into_iter()
                     .map(|a| super::push_in_world(a, ctx.last))
                     .collect()
@@ -441,9 +456,20 @@ impl Input for GamepadInput {
     fn help(&self) -> String {
         let p = &self.mapping.pad;
         format!(
-            "left stick step  right stick turn  {:?} walk/stop  {:?} e-stop  {:?} push  {:?}/{:?} \
-             period  {:?} torque off  (Ctrl-C quits)",
-            p.start_stop, p.estop, p.push, p.period_down, p.period_up, p.torque_off
+            "left stick step  right stick turn  {:?} walk/stop  {:?} e-stop  {:?} {:?}: resume  \
+             {:?} push  {:?}/{:?} period  {:?} torque off  (Ctrl-C quits)",
+            p.start_stop,
+            p.estop,
+            p.resume,
+            p.resume,
+            p.push,
+            p.period_down,
+            p.period_up,
+            p.torque_off
         )
+    }
+
+    fn resume_key(&self) -> Option<String> {
+        Some(format!("{:?}", self.mapping.pad.resume))
     }
 }

@@ -11,6 +11,7 @@
 //! | `0` | back to stepping in place |
 //! | space | start / stop walking |
 //! | `x` | e-stop: hold the posture at once |
+//! | `r`, `r` | after an e-stop: resume standing control (the second press within 3 s confirms) |
 //! | `T` (shift-t) | torque off: the servos go limp (after holding; deliberate, robot only) |
 //! | `p` | push the torso (simulator) |
 //! | Esc, Ctrl-C | quit (in raw mode Ctrl-C is a key, not a signal) |
@@ -187,6 +188,7 @@ impl<S: KeySource> KeyboardInput<S> {
             }
             KeyCode::Char(' ') => self.state.walk = !self.state.walk,
             KeyCode::Char('x') => return Some(Action::EStop),
+            KeyCode::Char('r') => return Some(Action::Resume),
             KeyCode::Char('T') => return Some(Action::TorqueOff),
             // Robot frame here; `poll` turns it into the world's.
             KeyCode::Char('p') => return Some(Action::Push(self.aim.impulse())),
@@ -209,9 +211,14 @@ impl<S: KeySource> Input for KeyboardInput<S> {
     fn poll(&mut self, ctx: &PollContext<'_>) -> Intent {
         let mut actions = arrayvec::ArrayVec::new();
         while let Some(key) = self.keys.next_key() {
-            if let Some(a) = self.handle(key)
-                && actions.try_push(super::push_in_world(a, ctx.last)).is_err()
-            {
+            let Some(a) = self.handle(key) else {
+                continue;
+            };
+            if a == Action::Resume && ctx.held {
+                // Back to standing: the walk is asked for again with space.
+                self.state.walk = false;
+            }
+            if actions.try_push(super::push_in_world(a, ctx.last)).is_err() {
                 break;
             }
         }
@@ -226,8 +233,12 @@ impl<S: KeySource> Input for KeyboardInput<S> {
     }
 
     fn help(&self) -> String {
-        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  T torque off  p push (along the last arrow)  \
-         Esc quit"
+        "↑↓ forward  ←→ side  q/e turn  [ ] period  0 in place  space walk/stop  x e-stop  r r: resume  T torque off  p push (along the last \
+         arrow)  Esc quit"
             .into()
+    }
+
+    fn resume_key(&self) -> Option<String> {
+        Some("r".into())
     }
 }

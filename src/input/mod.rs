@@ -44,6 +44,8 @@ pub struct PollContext<'a> {
     pub dt_s: f64,
     /// The controller's last output (time, phase, step, what it applied).
     pub last: &'a TickOutput,
+    /// Whether the posture is held (an e-stop, a fault): a resume press means something.
+    pub held: bool,
 }
 
 /// What an input wants this tick.
@@ -89,6 +91,12 @@ pub trait Input {
     /// One line on how to drive it (keys, buttons), for the status line.
     fn help(&self) -> String {
         String::new()
+    }
+
+    /// The key or button that resumes standing control after an e-stop (pressed twice), if the
+    /// input has one: for the status panel while the posture is held.
+    fn resume_key(&self) -> Option<String> {
+        None
     }
 }
 

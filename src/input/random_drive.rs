@@ -433,6 +433,7 @@ mod tests {
             let intent = input.poll(&PollContext {
                 dt_s: dt,
                 last: controller.output(),
+                held: false,
             });
             let out = controller.tick(&intent.request, &plant.measurement());
             plant.step(out, tc, dt);

@@ -177,8 +177,12 @@ impl Teleop {
 /// A discrete request of a person, beside the drive itself.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Action {
-    /// Hold the posture at once and stop walking (latched until the run ends).
+    /// Hold the posture at once and stop walking (until a confirmed [`Action::Resume`]).
     EStop,
+    /// Resume standing control after an e-stop: the session asks for a second press within
+    /// `app::session::RESUME_CONFIRM_S` before it does. The device that sends it stops asking
+    /// to walk (the walk must be asked for again).
+    Resume,
     /// Push the (simulated) torso: horizontal impulse, world, N·s (the keyboard's and gamepad's
     /// `handle`/`update` give it in the robot's frame; their `poll` turns it, [`super::push_in_world`]).
     Push([f64; 2]),

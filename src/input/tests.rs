@@ -215,6 +215,7 @@ fn keyboard_and_script_inputs_speak_the_same_intent() {
     let ctx = PollContext {
         dt_s: DT,
         last: controller.output(),
+        held: false,
     };
     let mut keys = KeyboardInput::new(
         QueuedKeys::of(&[
@@ -258,6 +259,7 @@ fn driving_past_a_limit_is_held_with_a_notice() {
     let ctx = PollContext {
         dt_s: DT,
         last: controller.output(),
+        held: false,
     };
     let mut keys = KeyboardInput::new(QueuedKeys::of(&[KeyCode::Up; 6]), &c.input());
     assert_eq!(keys.poll(&ctx).notice, None, "6 cm is within the limit");

@@ -24,6 +24,16 @@ pub enum HoldReason {
     Fault(String),
 }
 
+impl std::fmt::Display for HoldReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            HoldReason::EStop => write!(f, "e-stop"),
+            HoldReason::TorqueOff => write!(f, "torque off"),
+            HoldReason::Fault(notice) => write!(f, "fault ({notice})"),
+        }
+    }
+}
+
 /// One event of a run, SI units, world frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -44,6 +54,9 @@ pub enum EventRecord {
     },
     /// The controller stopped and the servos hold the last targets.
     Held { t_s: f64, why: HoldReason },
+    /// Standing control again after an e-stop (confirmed): the held targets blend into the
+    /// standing posture on the feet where they are.
+    Resumed { t_s: f64 },
     /// Torque off: `limp` on a real robot; the simulator does not model it.
     TorqueOff { t_s: f64, limp: bool },
     /// The robot fell.
@@ -76,6 +89,7 @@ impl EventRecord {
             EventRecord::CommandChange { t_s, .. }
             | EventRecord::Push { t_s, .. }
             | EventRecord::Held { t_s, .. }
+            | EventRecord::Resumed { t_s }
             | EventRecord::TorqueOff { t_s, .. }
             | EventRecord::Fall { t_s, .. }
             | EventRecord::Notice { t_s, .. } => *t_s,
@@ -91,6 +105,7 @@ impl EventRecord {
             EventRecord::Notice { warning, .. } => *warning,
             EventRecord::Push { .. }
             | EventRecord::Held { .. }
+            | EventRecord::Resumed { .. }
             | EventRecord::TorqueOff { .. }
             | EventRecord::Fall { .. } => true,
         }
@@ -127,14 +142,12 @@ impl std::fmt::Display for EventRecord {
             EventRecord::Push { applied: false, .. } => {
                 write!(f, "push: not available on this backend")
             }
-            EventRecord::Held { why, .. } => {
-                let why = match why {
-                    HoldReason::EStop => "e-stop".to_owned(),
-                    HoldReason::TorqueOff => "torque off".to_owned(),
-                    HoldReason::Fault(notice) => format!("fault ({notice})"),
-                };
-                write!(f, "{why}: posture held, walking stopped")
-            }
+            EventRecord::Held { why, .. } => write!(f, "{why}: posture held, walking stopped"),
+            EventRecord::Resumed { .. } => write!(
+                f,
+                "resumed: standing control again where the robot stands (walking is asked for \
+                 again)"
+            ),
             EventRecord::TorqueOff { limp: true, .. } => {
                 write!(f, "torque off: the servos are limp")
             }

@@ -244,8 +244,33 @@ impl Walker {
     pub fn new(params: WalkerParams, initial: Command) -> Self {
         let half = 0.5 * params.stance_width_m;
         let feet = [Pose2::new(0.0, half, 0.0), Pose2::new(0.0, -half, 0.0)];
+        Self::standing_on(params, initial, feet)
+    }
+
+    /// Stands again on `feet` (world ground poses `[left, right]`) with the nominal COM at rest
+    /// at `com` (world, m; clipped to the feet's support polygon), from `time_s` on (s): what
+    /// resuming after an e-stop starts from, where the e-stop caught the robot. The step count
+    /// and the desired command go on; the walk must be asked for again (the start shifts the
+    /// COM from there).
+    pub fn stand_on(&mut self, feet: [Pose2; 2], com: [f64; 2], time_s: f64) {
+        let step = self.step;
+        *self = Self::standing_on(self.params, self.valid_desired, feet);
+        self.time_s = time_s;
+        self.step = step;
+        let com = self.support_polygon().clip(com);
+        let local = feet[self.frame.index()].inverse_transform_point(com);
+        self.rest = PlanarState::from_array([local[0], 0.0, local[1], 0.0]);
+    }
+
+    /// Standing on `feet` (world, `[left, right]`) at time 0, the nominal COM at rest midway
+    /// between the ankles.
+    fn standing_on(params: WalkerParams, initial: Command, feet: [Pose2; 2]) -> Self {
         let frame = params.first_swing.other();
-        let mid = feet[frame.index()].inverse_transform_point([0.0, 0.0]);
+        let between = [
+            0.5 * (feet[0].x + feet[1].x),
+            0.5 * (feet[0].y + feet[1].y),
+        ];
+        let mid = feet[frame.index()].inverse_transform_point(between);
         let applied = initial.with_placement(Placement::in_place(params.stance_width_m));
         Self {
             params,
