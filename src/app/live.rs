@@ -175,14 +175,14 @@ pub fn run_live(
     let max_ticks = options
         .max_duration_s
         .map_or(u64::MAX, |d| (d / dt).ceil() as u64);
-    let mut status = options
-        .status
-        .then(|| Panel::new(
-                session.backend_name(),
-                input.name(),
-                input.help(),
-                input.resume_key().as_deref(),
-            ));
+    let mut status = options.status.then(|| {
+        Panel::new(
+            session.backend_name(),
+            input.name(),
+            input.help(),
+            input.resume_key().as_deref(),
+        )
+    });
     let mut periods = Vec::new();
     let mut next = Instant::now() + period;
     let mut last_start: Option<Instant> = None;

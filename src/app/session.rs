@@ -286,13 +286,12 @@ impl Session {
     /// where it is, the COM at rest where it is estimated) and the held targets blend into its
     /// over [`RESUME_BLEND_S`]. Each refusal says why.
     fn resume(&mut self, t_s: f64) {
-        let say = |text: String, warning: bool| EventRecord::Notice {
-            t_s,
-            text,
-            warning,
-        };
+        let say = |text: String, warning: bool| EventRecord::Notice { t_s, text, warning };
         let notice = match &self.held {
-            None => say("resume: nothing to resume (no e-stop holds the posture)".into(), false),
+            None => say(
+                "resume: nothing to resume (no e-stop holds the posture)".into(),
+                false,
+            ),
             Some((_, HoldReason::EStop)) => {
                 let loaded = self.estimate.loaded;
                 let confirm_ticks = (RESUME_CONFIRM_S / self.dt_s()).round() as u64;

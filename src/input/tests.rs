@@ -93,6 +93,9 @@ fn buttons_act_on_press_not_while_held() {
     let estop = PadState::default().with_button(c.gamepad.estop, 1.0);
     assert_eq!(m.update(&estop, DT).as_slice(), &[Action::EStop]);
     assert!(m.update(&estop, DT).is_empty());
+    let resume = PadState::default().with_button(c.gamepad.resume, 1.0);
+    assert_eq!(m.update(&resume, DT).as_slice(), &[Action::Resume]);
+    assert!(m.update(&resume, DT).is_empty());
     let push = PadState::default().with_button(c.gamepad.push, 1.0);
     assert_eq!(
         m.update(&push, DT).as_slice(),
@@ -334,4 +337,33 @@ fn the_push_follows_the_arrow_last_pressed_and_the_stick() {
         panic!("a push stays a push");
     };
     assert!(w[0].abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
+}
+
+/// `r` asks to resume; while the posture is held it also drops the walk, so that the resumed
+/// robot stands until space asks again. Not held, the walk is left as it is (the session says
+/// there is nothing to resume).
+#[test]
+fn a_resume_press_while_held_stops_asking_to_walk() {
+    let c = config();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
+    let ctx = |held| PollContext {
+        dt_s: DT,
+        last: controller.output(),
+        held,
+    };
+    let mut keys = KeyboardInput::new(
+        QueuedKeys::of(&[KeyCode::Char(' '), KeyCode::Char('r'), KeyCode::Char('r')]),
+        &c.input(),
+    );
+    let intent = keys.poll(&ctx(false));
+    assert_eq!(intent.actions.as_slice(), &[Action::Resume, Action::Resume]);
+    assert!(intent.request.walk, "not held: the walk stays asked for");
+    let mut keys = KeyboardInput::new(
+        QueuedKeys::of(&[KeyCode::Char(' '), KeyCode::Char('r')]),
+        &c.input(),
+    );
+    let intent = keys.poll(&ctx(true));
+    assert_eq!(intent.actions.as_slice(), &[Action::Resume]);
+    assert!(!intent.request.walk, "held: a resume stands");
+    assert_eq!(keys.resume_key().as_deref(), Some("r"));
 }

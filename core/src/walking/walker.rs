@@ -266,10 +266,7 @@ impl Walker {
     /// between the ankles.
     fn standing_on(params: WalkerParams, initial: Command, feet: [Pose2; 2]) -> Self {
         let frame = params.first_swing.other();
-        let between = [
-            0.5 * (feet[0].x + feet[1].x),
-            0.5 * (feet[0].y + feet[1].y),
-        ];
+        let between = [0.5 * (feet[0].x + feet[1].x), 0.5 * (feet[0].y + feet[1].y)];
         let mid = feet[frame.index()].inverse_transform_point(between);
         let applied = initial.with_placement(Placement::in_place(params.stance_width_m));
         Self {
