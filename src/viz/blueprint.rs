@@ -5,80 +5,391 @@
 //! radians apart) and the event log, with the most room. The loop period of live runs sits under
 //! the ZMP plots.
 //!
-//! Not set here, because the Rust blueprint API of rerun 0.36 has no view properties: the plots'
-//! visible time range (they show the whole recording; the time panel follows the newest tick)
-//! and the event log's level filter (every level shows; its column header filters).
+//! Two variants ([`Layout`]): a live viewer's plots show the last [`LIVE_WINDOW_S`] up to the
+//! newest tick; a recording's show the whole run. Both filter the event log to what a person
+//! acts on: warnings and changes ([`EVENT_LEVELS`]), not the per-step lines (the log's column
+//! header shows them again).
+//!
+//! The layout is written here as blueprint archetypes rather than with `rerun::blueprint`'s
+//! builder, because the builder of rerun 0.36 cannot set a view's properties (the plots'
+//! visible time range, the log's level filter); the entities are the ones that builder writes
+//! (`container/<id>`, `view/<id>` with its `ViewContents`, `viewport`, the panels).
 
-use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial2DView, Spatial3DView,
-    TextDocumentView, TextLogView, TimePanel, TimeSeriesView, Vertical,
+use rerun::RecordingStream;
+use rerun::blueprint::components::{
+    ContainerKind, IncludedContent, PanelState, PlayState, QueryExpression, RootContainer,
+    RowShare, ViewClass, VisibleTimeRange,
 };
+use rerun::external::re_sdk_types::blueprint::archetypes::{
+    ContainerBlueprint, PanelBlueprint, TextLogRows, TimePanelBlueprint, ViewBlueprint,
+    ViewContents, ViewportBlueprint, VisibleTimeRanges,
+};
+use rerun::external::re_sdk_types::blueprint::components::TimelineName;
+use rerun::log::LogMsg;
+use rerun::{AsComponents, TextLogLevel};
 
-/// The default blueprint.
-#[must_use]
-pub fn default_blueprint() -> Blueprint {
-    let plot = |name: &str, origin: &str| TimeSeriesView::new(name).with_origin(origin).into();
-    let plot_of = |name: &str, contents: &[&str]| {
-        TimeSeriesView::new(name)
-            .with_origin("/plots")
-            .with_contents(contents.iter().map(|c| (*c).to_owned()))
-            .into()
+use super::VizError;
+
+/// The last this many seconds of the plots show in a live viewer.
+pub const LIVE_WINDOW_S: f64 = 20.0;
+
+/// The level of a command change and of what the controller did with it (`records`): shown by
+/// the event log's default filter with the warnings; the per-step lines are `INFO`.
+pub const CHANGE_LEVEL: &str = "CHANGE";
+
+/// The levels the event log shows by default.
+pub const EVENT_LEVELS: [&str; 4] = [
+    TextLogLevel::CRITICAL,
+    TextLogLevel::ERROR,
+    TextLogLevel::WARN,
+    CHANGE_LEVEL,
+];
+
+/// Which variant of the layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// A live viewer: the plots follow the newest tick, [`LIVE_WINDOW_S`] wide.
+    Live,
+    /// A recording under review: the plots show the whole run.
+    Review,
+}
+
+/// A blueprint being written: a stream of its own (the blueprint store), in memory.
+struct Writer {
+    rec: RecordingStream,
+    storage: rerun::sink::MemorySinkStorage,
+    next_id: u64,
+    layout: Layout,
+}
+
+/// A view's or container's id: a UUID (the viewer parses one from the entity path), counted so
+/// that a layout is the same every time.
+fn uuid(n: u64) -> ([u8; 16], String) {
+    let mut bytes = [0u8; 16];
+    bytes[8..].copy_from_slice(&n.to_be_bytes());
+    // Version 4, variant 1: a well-formed UUID.
+    bytes[6] = 0x40;
+    bytes[8] = (bytes[8] & 0x3f) | 0x80;
+    let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    let text = format!(
+        "{}-{}-{}-{}-{}",
+        &hex[0..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..32]
+    );
+    (bytes, text)
+}
+
+fn log_err(e: impl std::fmt::Display) -> VizError {
+    VizError::Log(format!("the layout: {e}"))
+}
+
+impl Writer {
+    fn new(layout: Layout) -> Result<Self, VizError> {
+        let (rec, storage) = rerun::RecordingStreamBuilder::new(super::APPLICATION_ID)
+            .recording_id(format!("capwalk-layout-{layout:?}"))
+            .blueprint()
+            .memory()
+            .map_err(log_err)?;
+        // The viewer identifies blueprint data by this timeline.
+        rec.set_time_sequence("blueprint", 0);
+        Ok(Self {
+            rec,
+            storage,
+            next_id: 1,
+            layout,
+        })
+    }
+
+    fn id(&mut self) -> ([u8; 16], String) {
+        let id = uuid(self.next_id);
+        self.next_id += 1;
+        id
+    }
+
+    fn log(&self, path: &str, archetype: &dyn AsComponents) -> Result<(), VizError> {
+        self.rec.log(path, archetype).map_err(log_err)
+    }
+
+    /// A view of `class` showing `contents` (queries) under `origin`, with its properties
+    /// (`(archetype name, archetype)`). Returns its entity path.
+    fn view(
+        &mut self,
+        class: &str,
+        name: &str,
+        origin: &str,
+        contents: &[&str],
+        properties: &[(&str, &dyn AsComponents)],
+    ) -> Result<String, VizError> {
+        let path = format!("view/{}", self.id().1);
+        let query = if contents.is_empty() {
+            vec![QueryExpression("$origin/**".into())]
+        } else {
+            contents
+                .iter()
+                .map(|c| QueryExpression((*c).into()))
+                .collect()
+        };
+        self.log(&format!("{path}/ViewContents"), &ViewContents::new(query))?;
+        self.log(
+            &path,
+            &ViewBlueprint::new(ViewClass(class.into()))
+                .with_display_name(name)
+                .with_space_origin(origin),
+        )?;
+        for (archetype, value) in properties {
+            self.log(&format!("{path}/{archetype}"), *value)?;
+        }
+        Ok(path)
+    }
+
+    /// A time series: the whole run under review, the last [`LIVE_WINDOW_S`] live.
+    fn plot(&mut self, name: &str, origin: &str, contents: &[&str]) -> Result<String, VizError> {
+        let range = match self.layout {
+            Layout::Review => rerun::datatypes::TimeRange::EVERYTHING,
+            Layout::Live => rerun::datatypes::TimeRange {
+                start: rerun::datatypes::TimeRangeBoundary::CursorRelative(
+                    rerun::datatypes::TimeInt((-LIVE_WINDOW_S * 1e9) as i64),
+                ),
+                end: rerun::datatypes::TimeRangeBoundary::AT_CURSOR,
+            },
+        };
+        let ranges =
+            VisibleTimeRanges::new([VisibleTimeRange(rerun::datatypes::VisibleTimeRange {
+                timeline: "sim_time".into(),
+                range,
+            })]);
+        self.view(
+            "TimeSeries",
+            name,
+            origin,
+            contents,
+            &[("VisibleTimeRanges", &ranges)],
+        )
+    }
+
+    /// A container of `kind` holding `children` (entity paths), with their shares.
+    fn container(
+        &mut self,
+        kind: ContainerKind,
+        children: &[String],
+        row_shares: &[f32],
+    ) -> Result<(String, [u8; 16]), VizError> {
+        let (bytes, id) = self.id();
+        let path = format!("container/{id}");
+        let mut arch = ContainerBlueprint::new(kind)
+            .with_contents(children.iter().map(|c| IncludedContent(c.as_str().into())));
+        if !row_shares.is_empty() {
+            arch = arch.with_row_shares(row_shares.iter().map(|&s| RowShare(s.into())));
+        }
+        self.log(&path, &arch)?;
+        Ok((path, bytes))
+    }
+}
+
+/// The layout as blueprint messages: the blueprint store's, ending with the command that makes it
+/// the viewer's default (`make_active`: also the one in force; a browser may lay out the data it
+/// has before a default arrives and keep its own).
+///
+/// # Errors
+/// The blueprint stream could not be written.
+pub fn layout_messages(
+    layout: Layout,
+    make_active: bool,
+) -> Result<
+    (
+        Vec<LogMsg>,
+        rerun::external::re_log_types::BlueprintActivationCommand,
+    ),
+    VizError,
+> {
+    let mut w = Writer::new(layout)?;
+    let robot = w.view("3D", "robot", "/world", &[], &[])?;
+    let top = w.view(
+        "2D",
+        "top view (x forward →, y left ↑), m",
+        "/top",
+        &[],
+        &[],
+    )?;
+    let legend = w.view("TextDocument", "legend", "/legend/top", &[], &[])?;
+    let (left, _) = w.container(
+        ContainerKind::Vertical,
+        &[robot, top, legend],
+        &[0.46, 0.36, 0.18],
+    )?;
+    let middle = [
+        w.plot(
+            "CP x (m): reference green, measured blue",
+            "/plots/cp/x",
+            &[],
+        )?,
+        w.plot(
+            "CP y (m): reference green, measured blue",
+            "/plots/cp/y",
+            &[],
+        )?,
+        w.plot(
+            "ZMP x (m): desired orange, measured red",
+            "/plots/zmp/x",
+            &[],
+        )?,
+        w.plot(
+            "ZMP y (m): desired orange, measured red",
+            "/plots/zmp/y",
+            &[],
+        )?,
+        w.plot("control loop period (ms), live runs", "/plots/loop", &[])?,
+    ];
+    let (middle, _) = w.container(ContainerKind::Vertical, &middle, &[])?;
+    let levels = TextLogRows::new()
+        .with_filter_by_log_level(EVENT_LEVELS.map(rerun::components::TextLogLevel::from));
+    let right = [
+        w.plot(
+            "MWPG P, Q (m)",
+            "/plots",
+            &["/plots/mwpg/P", "/plots/mwpg/Q"],
+        )?,
+        w.plot(
+            "MWPG T, Tsw (s)",
+            "/plots",
+            &["/plots/mwpg/T", "/plots/mwpg/Tsw"],
+        )?,
+        w.plot("λ (1 = as commanded)", "/plots", &["/plots/mwpg/lambda"])?,
+        w.plot("CP error (m)", "/plots/cp/error", &[])?,
+        w.plot(
+            "command F, S (m)",
+            "/plots",
+            &[
+                "/plots/command/F_l",
+                "/plots/command/F_r",
+                "/plots/command/S_l",
+                "/plots/command/S_r",
+            ],
+        )?,
+        w.plot(
+            "command θ (rad)",
+            "/plots",
+            &["/plots/command/theta_l", "/plots/command/theta_r"],
+        )?,
+        w.view(
+            "TextLog",
+            "events: warnings, changes (Level header: all)",
+            "/events",
+            &[],
+            &[("TextLogRows", &levels)],
+        )?,
+    ];
+    // The event log gets the room it needs.
+    let (right, _) = w.container(
+        ContainerKind::Vertical,
+        &right,
+        &[1.0, 1.0, 0.7, 1.0, 1.0, 0.8, 3.0],
+    )?;
+    let (_, root) = w.container(ContainerKind::Horizontal, &[left, middle, right], &[])?;
+    w.log(
+        "viewport",
+        &ViewportBlueprint::new()
+            .with_root_container(RootContainer(rerun::datatypes::Uuid { bytes: root }.into())),
+    )?;
+    // Room for the views: the side panels start collapsed; time runs in seconds; live, the
+    // newest tick shows (a finished recording opens at its end).
+    w.log(
+        "blueprint_panel",
+        &PanelBlueprint::new().with_state(PanelState::Collapsed),
+    )?;
+    w.log(
+        "selection_panel",
+        &PanelBlueprint::new().with_state(PanelState::Collapsed),
+    )?;
+    w.log(
+        "time_panel",
+        &TimePanelBlueprint::new()
+            .with_timeline(TimelineName("sim_time".into()))
+            .with_play_state(PlayState::Following),
+    )?;
+    let messages = w.storage.take();
+    let blueprint_id = messages
+        .iter()
+        .find_map(|m| match m {
+            LogMsg::SetStoreInfo(info) => Some(info.info.store_id.clone()),
+            _ => None,
+        })
+        .ok_or_else(|| log_err("no store info written"))?;
+    let activation = rerun::external::re_log_types::BlueprintActivationCommand {
+        blueprint_id,
+        make_active,
+        make_default: true,
     };
-    Blueprint::new(Horizontal::new([
-        Vertical::new([
-            Spatial3DView::new("robot").with_origin("/world").into(),
-            Spatial2DView::new("top view (x forward →, y left ↑), m")
-                .with_origin("/top")
-                .into(),
-            TextDocumentView::new("legend")
-                .with_origin("/legend/top")
-                .into(),
-        ])
-        .with_row_shares([0.46, 0.36, 0.18])
-        .into(),
-        Vertical::new([
-            plot("CP x (m): reference green, measured blue", "/plots/cp/x"),
-            plot("CP y (m): reference green, measured blue", "/plots/cp/y"),
-            plot("ZMP x (m): desired orange, measured red", "/plots/zmp/x"),
-            plot("ZMP y (m): desired orange, measured red", "/plots/zmp/y"),
-            plot("control loop period (ms), live runs", "/plots/loop"),
-        ])
-        .into(),
-        Vertical::new([
-            plot_of("MWPG P, Q (m)", &["/plots/mwpg/P", "/plots/mwpg/Q"]),
-            plot_of("MWPG T, Tsw (s)", &["/plots/mwpg/T", "/plots/mwpg/Tsw"]),
-            plot_of("λ (1 = as commanded)", &["/plots/mwpg/lambda"]),
-            plot("CP error (m)", "/plots/cp/error"),
-            plot_of(
-                "command F, S (m)",
-                &[
-                    "/plots/command/F_l",
-                    "/plots/command/F_r",
-                    "/plots/command/S_l",
-                    "/plots/command/S_r",
-                ],
-            ),
-            plot_of(
-                "command θ (rad)",
-                &["/plots/command/theta_l", "/plots/command/theta_r"],
-            ),
-            TextLogView::new("events").with_origin("/events").into(),
-        ])
-        // The event log gets the room it needs.
-        .with_row_shares([1.0, 1.0, 0.7, 1.0, 1.0, 0.8, 3.0])
-        .into(),
-    ]))
-    // Room for the views: the side panels start collapsed; time runs in seconds.
-    .with_blueprint_panel(
-        BlueprintPanel::new().with_state(rerun::blueprint::components::PanelState::Collapsed),
-    )
-    .with_selection_panel(
-        SelectionPanel::new().with_state(rerun::blueprint::components::PanelState::Collapsed),
-    )
-    .with_time_panel(
-        TimePanel::new()
-            .with_timeline("sim_time")
-            // Live: show the newest tick; a finished recording opens at its end.
-            .with_play_state(rerun::blueprint::components::PlayState::Following),
-    )
+    Ok((messages, activation))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The layout's entities, and the plots' visible ranges by entity.
+    fn written(layout: Layout) -> (Vec<String>, Vec<rerun::datatypes::TimeRange>) {
+        let (messages, activation) = layout_messages(layout, false).unwrap();
+        assert!(activation.make_default && !activation.make_active);
+        let mut paths = Vec::new();
+        let mut ranges = Vec::new();
+        for m in &messages {
+            let LogMsg::ArrowMsg(store, arrow) = m else {
+                continue;
+            };
+            assert_eq!(*store, activation.blueprint_id, "one blueprint store");
+            let chunk = rerun::log::Chunk::from_arrow_msg(arrow).unwrap();
+            paths.push(chunk.entity_path().to_string());
+            for r in chunk.iter_component::<VisibleTimeRange>(
+                VisibleTimeRanges::descriptor_ranges().component,
+            ) {
+                ranges.extend(r.iter().map(|v| v.0.range));
+            }
+        }
+        (paths, ranges)
+    }
+
+    #[test]
+    fn plots_follow_the_last_20_s_live_and_show_the_whole_run_under_review() {
+        let (paths, live) = written(Layout::Live);
+        let (_, review) = written(Layout::Review);
+        // Eleven plots, each with its range; the event log with its level filter.
+        assert_eq!(live.len(), 11, "{paths:?}");
+        assert_eq!(review.len(), 11);
+        assert!(
+            review
+                .iter()
+                .all(|r| *r == rerun::datatypes::TimeRange::EVERYTHING)
+        );
+        let window = rerun::datatypes::TimeRange {
+            start: rerun::datatypes::TimeRangeBoundary::CursorRelative(rerun::datatypes::TimeInt(
+                -20_000_000_000,
+            )),
+            end: rerun::datatypes::TimeRangeBoundary::AT_CURSOR,
+        };
+        assert!(live.iter().all(|r| *r == window), "{live:?}");
+        assert_eq!(
+            paths.iter().filter(|p| p.ends_with("/TextLogRows")).count(),
+            1
+        );
+        // Every view and container the root holds is written, and the viewport points at it.
+        for expected in [
+            "/viewport",
+            "/time_panel",
+            "/blueprint_panel",
+            "/selection_panel",
+        ] {
+            assert!(paths.iter().any(|p| p == expected), "{expected}: {paths:?}");
+        }
+        assert_eq!(
+            paths
+                .iter()
+                .filter(|p| p.starts_with("/container/"))
+                .count(),
+            4
+        );
+    }
 }

@@ -53,6 +53,9 @@ use columns::Columns;
 use sender::ColumnSender;
 use tick::{SteppedState, TickIds};
 
+/// The application id of capwalk's recordings (and of their layouts).
+pub const APPLICATION_ID: &str = "capwalk";
+
 pub use changes::{MAX_FOOTPRINTS, command_change};
 pub use sender::compact;
 pub use sinks::{Sinks, WebViewer};
@@ -210,16 +213,23 @@ impl Recorder {
         if out.is_empty() {
             return Ok((Self::disabled(), hints));
         }
-        let builder = rerun::RecordingStreamBuilder::new("capwalk").recording_name(name);
-        // A browser may show the data before a default layout arrives and keep its own: there
-        // the layout is made active; elsewhere it is the default, so that a person's own layout
-        // in the native viewer stays.
-        let builder = if web.is_some() {
-            builder.with_blueprint(blueprint::default_blueprint())
-        } else {
-            builder.with_default_blueprint(blueprint::default_blueprint())
-        };
-        let rec = builder.set_sinks(out).map_err(|e| VizError::Open {
+        let builder = rerun::RecordingStreamBuilder::new(APPLICATION_ID).recording_name(name);
+        // Each sink gets its layout first: the file the one for review (the whole run), a viewer
+        // the live one. A browser may show the data before a default layout arrives and keep its
+        // own: there the layout is made active; elsewhere it is the default, so that a person's
+        // own layout in the native viewer stays.
+        let mut boxed = Vec::with_capacity(out.len());
+        for (sink, kind) in out {
+            let (layout, make_active) = match kind {
+                sinks::SinkKind::File => (blueprint::Layout::Review, false),
+                sinks::SinkKind::Viewer => (blueprint::Layout::Live, false),
+                sinks::SinkKind::Web => (blueprint::Layout::Live, true),
+            };
+            let (messages, activation) = blueprint::layout_messages(layout, make_active)?;
+            sink.send_blueprint(messages, activation);
+            boxed.push(sink);
+        }
+        let rec = builder.set_sinks(boxed).map_err(|e| VizError::Open {
             path: "rerun".into(),
             message: e.to_string(),
         })?;

@@ -111,6 +111,24 @@ impl EventRecord {
         }
     }
 
+    /// Its level in the event log: `WARN` for a warning; [`super::blueprint::CHANGE_LEVEL`] for
+    /// a command change and a step Algorithm 1 modified (what the controller did with a change),
+    /// which the log shows by default with the warnings; `INFO` for the rest (the per-step
+    /// lines, a step as commanded among them).
+    #[must_use]
+    pub fn level(&self) -> &'static str {
+        match self {
+            r if r.is_warning() => rerun::TextLogLevel::WARN,
+            EventRecord::CommandChange { .. } => super::blueprint::CHANGE_LEVEL,
+            EventRecord::Walk {
+                event: WalkEvent::Manipulation(m),
+            } if m.outcome != crate::walking::events::Outcome::AsCommanded => {
+                super::blueprint::CHANGE_LEVEL
+            }
+            _ => rerun::TextLogLevel::INFO,
+        }
+    }
+
     /// The record as JSON (what the recording holds).
     #[must_use]
     pub fn to_json(&self) -> String {
@@ -163,12 +181,7 @@ impl std::fmt::Display for EventRecord {
 /// Logs `record` on `events` at the stream's current time: its text (a warning or info line) and,
 /// in the same row, the record itself.
 pub(super) fn log_record(rec: &RecordingStream, record: &EventRecord) -> Result<(), VizError> {
-    let level = if record.is_warning() {
-        rerun::TextLogLevel::WARN
-    } else {
-        rerun::TextLogLevel::INFO
-    };
-    let text = TextLog::new(record.to_string()).with_level(level);
+    let text = TextLog::new(record.to_string()).with_level(record.level());
     let data = AnyValues::default()
         .with_component::<rerun::components::Text>(RECORD_COMPONENT, [record.to_json()]);
     rec.log(
@@ -219,6 +232,7 @@ mod tests {
                 text: "quit: standing; recording closed".into(),
                 warning: false,
             },
+            EventRecord::Resumed { t_s: 4.5 },
         ];
         for r in &records {
             let back: EventRecord = serde_json::from_str(&r.to_json()).expect("parses");
@@ -242,5 +256,18 @@ mod tests {
         assert_eq!(records[5].to_string(), "fall: torso tilted 40°");
         assert!(records[5].is_warning() && !records[6].is_warning());
         assert_eq!(records[1].t_s(), 2.6);
+        // The event log's default filter shows warnings and changes, not the per-step lines.
+        let levels: Vec<_> = records.iter().map(EventRecord::level).collect();
+        assert_eq!(
+            levels,
+            [
+                "INFO", "CHANGE", "WARN", "WARN", "WARN", "WARN", "INFO", "WARN"
+            ]
+        );
+        assert!(
+            levels
+                .iter()
+                .all(|l| *l == "INFO" || crate::viz::blueprint::EVENT_LEVELS.contains(l))
+        );
     }
 }

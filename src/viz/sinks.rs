@@ -47,8 +47,19 @@ impl Sinks {
     }
 }
 
-/// Rerun's ends of the sinks that could be opened.
-pub(super) type Opened = Vec<Box<dyn rerun::sink::LogSink>>;
+/// What a sink is, for the layout it gets (`blueprint::Layout`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum SinkKind {
+    /// The `.rrd` file: reviewed later.
+    File,
+    /// A native viewer, live.
+    Viewer,
+    /// The web viewer served here, live.
+    Web,
+}
+
+/// Rerun's ends of the sinks that could be opened, each with what it is.
+pub(super) type Opened = Vec<(Box<dyn rerun::sink::LogSink>, SinkKind)>;
 
 /// A web viewer being served: the page's server (it stops when dropped) and its address.
 pub struct ServedWebViewer {
@@ -116,7 +127,7 @@ pub(super) fn open_sinks(
 ) -> Result<(Opened, Vec<String>, Option<ServedWebViewer>), VizError> {
     use rerun::sink::LogSink;
     let mut hints = Vec::new();
-    let mut out: Vec<Box<dyn LogSink>> = Vec::new();
+    let mut out: Opened = Vec::new();
     if let Some(path) = &sinks.save {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| VizError::Open {
@@ -128,12 +139,12 @@ pub(super) fn open_sinks(
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
-        out.push(Box::new(file));
+        out.push((Box::new(file) as Box<dyn LogSink>, SinkKind::File));
     }
     if sinks.spawn {
         match spawn_viewer("rerun", VIEWER_PORT, &viewer_log_path()) {
             Ok(url) => match grpc_sink(&url) {
-                Ok(sink) => out.push(sink),
+                Ok(sink) => out.push((sink, SinkKind::Viewer)),
                 Err(e) => hints.push(e),
             },
             Err(e) => hints.push(e),
@@ -143,7 +154,7 @@ pub(super) fn open_sinks(
     if let Some(web) = &sinks.web {
         match serve_web(web) {
             Ok((sink, page)) => {
-                out.push(sink);
+                out.push((sink, SinkKind::Web));
                 hints.push(format!("web viewer: {} (open it in a browser)", page.url));
                 served = Some(page);
             }
@@ -152,7 +163,7 @@ pub(super) fn open_sinks(
     }
     if let Some(url) = &sinks.connect {
         match grpc_sink(url) {
-            Ok(sink) => out.push(sink),
+            Ok(sink) => out.push((sink, SinkKind::Viewer)),
             Err(e) => hints.push(e),
         }
     }
