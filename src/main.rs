@@ -368,6 +368,22 @@ enum Commands {
         #[arg(long)]
         events: bool,
     },
+    /// Show a recording (.rrd) in the browser: serves the web viewer and the recording on
+    /// localhost (the URL is printed; opened where there is a display) until Ctrl-C. No Python
+    /// or native viewer needed (with one: `rerun FILE`).
+    View {
+        /// The recording.
+        file: PathBuf,
+        /// The page's port.
+        #[arg(long, default_value_t = 9090)]
+        port: u16,
+        /// The data's port (gRPC).
+        #[arg(long, default_value_t = 9877)]
+        data_port: u16,
+        /// Do not open a browser (print the URL only).
+        #[arg(long)]
+        no_browser: bool,
+    },
     /// Answer as the robot's bus (CM-730, 20 MX-28, 2 FSR boards) on a pseudo-terminal until
     /// Ctrl-C; prints the path for `run --backend robot --port <path>` (or any Dynamixel
     /// protocol-1.0 client at 1 Mbps) on one line. Runs in real time unless `--lockstep`.
@@ -502,6 +518,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 eprintln!("capwalk: warning: {w}");
             }
         }
+        Commands::View {
+            file,
+            port,
+            data_port,
+            no_browser,
+        } => view_command(&file, port, data_port, no_browser)?,
         Commands::Bench { json, ticks } => {
             let bench = capwalk::app::bench::tick_bench(&config, ticks, ticks / 10)?;
             let sim = capwalk::app::bench::sim_bench(&config)?;
@@ -916,6 +938,41 @@ fn calibrate_command(
     } else {
         print!("{summary}");
         println!("wrote {}", args.output.display());
+    }
+    Ok(())
+}
+
+/// `capwalk view`: the recording in the browser until Ctrl-C.
+fn view_command(
+    file: &std::path::Path,
+    port: u16,
+    data_port: u16,
+    no_browser: bool,
+) -> anyhow::Result<()> {
+    let web = capwalk::viz::WebViewer {
+        page_port: port,
+        data_port,
+        open_browser: !no_browser && capwalk::app::launch::display_available(),
+    };
+    let served = capwalk::viz::sinks::serve_recording(file, &web)?;
+    for problem in &served.status.problems {
+        eprintln!("capwalk: warning: {}: {problem}", file.display());
+    }
+    if !served.status.closed {
+        eprintln!(
+            "capwalk: warning: {} is truncated (no footer): shown up to where it ends",
+            file.display()
+        );
+    }
+    eprintln!(
+        "capwalk: {} ({} messages) in the browser: {}\ncapwalk: serving until Ctrl-C",
+        file.display(),
+        served.messages,
+        served.page.url
+    );
+    let stop = capwalk::app::live::interrupt_flag().context("installing the Ctrl-C handler")?;
+    while !stop.load(std::sync::atomic::Ordering::SeqCst) {
+        std::thread::sleep(std::time::Duration::from_millis(100));
     }
     Ok(())
 }

@@ -1294,8 +1294,10 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         data_port: webdriver::free_port(),
         open_browser: false,
     };
+    let rrd = std::env::temp_dir().join(format!("capwalk-web-{}.rrd", std::process::id()));
     let sinks = capwalk::viz::Sinks {
         web: Some(web),
+        save: Some(rrd.clone()),
         ..Default::default()
     };
     let model = config.model.robot_model().unwrap();
@@ -1353,30 +1355,67 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         .as_str()
         .expect("a browser session")
         .to_owned();
-    let body = serde_json::json!({ "url": url }).to_string();
-    webdriver::call(driver_port, "POST", &format!("/session/{id}/url"), &body);
     // The viewer's Wasm compiles in software (tens of seconds here): look until the plots show.
-    let (mut green, mut blue) = (0, 0);
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 150 && (green < 300 || blue < 300) {
-        std::thread::sleep(std::time::Duration::from_secs(5));
-        let shot = webdriver::call(driver_port, "GET", &format!("/session/{id}/screenshot"), "");
-        let png = base64::engine::general_purpose::STANDARD
-            .decode(shot.as_str().expect("base64 PNG"))
-            .expect("a PNG");
-        std::fs::write(std::env::temp_dir().join("capwalk-web.png"), &png).ok();
-        green = pixels_near(&png, [30, 190, 60]);
-        blue = pixels_near(&png, [40, 110, 255]);
-    }
+    let shows_the_cp_plots = |url: &str, name: &str| {
+        let body = serde_json::json!({ "url": url }).to_string();
+        webdriver::call(driver_port, "POST", &format!("/session/{id}/url"), &body);
+        let (mut green, mut blue) = (0, 0);
+        let start = std::time::Instant::now();
+        while start.elapsed().as_secs() < 150 && (green < 300 || blue < 300) {
+            std::thread::sleep(std::time::Duration::from_secs(5));
+            let shot =
+                webdriver::call(driver_port, "GET", &format!("/session/{id}/screenshot"), "");
+            let png = base64::engine::general_purpose::STANDARD
+                .decode(shot.as_str().expect("base64 PNG"))
+                .expect("a PNG");
+            std::fs::write(std::env::temp_dir().join(name), &png).ok();
+            green = pixels_near(&png, [30, 190, 60]);
+            blue = pixels_near(&png, [40, 110, 255]);
+        }
+        (green, blue)
+    };
+    let (green, blue) = shows_the_cp_plots(&url, "capwalk-web.png");
+    let summary = session.finish(false);
+    assert!(summary.fall.is_none());
+    // `capwalk view`: the saved recording, served on its own, in the same browser.
+    let served = capwalk::viz::sinks::serve_recording(
+        &rrd,
+        &capwalk::viz::WebViewer {
+            page_port: webdriver::free_port(),
+            data_port: webdriver::free_port(),
+            open_browser: false,
+        },
+    )
+    .unwrap();
+    assert!(served.status.closed && served.status.problems.is_empty());
+    let (view_green, view_blue) = shows_the_cp_plots(&served.page.url, "capwalk-view.png");
     webdriver::call(driver_port, "DELETE", &format!("/session/{id}"), "");
     let _ = driver.kill();
     let _ = driver.wait();
-    let summary = session.finish(false);
-    assert!(summary.fall.is_none());
+    std::fs::remove_file(&rrd).ok();
     assert!(
         green >= 300 && blue >= 300,
         "the page shows no CP plots ({green} green, {blue} blue pixels; screenshot in \
          {}/capwalk-web.png)",
         std::env::temp_dir().display()
+    );
+    assert!(
+        view_green >= 300 && view_blue >= 300,
+        "the served recording shows no CP plots ({view_green} green, {view_blue} blue pixels; \
+         screenshot in {}/capwalk-view.png)",
+        std::env::temp_dir().display()
+    );
+    // A file that is no recording is refused before any port is bound.
+    let not_rrd = std::env::temp_dir().join(format!("capwalk-not-{}.rrd", std::process::id()));
+    std::fs::write(&not_rrd, "name = \"x\"\n").unwrap();
+    let refused =
+        capwalk::viz::sinks::serve_recording(&not_rrd, &capwalk::viz::WebViewer::default());
+    std::fs::remove_file(&not_rrd).ok();
+    let Err(e) = refused else {
+        panic!("served a file that is no recording");
+    };
+    assert!(
+        e.to_string().contains("not a readable Rerun recording"),
+        "{e}"
     );
 }

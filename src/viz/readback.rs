@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use rerun::log::Chunk;
+use rerun::log::{Chunk, LogMsg};
 
 /// Why a file cannot be read at all.
 #[derive(Debug, thiserror::Error)]
@@ -37,8 +37,29 @@ pub struct ReadStatus {
 /// # Errors
 /// The file cannot be opened, or not even its first message decodes.
 pub fn for_each_chunk(path: &Path, mut f: impl FnMut(&Chunk)) -> Result<ReadStatus, ReadError> {
+    let mut problems = Vec::new();
+    let mut status = for_each_message(path, |msg| {
+        if let LogMsg::ArrowMsg(store, arrow) = msg
+            && store.is_recording()
+        {
+            match Chunk::from_arrow_msg(&arrow) {
+                Ok(chunk) => f(&chunk),
+                Err(e) => problems.push(format!("a damaged chunk was skipped: {e}")),
+            }
+        }
+    })?;
+    problems.append(&mut status.problems);
+    status.problems = problems;
+    Ok(status)
+}
+
+/// Calls `f` with every message in `path` (both stores: the recording and its layout), in file
+/// order: what `capwalk view` serves.
+///
+/// # Errors
+/// The file cannot be opened, or not even its first message decodes.
+pub fn for_each_message(path: &Path, mut f: impl FnMut(LogMsg)) -> Result<ReadStatus, ReadError> {
     use rerun::external::re_log_encoding::DecoderApp;
-    use rerun::log::LogMsg;
     let name = || path.display().to_string();
     let file = std::fs::File::open(path).map_err(|source| ReadError::Open {
         path: name(),
@@ -76,16 +97,10 @@ pub fn for_each_chunk(path: &Path, mut f: impl FnMut(&Chunk)) -> Result<ReadStat
     let mut decoder = DecoderApp::decode_lazy(std::io::BufReader::new(file));
     for msg in decoder.by_ref() {
         match msg {
-            Ok(LogMsg::ArrowMsg(store, arrow)) if store.is_recording() => {
-                match Chunk::from_arrow_msg(&arrow) {
-                    Ok(chunk) => f(&chunk),
-                    Err(e) => status
-                        .problems
-                        .push(format!("a damaged chunk was skipped: {e}")),
-                }
+            Ok(msg) => {
+                f(msg);
                 messages += 1;
             }
-            Ok(_) => messages += 1,
             Err(e) if messages == 0 => {
                 return Err(ReadError::Unreadable {
                     path: name(),

@@ -1,7 +1,7 @@
 //! Where a recording goes: an `.rrd` file, a viewer spawned here, a viewer elsewhere; several at
 //! once. A viewer that cannot be reached is left out with a one-line hint, never a hang.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::VizError;
 
@@ -116,6 +116,62 @@ pub(super) fn serve_web(
         percent_encode(&data_url)
     );
     Ok((Box::new(data), ServedWebViewer { _page: page, url }))
+}
+
+/// A recording served to a browser (`capwalk view`): the page and the data, for as long as it is
+/// kept.
+pub struct ServedRecording {
+    /// The page, with the data's address in it.
+    pub page: ServedWebViewer,
+    _data: Box<dyn rerun::sink::LogSink>,
+    /// How far the file could be read (a cut recording is served up to its cut).
+    pub status: super::readback::ReadStatus,
+    /// Messages served (both stores: the run and its layout).
+    pub messages: usize,
+}
+
+/// Why a recording cannot be served.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error(transparent)]
+    Read(#[from] super::readback::ReadError),
+    /// A port is taken, or the page cannot be served: a one-line hint.
+    #[error("{0}")]
+    Web(String),
+}
+
+/// Serves the recording in `path` to a browser on this machine, as `run --web` serves a run:
+/// the web viewer's page and, over gRPC, every message of the file (kept for a browser that
+/// connects later). The recording's own layout (the whole run: `blueprint::Layout::Review`)
+/// is made active, so that a browser does not keep one of its own. The file is read before
+/// anything is served: a file that is no recording binds no port.
+///
+/// # Errors
+/// The file cannot be read as a recording, or a port is taken.
+pub fn serve_recording(path: &Path, web: &WebViewer) -> Result<ServedRecording, ServeError> {
+    let mut messages = Vec::new();
+    let status = super::readback::for_each_message(path, |msg| {
+        messages.push(match msg {
+            rerun::log::LogMsg::BlueprintActivationCommand(cmd) => {
+                rerun::log::LogMsg::BlueprintActivationCommand(
+                    rerun::external::re_log_types::BlueprintActivationCommand {
+                        make_active: true,
+                        ..cmd
+                    },
+                )
+            }
+            other => other,
+        });
+    })?;
+    let (data, page) = serve_web(web).map_err(ServeError::Web)?;
+    let count = messages.len();
+    data.send_all(messages);
+    Ok(ServedRecording {
+        page,
+        _data: data,
+        status,
+        messages: count,
+    })
 }
 
 /// The sinks' Rerun ends, and one-line hints for those left out (no viewer).
