@@ -21,7 +21,8 @@
 //! | `scene` | the static scene: axes, series styles, link boxes |
 //! | `tick` | the per-tick columns and filling them |
 //! | `changes` | what is logged when it changes: footprints, regions, curve, events |
-//! | [`columns`], `sender` | column buffers; the thread that sends them; compaction |
+//! | [`columns`], `sender` | column buffers; the thread that sends them |
+//! | [`merging_sink`] | the `.rrd` file, each entity's chunks merged as it is written |
 //! | [`blueprint`] | the default layout |
 //! | [`records`] | typed records of the events, beside their text |
 //! | [`readback`] | reading a recording back (`inspect`, tests) |
@@ -29,6 +30,7 @@
 pub mod blueprint;
 mod changes;
 pub mod columns;
+pub mod merging_sink;
 pub mod paths;
 pub mod readback;
 pub mod records;
@@ -37,7 +39,7 @@ mod sender;
 pub mod sinks;
 mod tick;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::Isometry3;
@@ -57,7 +59,6 @@ use tick::{SteppedState, TickIds};
 pub const APPLICATION_ID: &str = "capwalk";
 
 pub use changes::{MAX_FOOTPRINTS, command_change};
-pub use sender::compact;
 pub use sinks::{Sinks, WebViewer};
 
 /// Why a recording could not be made.
@@ -141,8 +142,6 @@ pub struct Recorder {
     sender: Option<ColumnSender>,
     /// Wall time spent in [`Recorder::log`], ns per call.
     log_ns: Vec<u32>,
-    /// The `.rrd` file written, if any.
-    file: Option<PathBuf>,
     /// Stamp everything with the wall time too (robot runs).
     wall_time: bool,
     /// The web viewer served while the recording is open.
@@ -170,7 +169,6 @@ impl Recorder {
             pending_ticks: 0,
             sender: None,
             log_ns: Vec::new(),
-            file: None,
             wall_time: false,
             web: None,
         }
@@ -246,7 +244,6 @@ impl Recorder {
             })?,
         );
         recorder.rec = Some(rec);
-        recorder.file = sinks.save.clone();
         recorder.web = web;
         if let Err(e) = recorder.log_static(model) {
             recorder.fail(e);
@@ -418,16 +415,12 @@ impl Recorder {
         }
     }
 
-    /// Flushes and closes every sink (the file gets its footer), then compacts the `.rrd` file
-    /// (see [`compact`]).
+    /// Flushes and closes every sink: the file gets its last merged span
+    /// ([`merging_sink`]) and its footer.
     pub fn finish(mut self) -> Result<(), VizError> {
         let flushed = self.flush();
         // Dropping the last handle closes the sinks; the file sink writes its footer.
         self.rec = None;
-        flushed?;
-        match &self.file {
-            Some(path) => compact(path),
-            None => Ok(()),
-        }
+        flushed
     }
 }

@@ -1,6 +1,4 @@
-//! The thread that sends a recording's columns, and the compaction of a closed `.rrd` file.
-
-use std::path::Path;
+//! The thread that sends a recording's columns.
 
 use rerun::RecordingStream;
 
@@ -52,24 +50,4 @@ impl ColumnSender {
             .join()
             .map_err(|_| VizError::Log("the logging thread panicked".into()))?
     }
-}
-
-/// Rewrites a closed `.rrd` file with its chunks merged (rerun's `rrd optimize`, live-viewer
-/// profile). The recorder sends a chunk per entity every [`RecorderParams::batch_ticks`] so that a
-/// live viewer keeps up; on disk each chunk costs about 1.3 kB of schema, which would make a
-/// minute of walking 45 MB. Merged, it is a few MB (docs/viewer.md). If the rewrite fails the
-/// original file stays as it is, complete and readable.
-pub fn compact(path: &Path) -> Result<(), VizError> {
-    let tmp = path.with_extension("rrd.compacting");
-    let fail = |message: String| VizError::Open {
-        path: path.display().to_string(),
-        message,
-    };
-    let result = rerun::rrd::optimize_file(path, &tmp, &rerun::rrd::OptimizationProfile::LIVE);
-    if let Err(e) = result {
-        // Best effort: the partial output is useless.
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(format!("compacting: {e:#}")));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| fail(format!("replacing with the compacted file: {e}")))
 }

@@ -195,6 +195,7 @@ pub(super) fn open_sinks(
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
+        let file = super::merging_sink::MergingFileSink::new(file);
         out.push((Box::new(file) as Box<dyn LogSink>, SinkKind::File));
     }
     if sinks.spawn {
