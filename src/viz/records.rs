@@ -163,8 +163,7 @@ impl std::fmt::Display for EventRecord {
             EventRecord::Held { why, .. } => write!(f, "{why}: posture held, walking stopped"),
             EventRecord::Resumed { .. } => write!(
                 f,
-                "resumed: standing control again where the robot stands (walking is asked for \
-                 again)"
+                "resumed: standing control again where the robot stands"
             ),
             EventRecord::TorqueOff { limp: true, .. } => {
                 write!(f, "torque off: the servos are limp")
