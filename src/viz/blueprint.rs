@@ -21,10 +21,12 @@ use rerun::blueprint::components::{
     RowShare, ViewClass, VisibleTimeRange,
 };
 use rerun::external::re_sdk_types::blueprint::archetypes::{
-    ContainerBlueprint, PanelBlueprint, TextLogRows, TimePanelBlueprint, ViewBlueprint,
+    ContainerBlueprint, PanelBlueprint, TextLogRows, TimeAxis, TimePanelBlueprint, ViewBlueprint,
     ViewContents, ViewportBlueprint, VisibleTimeRanges,
 };
-use rerun::external::re_sdk_types::blueprint::components::TimelineName;
+use rerun::external::re_sdk_types::blueprint::components::{
+    TimeRange as TimeRangeComponent, TimelineName,
+};
 use rerun::log::LogMsg;
 use rerun::{AsComponents, TextLogLevel};
 
@@ -156,17 +158,19 @@ impl Writer {
                 end: rerun::datatypes::TimeRangeBoundary::AT_CURSOR,
             },
         };
+        // What is drawn (the data queried) and where the time axis looks: the same range.
         let ranges =
             VisibleTimeRanges::new([VisibleTimeRange(rerun::datatypes::VisibleTimeRange {
                 timeline: "sim_time".into(),
-                range,
+                range: range.clone(),
             })]);
+        let axis = TimeAxis::new().with_view_range(TimeRangeComponent(range));
         self.view(
             "TimeSeries",
             name,
             origin,
             contents,
-            &[("VisibleTimeRanges", &ranges)],
+            &[("VisibleTimeRanges", &ranges), ("TimeAxis", &axis)],
         )
     }
 
@@ -371,6 +375,11 @@ mod tests {
             end: rerun::datatypes::TimeRangeBoundary::AT_CURSOR,
         };
         assert!(live.iter().all(|r| *r == window), "{live:?}");
+        // The time axis looks at the same range as the data: each plot has its TimeAxis.
+        assert_eq!(
+            paths.iter().filter(|p| p.ends_with("/TimeAxis")).count(),
+            11
+        );
         assert_eq!(
             paths.iter().filter(|p| p.ends_with("/TextLogRows")).count(),
             1

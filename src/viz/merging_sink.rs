@@ -17,7 +17,7 @@ use rerun::log::{Chunk, LogMsg};
 use rerun::sink::{FileSink, LogSink, SinkFlushError};
 
 /// The span of the run whose chunks are merged into one per entity, s of `sim_time`.
-pub const MERGE_SPAN_S: f64 = 10.0;
+pub const MERGE_SPAN_S: f64 = 20.0;
 
 /// What waits to be written.
 #[derive(Default)]

@@ -161,10 +161,9 @@ impl std::fmt::Display for EventRecord {
                 write!(f, "push: not available on this backend")
             }
             EventRecord::Held { why, .. } => write!(f, "{why}: posture held, walking stopped"),
-            EventRecord::Resumed { .. } => write!(
-                f,
-                "resumed: standing control again where the robot stands"
-            ),
+            EventRecord::Resumed { .. } => {
+                write!(f, "resumed: standing control again where the robot stands")
+            }
             EventRecord::TorqueOff { limp: true, .. } => {
                 write!(f, "torque off: the servos are limp")
             }
