@@ -218,7 +218,8 @@ pub struct LiveBench {
     pub loop_period_us: super::live::LoopStats,
     /// Logging work on the loop's thread per tick, µs.
     pub log_us_per_tick: super::summary::LoggingStats,
-    /// Size of the (compacted) recording per minute of walking, MB.
+    /// Size of the recording (as written, merged per span: `viz::merging_sink`) per minute of
+    /// walking, MB.
     pub recording_mb_per_min: f64,
 }
 
