@@ -162,7 +162,7 @@ impl Writer {
         let ranges =
             VisibleTimeRanges::new([VisibleTimeRange(rerun::datatypes::VisibleTimeRange {
                 timeline: "sim_time".into(),
-                range: range.clone(),
+                range,
             })]);
         let axis = TimeAxis::new().with_view_range(TimeRangeComponent(range));
         self.view(
@@ -296,7 +296,7 @@ pub fn layout_messages(
     w.log(
         "viewport",
         &ViewportBlueprint::new()
-            .with_root_container(RootContainer(rerun::datatypes::Uuid { bytes: root }.into())),
+            .with_root_container(RootContainer(rerun::datatypes::Uuid { bytes: root })),
     )?;
     // Room for the views: the side panels start collapsed; time runs in seconds; live, the
     // newest tick shows (a finished recording opens at its end).
