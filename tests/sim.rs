@@ -1281,6 +1281,8 @@ fn pixels_near(png: &[u8], rgb: [u8; 3]) -> usize {
 #[test]
 fn the_web_viewer_shows_the_run_in_a_browser() {
     use base64::Engine as _;
+    const LIVE_LEAST: usize = 120;
+    const REVIEW_LEAST: usize = 300;
     let config = Config::default_config().unwrap();
     let driver_port = webdriver::free_port();
     let mut driver = std::process::Command::new("chromedriver")
@@ -1356,12 +1358,14 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         .expect("a browser session")
         .to_owned();
     // The viewer's Wasm compiles in software (tens of seconds here): look until the plots show.
-    let shows_the_cp_plots = |url: &str, name: &str| {
+    // `least`: pixels of each colour that count as the plots shown. Live, the plots span the
+    // last 20 s and the 4 s run fills a fifth of them; a recording's span its whole run.
+    let shows_the_cp_plots = |url: &str, name: &str, least: usize| {
         let body = serde_json::json!({ "url": url }).to_string();
         webdriver::call(driver_port, "POST", &format!("/session/{id}/url"), &body);
         let (mut green, mut blue) = (0, 0);
         let start = std::time::Instant::now();
-        while start.elapsed().as_secs() < 150 && (green < 300 || blue < 300) {
+        while start.elapsed().as_secs() < 150 && (green < least || blue < least) {
             std::thread::sleep(std::time::Duration::from_secs(5));
             let shot =
                 webdriver::call(driver_port, "GET", &format!("/session/{id}/screenshot"), "");
@@ -1374,7 +1378,7 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         }
         (green, blue)
     };
-    let (green, blue) = shows_the_cp_plots(&url, "capwalk-web.png");
+    let (green, blue) = shows_the_cp_plots(&url, "capwalk-web.png", LIVE_LEAST);
     let summary = session.finish(false);
     assert!(summary.fall.is_none());
     // `capwalk view`: the saved recording, served on its own, in the same browser.
@@ -1388,19 +1392,20 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
     )
     .unwrap();
     assert!(served.status.closed && served.status.problems.is_empty());
-    let (view_green, view_blue) = shows_the_cp_plots(&served.page.url, "capwalk-view.png");
+    let (view_green, view_blue) =
+        shows_the_cp_plots(&served.page.url, "capwalk-view.png", REVIEW_LEAST);
     webdriver::call(driver_port, "DELETE", &format!("/session/{id}"), "");
     let _ = driver.kill();
     let _ = driver.wait();
     std::fs::remove_file(&rrd).ok();
     assert!(
-        green >= 300 && blue >= 300,
+        green >= LIVE_LEAST && blue >= LIVE_LEAST,
         "the page shows no CP plots ({green} green, {blue} blue pixels; screenshot in \
          {}/capwalk-web.png)",
         std::env::temp_dir().display()
     );
     assert!(
-        view_green >= 300 && view_blue >= 300,
+        view_green >= REVIEW_LEAST && view_blue >= REVIEW_LEAST,
         "the served recording shows no CP plots ({view_green} green, {view_blue} blue pixels; \
          screenshot in {}/capwalk-view.png)",
         std::env::temp_dir().display()
