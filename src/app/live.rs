@@ -165,7 +165,7 @@ pub fn run_live(
         name,
     )?;
     for h in &hints {
-        session.recorder().notice(0.0, h, true);
+        session.notice(h, true);
         // Said now, once: a viewer that could not be reached is the first thing to know. (The
         // keyboard may hold the terminal in raw mode: return to the line's start.)
         eprint!("capwalk: {h}\r\n");
@@ -198,28 +198,19 @@ pub fn run_live(
                 break;
             }
             // The time is up, but a real robot is not left mid-stride.
-            let t = session.output().t_s;
-            session.recorder().notice(
-                t,
-                "max duration: stopping walking before the run ends",
-                true,
-            );
+            session.notice("max duration: stopping walking before the run ends", true);
             winding = Some((RunEnd::MaxDuration, tick + wind_down_ticks));
         }
         tick += 1;
         if winding.is_none() && stop.load(Ordering::SeqCst) {
-            let t = session.output().t_s;
             if robot {
-                session.recorder().notice(
-                    t,
+                session.notice(
                     "interrupted (signal): stopping walking before the run ends",
                     true,
                 );
                 winding = Some((RunEnd::Interrupted, tick + wind_down_ticks));
             } else {
-                session
-                    .recorder()
-                    .notice(t, "interrupted (signal): recording closed", true);
+                session.notice("interrupted (signal): recording closed", true);
                 ended = RunEnd::Interrupted;
                 break;
             }
@@ -240,10 +231,7 @@ pub fn run_live(
         match result {
             Ok(None) => {}
             Ok(Some(End::Quit)) if robot && winding.is_none() => {
-                let t = session.output().t_s;
-                session
-                    .recorder()
-                    .notice(t, "quit: stopping walking before the run ends", true);
+                session.notice("quit: stopping walking before the run ends", true);
                 winding = Some((RunEnd::Quit, tick + wind_down_ticks));
             }
             Ok(Some(end)) => {
@@ -263,15 +251,12 @@ pub fn run_live(
         if let Some((why, by)) = winding {
             let standing = session.output().phase == crate::walking::walker::PhaseKind::Standing;
             if standing || session.estopped() || tick >= by {
-                let t = session.output().t_s;
                 let how = if standing {
                     "standing"
                 } else {
                     "holding the posture"
                 };
-                session
-                    .recorder()
-                    .notice(t, &format!("{why}: {how}; recording closed"), !standing);
+                session.notice(&format!("{why}: {how}; recording closed"), !standing);
                 ended = why;
                 break;
             }
@@ -279,8 +264,8 @@ pub fn run_live(
         if let Some(panel) = &mut status {
             let now = Instant::now();
             panel.observe(session.output(), now);
-            for (text, warning) in session.take_notes() {
-                panel.note(&text, warning, now);
+            for note in session.take_notes() {
+                panel.note(&note.topic, &note.text, note.warning, now);
             }
             let recent = &periods[periods.len().saturating_sub(200)..];
             let last = session.output();

@@ -39,6 +39,15 @@ pub enum End {
 /// Lines kept for the status panel until it takes them.
 const MAX_NOTES: usize = 16;
 
+/// A line for the status panel: an event of the run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Note {
+    /// What it is about (`EventRecord::topic`): a newer note on a topic replaces an older one.
+    pub topic: String,
+    pub text: String,
+    pub warning: bool,
+}
+
 /// A resume after an e-stop takes a second press within this time, s (the first only arms it).
 pub const RESUME_CONFIRM_S: f64 = 3.0;
 
@@ -116,8 +125,8 @@ pub struct Session {
     last_notice: Option<String>,
     /// The input's last request (what the person asks for now).
     last_request: Option<WalkRequest>,
-    /// Lines for the status panel since it last took them: (text, warning).
-    notes: Vec<(String, bool)>,
+    /// Lines for the status panel since it last took them.
+    notes: Vec<Note>,
 }
 
 /// Holds the controller's posture for `ticks` periods while the estimator settles, then takes
@@ -210,6 +219,17 @@ impl Session {
         self.held.is_some()
     }
 
+    /// A line of the app's in the event log and the status panel (a hint, how the run ends), at
+    /// the run's time now.
+    pub fn notice(&mut self, text: &str, warning: bool) {
+        let t_s = self.now_s();
+        self.record(&EventRecord::Notice {
+            t_s,
+            text: text.to_owned(),
+            warning,
+        });
+    }
+
     /// The recorder (for a line in the event log from the app).
     pub fn recorder(&mut self) -> &mut Recorder {
         &mut self.recorder
@@ -230,8 +250,8 @@ impl Session {
     }
 
     /// The run's own events since the last call (pushes, holds, notices, a fall), for the
-    /// status panel: (text, warning).
-    pub fn take_notes(&mut self) -> Vec<(String, bool)> {
+    /// status panel.
+    pub fn take_notes(&mut self) -> Vec<Note> {
         std::mem::take(&mut self.notes)
     }
 
@@ -241,7 +261,11 @@ impl Session {
         if self.notes.len() >= MAX_NOTES {
             self.notes.remove(0);
         }
-        self.notes.push((record.to_string(), record.is_warning()));
+        self.notes.push(Note {
+            topic: record.topic(),
+            text: record.to_string(),
+            warning: record.is_warning(),
+        });
         self.recorder.record(record);
     }
 

@@ -20,6 +20,7 @@ use std::time::{Duration, Instant};
 
 use crate::bus::stats::BusStats;
 use crate::controller::TickOutput;
+use crate::viz::records::EventRecord;
 use crate::walking::command::Command;
 use crate::walking::events::{Outcome, WalkEvent};
 
@@ -31,6 +32,8 @@ const SHOWN_S: f64 = 8.0;
 /// One line of the event list: what, and when (wall clock).
 #[derive(Debug, Clone)]
 struct Shown {
+    /// What it is about: a newer line on the topic replaces it.
+    topic: String,
     text: String,
     warning: bool,
     at: Instant,
@@ -89,14 +92,13 @@ impl Panel {
         }
     }
 
-    /// Adds a line to the event list (a warning, a push, a notice). A line about the same thing
-    /// as one shown (the same text up to its first `:`, e.g. the same step's adjustment, made
-    /// again the next tick) takes that one's place.
-    pub fn note(&mut self, text: &str, warning: bool, at: Instant) {
-        let key = |t: &str| t.split(':').next().unwrap_or(t).to_owned();
-        let k = key(text);
-        self.recent.retain(|s| key(&s.text) != k);
+    /// Adds a line to the event list (a warning, a push, a notice). A line on the same `topic`
+    /// as one shown (`EventRecord::topic`: the next ZMP clip, the same step's adjustment made
+    /// again) takes that one's place.
+    pub fn note(&mut self, topic: &str, text: &str, warning: bool, at: Instant) {
+        self.recent.retain(|s| s.topic != topic);
         self.recent.push_back(Shown {
+            topic: topic.to_owned(),
             text: text.to_owned(),
             warning,
             at,
@@ -120,13 +122,19 @@ impl Panel {
                         Outcome::Recovering => "recovering: the landing follows the CP".into(),
                     };
                     if m.outcome != Outcome::AsCommanded {
-                        self.note(&e.to_string(), true, at);
+                        self.note_walk(e, at);
                     }
                 }
-                e if e.is_warning() => self.note(&e.to_string(), true, at),
+                e if e.is_warning() => self.note_walk(e, at),
                 _ => {}
             }
         }
+    }
+
+    /// A walking event's line, on its topic.
+    fn note_walk(&mut self, event: &WalkEvent, at: Instant) {
+        let record = EventRecord::Walk { event: *event };
+        self.note(&record.topic(), &record.to_string(), true, at);
     }
 
     /// The panel's lines at `width` columns (each at most `width` characters), at `now`.
@@ -329,8 +337,8 @@ mod tests {
         let (out, asked) = output();
         let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let now = Instant::now();
-        panel.note("desired ZMP clipped (4.0 mm)", true, now);
-        panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
+        panel.note("zmp clipped", "desired ZMP clipped (4.0 mm)", true, now);
+        panel.note("push", "push: (1.00, 0.00) N·s on the torso", true, now);
         for width in [80, 160] {
             // Laid out to fit, not cut to fit.
             let lines = panel.lines(&view(&out, &asked, false), width, now);
@@ -374,13 +382,25 @@ mod tests {
         let (out, asked) = output();
         let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let now = Instant::now();
-        panel.note("push: (1.00, 0.00) N·s on the torso", true, now);
+        let push = EventRecord::Push {
+            t_s: 1.0,
+            impulse_ns: [1.0, 0.0],
+            applied: true,
+        };
+        panel.note(&push.topic(), &push.to_string(), true, now);
+        // Clips of every size, one after the other: one line, the newest.
+        for by_m in [0.0014, 0.0003, 0.0021, 0.0009] {
+            let clip = WalkEvent::ZmpClipped { t_s: 1.2, by_m };
+            panel.note_walk(&clip, now);
+        }
         for dx in ["-1.3", "-1.2", "-1.2", "-1.1"] {
             let text = format!("step 9 adjusted (right swing): landing moved {dx} cm x");
-            panel.note(&text, true, now);
+            panel.note("adjustment of step 9", &text, true, now);
         }
         let lines = panel.render(&view(&out, &asked, false), 80, now).join("\n");
         assert!(lines.contains("push: (1.00"), "{lines}");
+        assert_eq!(lines.matches("desired ZMP clipped").count(), 1, "{lines}");
+        assert!(lines.contains("by 0.09 cm"), "{lines}");
         assert_eq!(lines.matches("step 9 adjusted").count(), 1, "{lines}");
         assert!(lines.contains("-1.1 cm x"), "{lines}");
     }
@@ -390,7 +410,7 @@ mod tests {
         let (out, asked) = output();
         let mut panel = Panel::new("sim", "keyboard", KEYS.into(), Some("r"));
         let then = Instant::now();
-        panel.note("push: (1.00, 0.00) N·s on the torso", true, then);
+        panel.note("push", "push: (1.00, 0.00) N·s on the torso", true, then);
         let later = then + Duration::from_secs_f64(SHOWN_S + 1.0);
         let lines = panel
             .render(&view(&out, &asked, true), 80, later)

@@ -129,6 +129,40 @@ impl EventRecord {
         }
     }
 
+    /// What the record is about, for the status panel: a newer record on the same topic takes
+    /// the place of an older one (the next ZMP clip, the same step's adjustment made again, the
+    /// next command change), so that one kind of event cannot crowd out the others.
+    #[must_use]
+    pub fn topic(&self) -> String {
+        let walk = |event: &WalkEvent| match event {
+            WalkEvent::Started { .. } | WalkEvent::Stopping { .. } | WalkEvent::Stopped { .. } => {
+                "walk".to_owned()
+            }
+            WalkEvent::Manipulation(m) => format!("decision on step {}", m.step),
+            WalkEvent::StepAdjusted(a) => format!("adjustment of step {}", a.step),
+            WalkEvent::Landing { .. } => "landing".to_owned(),
+            WalkEvent::StopDeferred { .. } => "stop deferred".to_owned(),
+            WalkEvent::StartImpossible { .. } => "start impossible".to_owned(),
+            WalkEvent::CommandRejected { .. } => "command rejected".to_owned(),
+            WalkEvent::MeasurementRejected { .. } => "measurement rejected".to_owned(),
+            WalkEvent::ZmpClipped { .. } => "zmp clipped".to_owned(),
+            WalkEvent::CorrectionBounded { .. } => "correction bounded".to_owned(),
+            WalkEvent::IkClamped { side, .. } => format!("ik clamped {side}"),
+        };
+        match self {
+            EventRecord::Walk { event } => walk(event),
+            EventRecord::CommandChange { .. } => "command".to_owned(),
+            EventRecord::Push { .. } => "push".to_owned(),
+            EventRecord::Held { .. } | EventRecord::Resumed { .. } => "hold".to_owned(),
+            EventRecord::TorqueOff { .. } => "torque off".to_owned(),
+            EventRecord::Fall { .. } => "fall".to_owned(),
+            // A notice's own words up to its first `:` ("resume: …", "gamepad connected: …").
+            EventRecord::Notice { text, .. } => {
+                format!("notice {}", text.split(':').next().unwrap_or(text))
+            }
+        }
+    }
+
     /// The record as JSON (what the recording holds).
     #[must_use]
     pub fn to_json(&self) -> String {
