@@ -89,7 +89,7 @@ pub(super) fn serve_web(
     web: &WebViewer,
 ) -> Result<(Box<dyn rerun::sink::LogSink>, ServedWebViewer), String> {
     let taken = |port: u16, what: &str| {
-        format!("no web viewer: port {port} ({what}) is in use on this machine; running without it")
+        format!("no web viewer: port {port} ({what}) is in use on this machine")
     };
     if std::net::TcpListener::bind(("127.0.0.1", web.data_port)).is_err() {
         return Err(taken(web.data_port, "the data"));
@@ -163,7 +163,8 @@ pub fn serve_recording(path: &Path, web: &WebViewer) -> Result<ServedRecording, 
             other => other,
         });
     })?;
-    let (data, page) = serve_web(web).map_err(ServeError::Web)?;
+    let (data, page) = serve_web(web)
+        .map_err(|e| ServeError::Web(format!("{e} (`--port` and `--data-port` choose others)")))?;
     let count = messages.len();
     data.send_all(messages);
     Ok(ServedRecording {
@@ -215,7 +216,7 @@ pub(super) fn open_sinks(
                 hints.push(format!("web viewer: {} (open it in a browser)", page.url));
                 served = Some(page);
             }
-            Err(e) => hints.push(e),
+            Err(e) => hints.push(format!("{e}; running without it")),
         }
     }
     if let Some(url) = &sinks.connect {
