@@ -1295,3 +1295,47 @@ fn the_rest_of_a_plan_continues_it_exactly() {
     assert_eq!(plan.sagittal().range_from(tau0), [-0.01, 0.01]);
     assert_eq!(plan.lateral().range_from(tau0), [-0.02, -0.02]);
 }
+
+/// A change in the last `gait.late_change_s` of a single support waits for the next step's
+/// start (the step in progress lands as planned); one earlier in the step applies at once; with
+/// 0 (the paper preset) the late one applies at once too.
+#[test]
+fn a_late_change_waits_for_the_next_step_and_an_early_one_applies_at_once() {
+    // (late_change_s, single support left when the change comes) → (manipulated at once,
+    // applied by the next step's start).
+    let run = |late_change_s: f64, remaining_s: f64| -> (bool, bool) {
+        let mut config = config();
+        config.gait.late_change_s = late_change_s;
+        let (mut c, walk) = walking_controller(&config);
+        let mut forward = walk;
+        forward.command.placement.forward = [0.04, 0.04];
+        // Into the first single support, to `remaining_s` before its end.
+        let mut ticks = 0;
+        while !(c.output().phase == PhaseKind::SingleSupport
+            && c.output().phase_remaining_s <= remaining_s + 1e-9)
+        {
+            let m = c.ideal_measurement();
+            c.tick(&walk, &m);
+            ticks += 1;
+            assert!(ticks < 2000, "no single support");
+        }
+        let step = c.output().step;
+        let m = c.ideal_measurement();
+        c.tick(&forward, &m);
+        // Manipulated now (Algorithm 1 may still keep the previous command this late).
+        let now = count(c.output(), |e| {
+            matches!(e, WalkEvent::Manipulation(m)
+                if m.reason == capwalk::walking::events::ManipulationReason::CommandChange)
+        }) == 1;
+        // On to the next single support.
+        while c.output().step == step || c.output().phase != PhaseKind::SingleSupport {
+            let m = c.ideal_measurement();
+            c.tick(&forward, &m);
+        }
+        let next = c.output().applied.placement.forward[0] > 1e-6;
+        (now, next)
+    };
+    assert_eq!(run(0.2, 0.3), (true, true), "early: at once");
+    assert_eq!(run(0.2, 0.1), (false, true), "late: at the next step");
+    assert_eq!(run(0.0, 0.1), (true, true), "0: at once");
+}

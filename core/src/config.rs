@@ -131,6 +131,11 @@ pub struct GaitConfig {
     /// How the paper reference's p_m is chosen: `"landing"` (it meets the nominal CP at the
     /// landing) or `"changed"` (the paper's P, Q or −Q by what changed, method.md §3.8).
     pub reference_zmp: ReferenceZmp,
+    /// A command change that comes in the last this many seconds of a single support waits for
+    /// the next step's start, where Algorithm 1 plans it from the beginning of a step; 0: at
+    /// once, as the paper has it. s.
+    #[serde(default)]
+    pub late_change_s: f64,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
     /// in s, m and rad.
     pub initial_command: [f64; 10],
@@ -224,6 +229,10 @@ impl ControllerConfig {
         non_negative("gait.lift_height", self.gait.lift_height)?;
         if self.gait.lift_height > 0.1 {
             return Err(("gait.lift_height", "must be at most 0.1 m".into()));
+        }
+        non_negative("gait.late_change_s", self.gait.late_change_s)?;
+        if self.gait.late_change_s > 0.5 {
+            return Err(("gait.late_change_s", "must be at most 0.5 s".into()));
         }
         non_negative("gait.landing_speed", self.gait.landing_speed)?;
         if self.gait.landing_speed > 1.0 {

@@ -266,6 +266,7 @@ impl Controller {
             reference: setup.reference,
             reference_anchor: config.gait.reference_anchor,
             reference_zmp: config.gait.reference_zmp,
+            late_change_s: config.gait.late_change_s,
             sole: sole_left,
             swing: config.swing_shape(),
             step_adjustment: config.step_adjustment,

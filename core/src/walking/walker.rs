@@ -71,6 +71,9 @@ pub struct WalkerParams {
     pub reference_anchor: ReferenceAnchor,
     /// How the paper reference's p_m is chosen.
     pub reference_zmp: ReferenceZmp,
+    /// A change with less single support left than this waits for the next step's start, s
+    /// (`gait.late_change_s`; 0: at once).
+    pub late_change_s: f64,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
     /// Swing foot height at mid-swing and speed at landing.
@@ -625,7 +628,10 @@ impl Walker {
         match self.phase {
             Phase::Standing if walk => self.begin_start(events),
             Phase::Starting { .. } if !walk && changed => self.begin_stop_now(events),
-            Phase::Single { .. } if changed => {
+            // A late change waits: the next single support's start plans it (`desired` holds it).
+            Phase::Single { .. }
+                if changed && self.phase_remaining_s() >= self.params.late_change_s =>
+            {
                 self.manipulate(ManipulationReason::CommandChange, events);
             }
             _ => {}
