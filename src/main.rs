@@ -726,7 +726,9 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
         }
         if let Some(path) = &save {
             println!(
-                "recording: {} (open it with `rerun {}`)",
+                "recording: {} (in a browser: `capwalk view {}`; with the native viewer: \
+                 `rerun {}`)",
+                path.display(),
                 path.display(),
                 path.display()
             );
