@@ -1339,3 +1339,45 @@ fn a_late_change_waits_for_the_next_step_and_an_early_one_applies_at_once() {
     assert_eq!(run(0.2, 0.1), (false, true), "late: at the next step");
     assert_eq!(run(0.0, 0.1), (true, true), "0: at once");
 }
+
+/// Step timing in long single supports (`step_adjustment.timing_long_s`): with the CP pushed
+/// 5 cm back 0.3 s into a 0.84 s single support, the swing foot lands sooner than planned; with
+/// 0 (and `timing` off) it lands when planned, as it does in a 0.4 s single support either way.
+#[test]
+fn a_push_in_a_long_single_support_lands_sooner() {
+    // How long step 4's single support lasted.
+    let single_support = |t_ss: f64, timing_long_s: f64| -> f64 {
+        let mut c = config();
+        c.step_adjustment.timing = false;
+        c.step_adjustment.timing_long_s = timing_long_s;
+        c.gait.initial_command[0] = t_ss;
+        c.gait.initial_command[1] = t_ss;
+        let mut controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
+        let request = WalkRequest {
+            walk: true,
+            command: c.initial_command(),
+        };
+        let mut start = None;
+        for _ in 0..4000 {
+            let mut m = controller.ideal_measurement();
+            let out = controller.output();
+            if out.step == 4 && out.phase == PhaseKind::SingleSupport {
+                start.get_or_insert(out.t_s);
+                if out.phase_elapsed_s >= 0.3 {
+                    m.cp[0] -= 0.05;
+                }
+            }
+            let out = controller.tick(&request, &m);
+            if out.step == 4 && out.phase != PhaseKind::SingleSupport && start.is_some() {
+                return out.t_s - start.unwrap_or(out.t_s);
+            }
+        }
+        panic!("step 4 did not land");
+    };
+    let sooner = single_support(0.84, 0.6);
+    let planned = single_support(0.84, 0.0);
+    assert!((planned - 0.84).abs() < 0.011, "{planned}");
+    assert!(sooner < planned - 0.05, "{sooner} vs {planned}");
+    // A 0.4 s single support is not a long one.
+    assert!((single_support(0.4, 0.6) - single_support(0.4, 0.0)).abs() < 1e-9);
+}

@@ -52,6 +52,10 @@ pub struct StepAdjustmentConfig {
     pub reseed: bool,
     /// Also shorten the remaining single support when that helps (step timing adaptation).
     pub timing: bool,
+    /// With `timing` off, the timing adaptation still applies in single supports at least this
+    /// long, s (a push early in a slow step has the longest time to run away); 0: nowhere.
+    #[serde(default)]
+    pub timing_long_s: f64,
     /// Share of the sole between the nominal ZMP and the edge that the CP controller is counted
     /// on to use (0–1; the rest is left for the estimate's noise and the model's errors).
     pub sole_share: f64,
@@ -88,6 +92,12 @@ impl StepAdjustmentConfig {
             }
         };
         check("step_adjustment.sole_share", self.sole_share, 0.0, 1.0)?;
+        check(
+            "step_adjustment.timing_long_s",
+            self.timing_long_s,
+            0.0,
+            2.0,
+        )?;
         check("step_adjustment.sole_margin", self.sole_margin, 0.0, 0.05)?;
         check("step_adjustment.trigger", self.trigger, 0.0, 0.1)?;
         check(
@@ -211,6 +221,7 @@ mod tests {
         StepAdjustmentConfig {
             enabled: true,
             timing: true,
+            timing_long_s: 0.0,
             reseed: true,
             sole_share: 0.5,
             sole_margin: 0.005,

@@ -1154,7 +1154,8 @@ impl Walker {
         let swing_now =
             support.inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
         let shortest = config.min_single_support.min(remaining);
-        let n = if config.timing && remaining - shortest > 1e-3 {
+        let long = config.timing_long_s > 0.0 && elapsed + remaining >= config.timing_long_s;
+        let n = if (config.timing || long) && remaining - shortest > 1e-3 {
             TIMING_CANDIDATES
         } else {
             1
