@@ -298,11 +298,17 @@ impl Controller {
             measurement_rejected: false,
             output: TickOutput::placeholder(config.initial_command()),
         };
-        controller.output = controller.compose_output(0, None, None, [0.0; 2], false);
-        let mut events = Events::default();
-        controller.solve_body(&mut events);
-        controller.output.events = events;
+        controller.output_at_rest(0);
         Ok(controller)
+    }
+
+    /// The output of tick `tick` with no measurement: the walker's nominal state and the body
+    /// solved for it (the standing posture before the first tick and after `stand_on`).
+    fn output_at_rest(&mut self, tick: u64) {
+        self.output = self.compose_output(tick, None, None, [0.0; 2], false);
+        let mut events = Events::default();
+        self.solve_body(&mut events);
+        self.output.events = events;
     }
 
     /// Standing control again where the robot is: both feet on the ground at `feet` (world
@@ -320,10 +326,7 @@ impl Controller {
         self.clipping = false;
         self.ik_clamped = [false; 2];
         self.measurement_rejected = false;
-        self.output = self.compose_output(tick, None, None, [0.0; 2], false);
-        let mut events = Events::default();
-        self.solve_body(&mut events);
-        self.output.events = events;
+        self.output_at_rest(tick);
     }
 
     /// The LIPM in use (Zc from the model, or as stated: `posture.zc_source`).

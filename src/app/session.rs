@@ -52,8 +52,8 @@ pub struct Note {
 pub const RESUME_CONFIRM_S: f64 = 3.0;
 
 /// How long the held joint targets take to blend into the standing posture on a resume, s: the
-/// resumed controller's COM sits midway between the feet, the held one wherever the e-stop
-/// caught it (a few centimetres apart), and a servo goal should not jump by that.
+/// resumed controller stands on both feet (a foot the e-stop caught in the air is put down) with
+/// its torso in the walking posture, and a servo goal should not jump by that.
 pub const RESUME_BLEND_S: f64 = 1.0;
 
 /// The held joint targets blending into the controller's after a resume.
@@ -72,6 +72,12 @@ impl Blend {
         let r = (self.ticks as f64 / self.total.max(1) as f64).clamp(0.0, 1.0);
         let s = r * r * (3.0 - 2.0 * r);
         Joints::from_fn(|id| self.from[id] + s * (to[id] - self.from[id]))
+    }
+
+    /// One period on: the targets to send instead of `to`, and whether the blend is over.
+    fn advance(&mut self, to: &Joints<f64>) -> (Joints<f64>, bool) {
+        self.ticks += 1;
+        (self.apply(to), self.ticks >= self.total)
     }
 }
 
@@ -310,58 +316,51 @@ impl Session {
     /// where it is, the COM at rest where it is estimated) and the held targets blend into its
     /// over [`RESUME_BLEND_S`]. Each refusal says why.
     fn resume(&mut self, t_s: f64) {
-        let say = |text: String, warning: bool| EventRecord::Notice { t_s, text, warning };
-        let notice = match &self.held {
-            None => say(
+        let confirm_ticks = (RESUME_CONFIRM_S / self.dt_s()).round() as u64;
+        let refusal = match &self.held {
+            None => Some((
                 "resume: nothing to resume (no e-stop holds the posture)".into(),
                 false,
-            ),
-            Some((_, HoldReason::EStop)) => {
-                let loaded = self.estimate.loaded;
-                let confirm_ticks = (RESUME_CONFIRM_S / self.dt_s()).round() as u64;
-                if !loaded[0] && !loaded[1] {
-                    say(
-                        "resume refused: no foot carries the robot (it is tipping or in the air)"
-                            .into(),
-                        true,
-                    )
-                } else if self
-                    .resume_armed
-                    .is_none_or(|armed| self.held_ticks > armed + confirm_ticks)
-                {
-                    self.resume_armed = Some(self.held_ticks);
-                    say(
-                        format!(
-                            "resume: press again within {RESUME_CONFIRM_S:.0} s to resume standing \
-                             control"
-                        ),
-                        true,
-                    )
-                } else {
-                    let Some((from, _)) = self.held.take() else {
-                        return;
-                    };
-                    let tick = self.controller.output().tick + self.held_ticks;
-                    let feet = planned_feet(self.controller.output());
-                    let com = [self.estimate.com[0], self.estimate.com[1]];
-                    self.controller.stand_on(feet, com, t_s, tick);
-                    self.held_ticks = 0;
-                    self.resume_armed = None;
-                    self.blend = Some(Blend {
-                        from,
-                        ticks: 0,
-                        total: (RESUME_BLEND_S / self.dt_s()).round() as u64,
-                    });
-                    self.record(&EventRecord::Resumed { t_s });
-                    return;
-                }
-            }
-            Some((_, why)) => say(
+            )),
+            Some((_, HoldReason::EStop)) if !self.estimate.loaded.contains(&true) => Some((
+                "resume refused: no foot carries the robot (it is tipping or in the air)".into(),
+                true,
+            )),
+            Some((_, HoldReason::EStop)) => None,
+            Some((_, why)) => Some((
                 format!("resume refused: only an e-stop can be resumed, this hold is a {why}"),
                 true,
-            ),
+            )),
         };
-        self.record(&notice);
+        let confirmed = self
+            .resume_armed
+            .is_some_and(|armed| self.held_ticks <= armed + confirm_ticks);
+        let say = |text: String, warning: bool| EventRecord::Notice { t_s, text, warning };
+        if let Some((text, warning)) = refusal {
+            return self.record(&say(text, warning));
+        }
+        if !confirmed {
+            self.resume_armed = Some(self.held_ticks);
+            let text = format!(
+                "resume: press again within {RESUME_CONFIRM_S:.0} s to resume standing control"
+            );
+            return self.record(&say(text, true));
+        }
+        let Some((from, _)) = self.held.take() else {
+            return;
+        };
+        let tick = self.controller.output().tick + self.held_ticks;
+        let feet = planned_feet(self.controller.output());
+        let com = [self.estimate.com[0], self.estimate.com[1]];
+        self.controller.stand_on(feet, com, t_s, tick);
+        self.held_ticks = 0;
+        self.resume_armed = None;
+        self.blend = Some(Blend {
+            from,
+            ticks: 0,
+            total: (RESUME_BLEND_S / self.dt_s()).round() as u64,
+        });
+        self.record(&EventRecord::Resumed { t_s });
     }
 
     /// One control period, in the steps it performs: the input's intent and actions, the
@@ -525,14 +524,14 @@ impl Session {
         let out = self.controller.tick(request, &measurement);
         let joints = match &mut self.blend {
             Some(blend) => {
-                blend.ticks += 1;
-                blend.apply(&out.joints)
+                let (joints, over) = blend.advance(&out.joints);
+                if over {
+                    self.blend = None;
+                }
+                joints
             }
             None => out.joints,
         };
-        if self.blend.is_some_and(|b| b.ticks >= b.total) {
-            self.blend = None;
-        }
         self.backend.common_mut().step(&joints)?;
         let frame = self.backend.common().sensors();
         self.estimate = *self.estimator.update(&frame, &planned_feet(out), dt);

@@ -435,9 +435,8 @@ impl Input for GamepadInput {
             Some(id) => {
                 let state = self.read_state(id);
                 let actions = self.mapping.update(&state, ctx.dt_s);
-                if ctx.held && actions.contains(&Action::Resume) {
-                    // Back to standing: the walk is asked for again with start/stop.
-                    self.mapping.state.walk = false;
+                if actions.contains(&Action::Resume) {
+                    self.mapping.state.resume_pressed(ctx.held);
                 }
                 actions
                     .into_iter()

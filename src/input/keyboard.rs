@@ -214,9 +214,8 @@ impl<S: KeySource> Input for KeyboardInput<S> {
             let Some(a) = self.handle(key) else {
                 continue;
             };
-            if a == Action::Resume && ctx.held {
-                // Back to standing: the walk is asked for again with space.
-                self.state.walk = false;
+            if a == Action::Resume {
+                self.state.resume_pressed(ctx.held);
             }
             if actions.try_push(super::push_in_world(a, ctx.last)).is_err() {
                 break;

@@ -211,6 +211,14 @@ impl TeleopState {
         }
     }
 
+    /// A resume press (`Action::Resume`): while the posture is held, the resumed robot is to
+    /// stand, so the walk must be asked for again.
+    pub fn resume_pressed(&mut self, held: bool) {
+        if held {
+            self.walk = false;
+        }
+    }
+
     /// Moves `value` towards `target` by at most `rate · dt` (a rate limit).
     #[must_use]
     pub fn approach(value: f64, target: f64, rate: f64, dt_s: f64) -> f64 {
