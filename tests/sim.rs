@@ -933,7 +933,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let (t_mod, _) = r2
         .events
         .iter()
-        .find(|(_, e)| e.starts_with("step 3 ") && e.contains("infeasible (λ = 0.885)"))
+        .find(|(_, e)| e.starts_with("step 3 ") && e.contains("infeasible (λ = 0.885"))
         .expect("step 3 of scenario 2 is modified by Algorithm 1");
     let lambda = value_at(&r2.series["plots/mwpg/lambda"], *t_mod);
     assert!((lambda - 0.885).abs() < 1e-3, "λ {lambda}");
@@ -1138,9 +1138,12 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
 
 /// The fall mechanisms of sudden driving (issue 11), as named scenarios: a full reversal in the
 /// middle of a single support, a change that stretches a slow step to t_max, full forward with
-/// short steps from standing, and the shortest single support with 6 cm steps. Each walks to its
-/// end with no fall, no support-foot tipping (but for a few early touchdowns of the slow steps),
-/// the CP within 40 mm of the reference and every landing within 1 cm of its plan.
+/// short steps from standing, the shortest single support with 6 cm steps changed to from slow
+/// steps (never feasible from them: the previous command is kept) and from standing backwards
+/// (shortened to what the swing foot can travel, `feasibility.max_swing_speed`; without it the
+/// robot falls). Each walks to its end with no fall, no support-foot tipping (but for a few early
+/// touchdowns of the slow steps), the CP within 40 mm of the reference and every landing within
+/// 1 cm of its plan.
 #[test]
 fn the_fall_mechanisms_of_sudden_driving_walk() {
     for name in [
@@ -1148,6 +1151,7 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
         "stretch-to-t-max.toml",
         "full-forward-from-standing.toml",
         "fast-long-steps.toml",
+        "fast-backward-steps.toml",
     ] {
         let s = run(
             &scenario_file(name),
@@ -1164,6 +1168,17 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
         );
         assert_landings_within_1_cm(&s);
     }
+    // The fast backward steps as the gait plans them, with no bound on the swing: a fall.
+    let mut unbounded = Config::default_config().unwrap();
+    unbounded.feasibility.max_swing_speed = 0.0;
+    unbounded.feasibility.max_swing_acceleration = 0.0;
+    let s = capwalk::app::run::run_sim(
+        &unbounded,
+        &scenario_file("fast-backward-steps.toml"),
+        &options(capwalk::controller::Stabilizer::Cp, None),
+    )
+    .unwrap();
+    assert!(s.fall.is_some(), "fast-backward-steps walked unbounded");
 }
 
 /// Seeded random gamepad-like drives (`capwalk stress`'s generator: mid-step changes, reversals,

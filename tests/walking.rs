@@ -19,7 +19,7 @@ use capwalk::walking::command::{Command, Placement};
 use capwalk::walking::desired_state::{DesiredStates, change_frame};
 use capwalk::walking::events::{Events, Outcome, WalkEvent};
 use capwalk::walking::feasibility::{
-    Decision, Limits, Situation, ZmpRegion, decide, feasible_plan,
+    Decision, Infeasible, Limits, Situation, ZmpRegion, check, decide, feasible_plan, shorter_step,
 };
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
@@ -103,6 +103,9 @@ fn limits(region: ZmpRegion) -> Limits {
         bisection_iterations: c.feasibility.bisection_iterations,
         rule: c.feasibility.rule,
         previous: c.feasibility.previous,
+        // The region's tests: no bound on the swing foot's speed (tested on its own).
+        max_swing_speed_mps: 0.0,
+        max_swing_acceleration_mps2: 0.0,
     }
 }
 
@@ -248,14 +251,15 @@ proptest! {
             x: lipm.propagate(start.x, 0.0, elapsed),
             y: lipm.propagate(start.y, 0.0, elapsed),
         };
-        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed, landing_offset: [0.0; 2] };
+        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed, landing_offset: [0.0; 2], swing_from: [0.0; 2] };
         let blend = |l: f64| desired.with_placement(Placement::lerp(&previous.placement, &desired.placement, l));
         let n = limits.bisection_iterations;
         match decide(&lipm, &limits, &situation, &previous, &desired) {
             Decision::AsCommanded { plan } => {
                 prop_assert!(feasible_plan(&lipm, &limits, &situation, &desired) == Some(plan));
             }
-            Decision::Modified { command, lambda, plan } => {
+            Decision::Modified { command, lambda, plan, why } => {
+                prop_assert_eq!(check(&lipm, &limits, &situation, &desired).err(), Some(why));
                 prop_assert!(lambda > 0.0 && lambda < 1.0);
                 prop_assert_eq!(command, blend(lambda));
                 prop_assert!(limits.region.contains_plan(Side::Left, &plan, limits.rule));
@@ -263,7 +267,8 @@ proptest! {
                 let further = lambda + 0.5f64.powi(n as i32);
                 prop_assert!(feasible_plan(&lipm, &limits, &situation, &blend(further)).is_none());
             }
-            Decision::KeepPrevious => {
+            Decision::KeepPrevious { why } => {
+                prop_assert_eq!(check(&lipm, &limits, &situation, &desired).err(), Some(why));
                 for k in 1..=n {
                     let l = 0.5f64.powi(k as i32);
                     prop_assert!(feasible_plan(&lipm, &limits, &situation, &blend(l)).is_none());
@@ -319,6 +324,7 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
         swing: Side::Left,
         elapsed_s: 0.0,
         landing_offset: [0.0; 2],
+        swing_from: [0.0; 2],
     };
     // The same command from its own periodic state: feasible, P = Q = 0.
     match decide(&lipm, &limits, &situation, &previous, &previous) {
@@ -337,8 +343,158 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
     assert!(feasible_plan(&lipm, &reduced, &pushed, &previous).is_none());
     assert_eq!(
         decide(&lipm, &reduced, &pushed, &previous, &far),
-        Decision::KeepPrevious
+        Decision::KeepPrevious {
+            why: Infeasible::Region
+        }
     );
+}
+
+/// `feasibility.max_swing_speed`: a step whose swing foot would have to travel faster than the
+/// bound on average is infeasible, Algorithm 1 shortens it to what the foot can reach in the time,
+/// and a foot already near its landing may land soon; with no bound the same step is applied.
+#[test]
+fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
+    let lipm = lipm();
+    let free = limits(ZmpRegion::PAPER);
+    let bounded = Limits {
+        max_swing_speed_mps: 0.5,
+        ..free
+    };
+    // Walking backwards 3 cm in 0.15 s single supports; the stick goes to full backward, 6 cm.
+    let previous =
+        Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
+    let mut desired = previous;
+    desired.placement.forward = [-0.06, -0.06];
+    let d = DesiredStates::of(&lipm, &previous).unwrap();
+    let lift_off = previous.placement.landing(Side::Left);
+    let situation = Situation {
+        state: d.start_of_swing(&lipm, &previous, Side::Left),
+        swing: Side::Left,
+        elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
+        // The swing foot lifts off where it was a step ago: (−F, S) from the support foot.
+        swing_from: [-lift_off.x, lift_off.y],
+    };
+    let travel = |c: &Command, from: [f64; 2]| {
+        let l = c.placement.landing(Side::Left);
+        (l.x - from[0]).hypot(l.y - from[1])
+    };
+    // 9 cm in 0.15 s is 0.6 m/s now, and the gait's 12 cm 0.8 m/s: applied without the bound,
+    // shortened with it.
+    assert!((travel(&desired, situation.swing_from) - 0.09).abs() < 1e-9);
+    assert!(matches!(
+        decide(&lipm, &free, &situation, &previous, &desired),
+        Decision::AsCommanded { .. }
+    ));
+    match decide(&lipm, &bounded, &situation, &previous, &desired) {
+        Decision::Modified {
+            command,
+            plan,
+            lambda,
+            why,
+        } => {
+            assert_eq!(why, Infeasible::SwingSpeed);
+            assert!(lambda > 0.0 && lambda < 1.0, "λ = {lambda}");
+            let reach = 0.5 * plan.duration_s;
+            let t = travel(&command, situation.swing_from);
+            assert!(t <= reach + 1e-9, "{t} m in {} s", plan.duration_s);
+            // The longest step that the foot can also travel at every step of the command's
+            // periodic gait (2·|F| in 0.15 s): at the bound, within the bisection's step.
+            let periodic = 2.0 * command.placement.forward[0].abs();
+            assert!(periodic <= 0.5 * 0.15 + 1e-9, "{periodic} m");
+            assert!(periodic > 0.5 * 0.15 - 1e-3, "{periodic} m");
+        }
+        other => panic!("expected a shorter step, got {other:?}"),
+    }
+    // The previous command itself (6 cm of travel in 0.15 s, 0.4 m/s) is within the bound.
+    assert!(matches!(
+        decide(&lipm, &bounded, &situation, &previous, &previous),
+        Decision::AsCommanded { .. }
+    ));
+    // With the acceleration bound too: a quintic that peaks at 15 m/s² travels √3/10·15·0.15² =
+    // 5.85 cm in 0.15 s, less than 0.5 m/s allows (7.5 cm); in 0.4 s it would travel 41.6 cm,
+    // and the speed bounds it (20 cm).
+    let both = Limits {
+        max_swing_acceleration_mps2: 15.0,
+        ..bounded
+    };
+    let by_acceleration = 3.0_f64.sqrt() / 10.0 * 15.0 * 0.15 * 0.15;
+    assert!((both.swing_reach_m(0.15) - by_acceleration).abs() < 1e-12);
+    assert!((both.swing_reach_m(0.4) - 0.2).abs() < 1e-12);
+    // From 2 cm steps (4 cm of swing: 3 cm would need 6 cm, more than 5.85).
+    let slower = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -2.0, -2.0, 7.4, 7.4, 0.0, 0.0]);
+    let from_slower = Situation {
+        state: DesiredStates::of(&lipm, &slower).unwrap().start_of_swing(
+            &lipm,
+            &slower,
+            Side::Left,
+        ),
+        swing_from: [0.02, lift_off.y],
+        ..situation
+    };
+    match decide(&lipm, &both, &from_slower, &slower, &desired) {
+        Decision::Modified { command, why, .. } => {
+            assert_eq!(why, Infeasible::SwingSpeed);
+            let periodic = 2.0 * command.placement.forward[0].abs();
+            let reach = both.swing_reach_m(0.15);
+            assert!(
+                periodic <= reach + 1e-9 && periodic > reach - 1e-3,
+                "{periodic} m"
+            );
+        }
+        other => panic!("expected a shorter step, got {other:?}"),
+    }
+}
+
+/// The walker's fallback at the start of a single support when nothing on Algorithm 1's line is
+/// feasible and the previous command is not either (here: the full backward step was applied
+/// before, and the swing cannot make it): the largest feasible step on the line from stepping in
+/// place, at the desired timing.
+#[test]
+fn with_no_feasible_blend_a_shorter_step_from_in_place_is_taken() {
+    let lipm = lipm();
+    let limits = Limits {
+        max_swing_speed_mps: 0.5,
+        ..limits(ZmpRegion::PAPER)
+    };
+    let steady = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
+    let mut desired = steady;
+    desired.placement.forward = [-0.06, -0.06];
+    let lift_off = steady.placement.landing(Side::Left);
+    let situation = Situation {
+        state: DesiredStates::of(&lipm, &steady).unwrap().start_of_swing(
+            &lipm,
+            &steady,
+            Side::Left,
+        ),
+        swing: Side::Left,
+        elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
+        swing_from: [-lift_off.x, lift_off.y],
+    };
+    // Blending from the desired command itself: no line, the previous kept, and not feasible.
+    assert_eq!(
+        decide(&lipm, &limits, &situation, &desired, &desired),
+        Decision::KeepPrevious {
+            why: Infeasible::SwingSpeed
+        }
+    );
+    let in_place = desired.with_placement(Placement::in_place(0.074));
+    let (command, plan, lambda) =
+        shorter_step(&lipm, &limits, &situation, &in_place, &desired).unwrap();
+    assert!(lambda > 0.0 && lambda < 1.0, "λ = {lambda}");
+    assert_eq!(command.timing, desired.timing);
+    // 2·|F| at the bound of 0.5 m/s over 0.15 s, within the bisection's step.
+    let f = command.placement.forward[0];
+    assert!((2.0 * f.abs() - 0.075).abs() < 1e-3, "F = {f} m");
+    assert!(check(&lipm, &limits, &situation, &command) == Ok(plan));
+    // With no bound on the swing the desired command itself.
+    let free = Limits {
+        max_swing_speed_mps: 0.0,
+        ..limits
+    };
+    let (command, _, lambda) = shorter_step(&lipm, &free, &situation, &in_place, &desired).unwrap();
+    assert_eq!((command, lambda), (desired, 1.0));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1055,6 +1211,7 @@ fn turning_from_stepping_in_place_is_feasible() {
         swing: Side::Right,
         elapsed_s: 0.0,
         landing_offset: [0.0; 2],
+        swing_from: [0.0; 2],
     };
     match decide(&lipm, &limits, &situation, &previous, &turn) {
         Decision::AsCommanded { plan } => {

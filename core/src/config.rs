@@ -107,6 +107,12 @@ pub struct FeasibilityConfig {
     /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force),
     /// `"same_leg"` (the command of the swinging leg's last step) or `"before_change"`.
     pub previous: PreviousCommand,
+    /// Largest mean horizontal speed a plan may ask of the swing foot, m/s (0: no bound, the
+    /// paper): a step whose swing foot would have to move faster is infeasible, and Algorithm 1
+    /// shortens it.
+    pub max_swing_speed: f64,
+    /// Largest peak horizontal acceleration of the swing foot's quintic, m/s² (0: no bound).
+    pub max_swing_acceleration: f64,
 }
 
 /// Gait shape.
@@ -217,6 +223,14 @@ impl ControllerConfig {
             "feasibility.t_max",
             self.feasibility.t_min,
             self.feasibility.t_max,
+        )?;
+        non_negative(
+            "feasibility.max_swing_speed",
+            self.feasibility.max_swing_speed,
+        )?;
+        non_negative(
+            "feasibility.max_swing_acceleration",
+            self.feasibility.max_swing_acceleration,
         )?;
         if !(1..=52).contains(&self.feasibility.bisection_iterations) {
             return Err((

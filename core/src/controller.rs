@@ -258,6 +258,8 @@ impl Controller {
                 bisection_iterations: config.feasibility.bisection_iterations,
                 rule: config.feasibility.rule,
                 previous: config.feasibility.previous,
+                max_swing_speed_mps: config.feasibility.max_swing_speed,
+                max_swing_acceleration_mps2: config.feasibility.max_swing_acceleration,
             },
             stance_width_m: config.posture.stance_width,
             start_duration_s: config.gait.start_duration,

@@ -113,10 +113,16 @@ impl Panel {
         for e in out.events.iter() {
             match e {
                 WalkEvent::Manipulation(m) => {
+                    let why = m
+                        .infeasible
+                        .map_or(String::new(), |w| format!(", {}", w.name()));
                     self.last_decision = match m.outcome {
                         Outcome::AsCommanded => "as commanded".into(),
-                        Outcome::Modified => format!("modified (λ {:.2})", m.lambda),
-                        Outcome::KeptPrevious => "infeasible: previous kept".into(),
+                        Outcome::Modified => format!("modified (λ {:.2}{why})", m.lambda),
+                        Outcome::KeptPrevious => match m.infeasible {
+                            Some(w) => format!("infeasible ({}): previous kept", w.name()),
+                            None => "infeasible: previous kept".into(),
+                        },
                         Outcome::PreviousOutsideRegion => "infeasible: outside region".into(),
                         Outcome::NoSolution => "no solution".into(),
                         Outcome::Recovering => "recovering: the landing follows the CP".into(),

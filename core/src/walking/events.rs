@@ -5,6 +5,7 @@ use arrayvec::ArrayVec;
 use serde::{Deserialize, Serialize};
 
 use super::command::Placement;
+use super::feasibility::Infeasible;
 use super::geometry::Pose2;
 use super::manipulation::ZmpPlan;
 use super::step_adjustment::AdjustLimit;
@@ -68,6 +69,10 @@ pub struct Manipulation {
     pub outcome: Outcome,
     pub commanded: Placement,
     pub applied: Placement,
+    /// Why the desired command was infeasible (none when it was applied as commanded, or when
+    /// the outcome is the walker's own, such as a capture plan).
+    #[serde(default)]
+    pub infeasible: Option<Infeasible>,
 }
 
 impl Manipulation {
@@ -364,10 +369,18 @@ impl std::fmt::Display for Manipulation {
         match self.outcome {
             Outcome::AsCommanded => Ok(()),
             Outcome::Modified => {
-                write!(f, "; infeasible (λ = {:.3}):", self.lambda)?;
+                write!(
+                    f,
+                    "; infeasible (λ = {:.3}{}):",
+                    self.lambda,
+                    Why(self.infeasible)
+                )?;
                 write_changes(f, &self.commanded, &self.applied)
             }
-            Outcome::KeptPrevious => write!(f, "; infeasible: previous command kept"),
+            Outcome::KeptPrevious => match self.infeasible {
+                Some(why) => write!(f, "; infeasible ({}): previous command kept", why.name()),
+                None => write!(f, "; infeasible: previous command kept"),
+            },
             Outcome::PreviousOutsideRegion => {
                 write!(
                     f,
@@ -379,6 +392,18 @@ impl std::fmt::Display for Manipulation {
                 f,
                 "; infeasible: ZMP held in the region towards the CP, the landing follows it"
             ),
+        }
+    }
+}
+
+/// ", swing speed" after λ when the reason is known.
+struct Why(Option<Infeasible>);
+
+impl std::fmt::Display for Why {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(why) => write!(f, ", {}", why.name()),
+            None => Ok(()),
         }
     }
 }

@@ -169,9 +169,34 @@ pub struct Limits {
     pub bisection_iterations: u32,
     /// Which command Algorithm 1 blends from.
     pub previous: PreviousCommand,
+    /// Largest mean horizontal speed a plan may ask of the swing foot, m/s: the distance from
+    /// where it is to the command's landing over the plan's remaining time T (method.md §3.5,
+    /// "the swing foot must be able to get there"). 0: no bound (the paper).
+    pub max_swing_speed_mps: f64,
+    /// Largest horizontal acceleration a plan may ask of the swing foot, m/s²: the peak of the
+    /// rest-to-rest quintic over the distance left, 10/√3 · d/T². 0: no bound.
+    pub max_swing_acceleration_mps2: f64,
 }
 
 impl Limits {
+    /// How far the swing foot may travel in `t_s`, m: `max_swing_speed`·T and the distance of a
+    /// quintic that peaks at `max_swing_acceleration`, √3/10 · a·T², the smaller (infinite
+    /// with neither).
+    #[must_use]
+    pub fn swing_reach_m(&self, t_s: f64) -> f64 {
+        let by_speed = if self.max_swing_speed_mps > 0.0 {
+            self.max_swing_speed_mps * t_s
+        } else {
+            f64::INFINITY
+        };
+        let by_acceleration = if self.max_swing_acceleration_mps2 > 0.0 {
+            QUINTIC_DISTANCE_PER_PEAK_ACCELERATION * self.max_swing_acceleration_mps2 * t_s * t_s
+        } else {
+            f64::INFINITY
+        };
+        by_speed.min(by_acceleration)
+    }
+
     /// The longest remaining time a manipulation at `elapsed_s` into the step may produce, s.
     #[must_use]
     pub fn t_max_remaining(&self, elapsed_s: f64) -> f64 {
@@ -193,6 +218,9 @@ pub struct Situation {
     /// Where the step adjustment moved this step's landing from the command's, support foot
     /// frame, m: the desired end state moves with it (zero unless a push was caught).
     pub landing_offset: [f64; 2],
+    /// Where the swing foot is now (horizontal), support foot frame, m: at the start of a single
+    /// support, where it lifts off.
+    pub swing_from: [f64; 2],
 }
 
 impl Situation {
@@ -217,9 +245,64 @@ pub fn plan_for(lipm: &Lipm, situation: &Situation, command: &Command) -> Option
     manipulate(lipm, situation.state, end, remaining)
 }
 
-/// The plan for `command` if it is feasible (method.md §3.5): parameters exist, the ZMP values that
-/// `limits.rule` counts (P, Q and −Q; or P and Q) lie in the region, and T lies in
-/// `[t_min, t_max]`.
+/// Why a command is infeasible (method.md §3.5): the first check its plan fails.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Infeasible {
+    /// The manipulation has no solution from this state.
+    NoSolution,
+    /// T below `t_min`.
+    TooShort,
+    /// T above `t_max`.
+    TooLong,
+    /// The swing foot would have to move faster than `max_swing_speed`.
+    SwingSpeed,
+    /// A ZMP value the plan asks for lies outside the region.
+    Region,
+}
+
+impl Infeasible {
+    /// A few words for the event log and the status panel.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::NoSolution => "no solution",
+            Self::TooShort => "T < t_min",
+            Self::TooLong => "T > t_max",
+            Self::SwingSpeed => "swing speed",
+            Self::Region => "ZMP region",
+        }
+    }
+}
+
+/// The plan for `command` if it is feasible (method.md §3.5): parameters exist, T lies in
+/// `[t_min, t_max]`, the ZMP values that `limits.rule` counts (P, Q and −Q; or P and Q) lie in
+/// the region, and the swing foot can get to the landing in T ([`swing_in_time`]); else the
+/// first check it fails, in that order (the paper's checks first).
+pub fn check(
+    lipm: &Lipm,
+    limits: &Limits,
+    situation: &Situation,
+    command: &Command,
+) -> Result<ZmpPlan, Infeasible> {
+    let plan = plan_for(lipm, situation, command).ok_or(Infeasible::NoSolution)?;
+    if plan.duration_s < limits.t_min_s {
+        Err(Infeasible::TooShort)
+    } else if plan.duration_s > limits.t_max_remaining(situation.elapsed_s) {
+        Err(Infeasible::TooLong)
+    } else if !limits
+        .region
+        .contains_plan(situation.support(), &plan, limits.rule)
+    {
+        Err(Infeasible::Region)
+    } else if !swing_in_time(limits, situation, command, &plan) {
+        Err(Infeasible::SwingSpeed)
+    } else {
+        Ok(plan)
+    }
+}
+
+/// The plan for `command` if it is feasible ([`check`]).
 #[must_use]
 pub fn feasible_plan(
     lipm: &Lipm,
@@ -227,14 +310,53 @@ pub fn feasible_plan(
     situation: &Situation,
     command: &Command,
 ) -> Option<ZmpPlan> {
-    plan_for(lipm, situation, command).filter(|plan| {
-        plan.duration_s >= limits.t_min_s
-            && plan.duration_s <= limits.t_max_remaining(situation.elapsed_s)
-            && limits
-                .region
-                .contains_plan(situation.support(), plan, limits.rule)
-    })
+    check(lipm, limits, situation, command).ok()
 }
+
+/// Whether the swing foot can travel `command`'s step in time at `limits.max_swing_speed_mps` on
+/// average (the swing's quintic peaks at 1.875 times that), in two ways:
+/// - from where it is to the command's landing (moved by the step adjustment's offset) in `plan`'s
+///   remaining time;
+/// - in the command's own periodic gait: from where the support foot's step left it to where this
+///   one lands, in the command's single support. Without this a greedy step after a short one
+///   (more room) and a short one after a long one alternate: a limp of 6 and 1.5 cm steps where
+///   3.75 cm steps fit.
+///
+/// A plan that asks a leg to move faster than its servos can leaves the foot behind its
+/// trajectory: on the realistic simulator 6 cm backward steps in 0.15 s single supports (a 12 cm
+/// swing) landed 1 cm high and 2 cm short and the robot fell back over the support heel
+/// (docs/stress.md "Swing speed").
+#[must_use]
+pub fn swing_in_time(
+    limits: &Limits,
+    situation: &Situation,
+    command: &Command,
+    plan: &ZmpPlan,
+) -> bool {
+    if limits.max_swing_speed_mps <= 0.0 && limits.max_swing_acceleration_mps2 <= 0.0 {
+        return true;
+    }
+    let swing = situation.swing;
+    let landing = command.placement.landing(swing);
+    let now = [
+        landing.x + situation.landing_offset[0] - situation.swing_from[0],
+        landing.y + situation.landing_offset[1] - situation.swing_from[1],
+    ];
+    // The swing foot's lift-off in the periodic gait, support foot frame: the support foot
+    // landed at `landing(support)` from it.
+    let lift_off = command.placement.landing(swing.other()).inverse();
+    let periodic = [landing.x - lift_off.x, landing.y - lift_off.y];
+    now[0].hypot(now[1]) <= limits.swing_reach_m(plan.duration_s) + SWING_TOLERANCE_M
+        && periodic[0].hypot(periodic[1])
+            <= limits.swing_reach_m(command.timing.ss(swing)) + SWING_TOLERANCE_M
+}
+
+/// A rest-to-rest quintic over distance d in time T peaks at 10/√3 · d/T² (at τ = T/2 ∓ T/(2√3)):
+/// d = √3/10 · a·T².
+const QUINTIC_DISTANCE_PER_PEAK_ACCELERATION: f64 = 0.173_205_080_756_887_73;
+
+/// Slack on the swing foot's distance (rounding: a plan exactly at the speed bound passes), m.
+const SWING_TOLERANCE_M: f64 = 1e-9;
 
 /// The outcome of Algorithm 1.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -247,9 +369,14 @@ pub enum Decision {
         command: Command,
         plan: ZmpPlan,
         lambda: f64,
+        /// Why the desired command was not.
+        why: Infeasible,
     },
     /// No blend was feasible: the previous command stays.
-    KeepPrevious,
+    KeepPrevious {
+        /// Why the desired command was not feasible.
+        why: Infeasible,
+    },
 }
 
 /// Algorithm 1 (method.md §3.6): if `desired` is infeasible, bisect the placement along the line from
@@ -263,9 +390,10 @@ pub fn decide(
     previous: &Command,
     desired: &Command,
 ) -> Decision {
-    if let Some(plan) = feasible_plan(lipm, limits, situation, desired) {
-        return Decision::AsCommanded { plan };
-    }
+    let why = match check(lipm, limits, situation, desired) {
+        Ok(plan) => return Decision::AsCommanded { plan },
+        Err(why) => why,
+    };
     let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
     let mut best = None;
     for _ in 0..limits.bisection_iterations {
@@ -288,7 +416,37 @@ pub fn decide(
             command,
             plan,
             lambda,
+            why,
         },
-        None => Decision::KeepPrevious,
+        None => Decision::KeepPrevious { why },
+    }
+}
+
+/// A shorter step, for the start of a single support where Algorithm 1 found nothing on its line
+/// and the previous command is not feasible either (the walker's fallback, not the paper's): the
+/// largest feasible blend on the line from stepping in place (`in_place`: the desired timing, no
+/// forward step or turn, the stance width) to `desired`, by the same bisection; else stepping in
+/// place itself (λ = 0). `None` when stepping in place is not feasible either. A swing that the
+/// last step left farther from its landing than the gait's own, or a change of timing the
+/// previous placement cannot be swung in, then takes the step the foot can make.
+#[must_use]
+pub fn shorter_step(
+    lipm: &Lipm,
+    limits: &Limits,
+    situation: &Situation,
+    in_place: &Command,
+    desired: &Command,
+) -> Option<(Command, ZmpPlan, f64)> {
+    match decide(lipm, limits, situation, in_place, desired) {
+        Decision::AsCommanded { plan } => Some((*desired, plan, 1.0)),
+        Decision::Modified {
+            command,
+            plan,
+            lambda,
+            ..
+        } => Some((command, plan, lambda)),
+        Decision::KeepPrevious { .. } => {
+            feasible_plan(lipm, limits, situation, in_place).map(|plan| (*in_place, plan, 0.0))
+        }
     }
 }

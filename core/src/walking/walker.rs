@@ -23,7 +23,7 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for,
+    Decision, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -449,6 +449,12 @@ impl Walker {
         landing.x += self.landing_offset[0];
         landing.y += self.landing_offset[1];
         landing
+    }
+
+    /// Where the swing foot is now (horizontal), support foot frame, m.
+    fn swing_from_local(&self) -> [f64; 2] {
+        let p = self.swing_foot.pose();
+        self.frame_pose().inverse_transform_point([p.x, p.y])
     }
 
     fn landing_target(&self, swing: Side) -> Pose2 {
@@ -1005,6 +1011,7 @@ impl Walker {
             swing,
             elapsed_s: elapsed,
             landing_offset: self.landing_offset,
+            swing_from: self.swing_from_local(),
         };
         let remaining_before = self.phase_remaining_s();
         let previous = self.applied;
@@ -1016,14 +1023,19 @@ impl Walker {
             PreviousCommand::BeforeChange => self.before_change,
         };
         let decision = decide(&lipm, &limits, &situation, &blend_from, &self.desired);
+        let infeasible = match decision {
+            Decision::AsCommanded { .. } => None,
+            Decision::Modified { why, .. } | Decision::KeepPrevious { why } => Some(why),
+        };
         let (command, plan, lambda, outcome) = match decision {
             Decision::AsCommanded { plan } => (self.desired, plan, 1.0, Outcome::AsCommanded),
             Decision::Modified {
                 command,
                 plan,
                 lambda,
+                ..
             } => (command, plan, lambda, Outcome::Modified),
-            Decision::KeepPrevious => match reason {
+            Decision::KeepPrevious { .. } => match reason {
                 ManipulationReason::CommandChange => {
                     (previous, old_plan, 0.0, Outcome::KeptPrevious)
                 }
@@ -1075,6 +1087,7 @@ impl Walker {
             outcome,
             commanded: self.desired.placement,
             applied: command.placement,
+            infeasible,
         }));
     }
 
@@ -1326,16 +1339,31 @@ impl Walker {
     }
 
     /// At the start of a single support with no feasible blend: the previous command, inside the
-    /// region if possible, else (step adjustment on) its capture plan, else as it comes, else the
-    /// ZMP at the foot origin.
+    /// region if possible, else a shorter step at the desired timing ([`shorter_step`]), else
+    /// (step adjustment on) the previous command's capture plan, else as it comes, else the ZMP
+    /// at the foot origin.
     fn fallback(
         &self,
         situation: &Situation,
         previous: &Command,
     ) -> (Command, ZmpPlan, f64, Outcome) {
         let lipm = &self.params.lipm;
-        if let Some(plan) = feasible_plan(lipm, &self.params.limits, situation, previous) {
+        let limits = &self.params.limits;
+        if let Some(plan) = feasible_plan(lipm, limits, situation, previous) {
             return (*previous, plan, 0.0, Outcome::KeptPrevious);
+        }
+        let in_place = self
+            .desired
+            .with_placement(Placement::in_place(self.params.stance_width_m));
+        if let Some((command, plan, lambda)) =
+            shorter_step(lipm, limits, situation, &in_place, &self.desired)
+        {
+            let outcome = if lambda == 1.0 {
+                Outcome::AsCommanded
+            } else {
+                Outcome::Modified
+            };
+            return (command, plan, lambda, outcome);
         }
         if self.params.step_adjustment.enabled
             && let Some(plan) = self.capture_plan(situation, previous)
