@@ -103,6 +103,7 @@ fn limits(region: ZmpRegion) -> Limits {
         bisection_iterations: c.feasibility.bisection_iterations,
         rule: c.feasibility.rule,
         previous: c.feasibility.previous,
+        fallback: c.feasibility.fallback,
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
         max_swing_acceleration_mps2: 0.0,

@@ -11,7 +11,9 @@ use crate::validate::{Invalid, non_negative, ordered, positive};
 use crate::walking::ankle_damping::AnkleDampingGains;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
-use crate::walking::feasibility::{FeasibilityRule, PreviousCommand, TimeBound, ZmpRegion};
+use crate::walking::feasibility::{
+    Fallback, FeasibilityRule, PreviousCommand, TimeBound, ZmpRegion,
+};
 use crate::walking::reference_cp::{ReferenceAnchor, ReferenceMode, ReferenceZmp};
 use crate::walking::step_adjustment::StepAdjustmentConfig;
 use crate::walking::swing::SwingShape;
@@ -107,6 +109,10 @@ pub struct FeasibilityConfig {
     /// Which command c_pre Algorithm 1 blends from: `"applied"` (the command in force),
     /// `"same_leg"` (the command of the swinging leg's last step) or `"before_change"`.
     pub previous: PreviousCommand,
+    /// At the start of a single support where neither Algorithm 1's line nor the previous command
+    /// is feasible: `"shorter_step"` (the largest feasible step from stepping in place at the
+    /// desired timing) or `"previous"` (the previous command's plan, the paper's c_pre).
+    pub fallback: Fallback,
     /// Largest mean horizontal speed a plan may ask of the swing foot, m/s (0: no bound, the
     /// paper): a step whose swing foot would have to move faster is infeasible, and Algorithm 1
     /// shortens it.

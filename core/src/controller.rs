@@ -258,6 +258,7 @@ impl Controller {
                 bisection_iterations: config.feasibility.bisection_iterations,
                 rule: config.feasibility.rule,
                 previous: config.feasibility.previous,
+                fallback: config.feasibility.fallback,
                 max_swing_speed_mps: config.feasibility.max_swing_speed,
                 max_swing_acceleration_mps2: config.feasibility.max_swing_acceleration,
             },

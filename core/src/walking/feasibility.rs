@@ -122,6 +122,19 @@ pub enum FeasibilityRule {
     Paper,
 }
 
+/// What the walker does at the start of a single support when nothing on Algorithm 1's line is
+/// feasible and the previous command is not feasible either.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fallback {
+    /// A shorter step at the desired timing ([`shorter_step`]), then the previous command's.
+    #[default]
+    ShorterStep,
+    /// The previous command's plan (its capture plan with step adjustment on, else as it comes,
+    /// outside the region): the paper keeps c_pre.
+    Previous,
+}
+
 /// Which command c_pre Algorithm 1 blends from (method.md §3.6): where its line f_pre → f_d starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -169,12 +182,13 @@ pub struct Limits {
     pub bisection_iterations: u32,
     /// Which command Algorithm 1 blends from.
     pub previous: PreviousCommand,
-    /// Largest mean horizontal speed a plan may ask of the swing foot, m/s: the distance from
-    /// where it is to the command's landing over the plan's remaining time T (method.md §3.5,
-    /// "the swing foot must be able to get there"). 0: no bound (the paper).
+    /// What the walker falls back on when nothing is feasible at the start of a single support.
+    pub fallback: Fallback,
+    /// Largest mean horizontal speed a plan may ask of the swing foot, m/s ([`swing_in_time`];
+    /// method.md §3.5, "the swing foot must be able to get there"). 0: no bound (the paper).
     pub max_swing_speed_mps: f64,
     /// Largest horizontal acceleration a plan may ask of the swing foot, m/s²: the peak of the
-    /// rest-to-rest quintic over the distance left, 10/√3 · d/T². 0: no bound.
+    /// rest-to-rest quintic over the distance, 10/√3 · d/T² ([`swing_in_time`]). 0: no bound.
     pub max_swing_acceleration_mps2: f64,
 }
 
@@ -255,7 +269,8 @@ pub enum Infeasible {
     TooShort,
     /// T above `t_max`.
     TooLong,
-    /// The swing foot would have to move faster than `max_swing_speed`.
+    /// The swing foot would have to move faster than `max_swing_speed` or accelerate harder
+    /// than `max_swing_acceleration`.
     SwingSpeed,
     /// A ZMP value the plan asks for lies outside the region.
     Region,
@@ -313,8 +328,9 @@ pub fn feasible_plan(
     check(lipm, limits, situation, command).ok()
 }
 
-/// Whether the swing foot can travel `command`'s step in time at `limits.max_swing_speed_mps` on
-/// average (the swing's quintic peaks at 1.875 times that), in two ways:
+/// Whether the swing foot can travel `command`'s step in time ([`Limits::swing_reach_m`]: the
+/// mean speed, and the peak acceleration of the quintic; its speed peaks at 1.875 times the
+/// mean), in two ways:
 /// - from where it is to the command's landing (moved by the step adjustment's offset) in `plan`'s
 ///   remaining time;
 /// - in the command's own periodic gait: from where the support foot's step left it to where this
@@ -324,8 +340,8 @@ pub fn feasible_plan(
 ///
 /// A plan that asks a leg to move faster than its servos can leaves the foot behind its
 /// trajectory: on the realistic simulator 6 cm backward steps in 0.15 s single supports (a 12 cm
-/// swing) landed 1 cm high and 2 cm short and the robot fell back over the support heel
-/// (docs/stress.md "Swing speed").
+/// swing) were 1.7 cm short at the landing and still 0.9 cm up 50 ms later, and the robot fell
+/// back over the support heel (docs/stress.md "Swing speed").
 #[must_use]
 pub fn swing_in_time(
     limits: &Limits,

@@ -23,7 +23,8 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for, shorter_step,
+    Decision, Fallback, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for,
+    shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -1339,7 +1340,8 @@ impl Walker {
     }
 
     /// At the start of a single support with no feasible blend: the previous command, inside the
-    /// region if possible, else a shorter step at the desired timing ([`shorter_step`]), else
+    /// region if possible, else (`feasibility.fallback = "shorter_step"`) a shorter step at the
+    /// desired timing ([`shorter_step`]), else
     /// (step adjustment on) the previous command's capture plan, else as it comes, else the ZMP
     /// at the foot origin.
     fn fallback(
@@ -1355,8 +1357,9 @@ impl Walker {
         let in_place = self
             .desired
             .with_placement(Placement::in_place(self.params.stance_width_m));
-        if let Some((command, plan, lambda)) =
-            shorter_step(lipm, limits, situation, &in_place, &self.desired)
+        if limits.fallback == Fallback::ShorterStep
+            && let Some((command, plan, lambda)) =
+                shorter_step(lipm, limits, situation, &in_place, &self.desired)
         {
             let outcome = if lambda == 1.0 {
                 Outcome::AsCommanded
