@@ -104,6 +104,7 @@ fn limits(region: ZmpRegion) -> Limits {
         rule: c.feasibility.rule,
         previous: c.feasibility.previous,
         fallback: c.feasibility.fallback,
+        max_stretch_s: 0.0,
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
         max_swing_acceleration_mps2: 0.0,
@@ -445,6 +446,48 @@ fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
         }
         other => panic!("expected a shorter step, got {other:?}"),
     }
+}
+
+/// `feasibility.max_stretch`: a plan that makes the whole single support longer than the command's
+/// own by more than the bound is too long, whatever t_max allows.
+#[test]
+fn a_step_stretched_past_the_command_by_more_than_the_bound_is_too_long() {
+    let lipm = lipm();
+    let free = limits(ZmpRegion::PAPER);
+    let command = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 4.0, 4.0, 7.4, 7.4, 0.0, 0.0]);
+    // At the start of a single support, the COM 1 cm behind the gait's and twice as fast: the
+    // plan reaches the gait's end state only by stretching the step.
+    let mut state =
+        DesiredStates::of(&lipm, &command)
+            .unwrap()
+            .start_of_swing(&lipm, &command, Side::Left);
+    state.x.x -= 0.01;
+    state.x.v *= 2.0;
+    let situation = Situation {
+        state,
+        swing: Side::Left,
+        elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
+        swing_from: [0.0; 2],
+    };
+    let plan = check(&lipm, &free, &situation, &command).expect("feasible with t_max alone");
+    let step = situation.elapsed_s + plan.duration_s;
+    assert!(
+        step > 0.4 + 0.2 && step < free.t_max_s,
+        "single support {step} s"
+    );
+    let bounded = |stretch: f64| Limits {
+        max_stretch_s: stretch,
+        ..free
+    };
+    assert_eq!(
+        check(&lipm, &bounded(0.2), &situation, &command),
+        Err(Infeasible::TooLong)
+    );
+    assert_eq!(
+        check(&lipm, &bounded(step - 0.4 + 1e-3), &situation, &command),
+        Ok(plan)
+    );
 }
 
 /// The walker's fallback at the start of a single support when nothing on Algorithm 1's line is

@@ -113,6 +113,9 @@ pub struct FeasibilityConfig {
     /// is feasible: `"shorter_step"` (the largest feasible step from stepping in place at the
     /// desired timing) or `"previous"` (the previous command's plan, the paper's c_pre).
     pub fallback: Fallback,
+    /// How much longer than the command's own single support a manipulation may make the whole
+    /// single support, s (0: no bound but `t_max`).
+    pub max_stretch: f64,
     /// Largest mean horizontal speed a plan may ask of the swing foot, m/s (0: no bound, the
     /// paper): a step whose swing foot would have to move faster is infeasible, and Algorithm 1
     /// shortens it.
@@ -234,6 +237,7 @@ impl ControllerConfig {
             "feasibility.max_swing_speed",
             self.feasibility.max_swing_speed,
         )?;
+        non_negative("feasibility.max_stretch", self.feasibility.max_stretch)?;
         non_negative(
             "feasibility.max_swing_acceleration",
             self.feasibility.max_swing_acceleration,

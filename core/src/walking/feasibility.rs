@@ -184,6 +184,9 @@ pub struct Limits {
     pub previous: PreviousCommand,
     /// What the walker falls back on when nothing is feasible at the start of a single support.
     pub fallback: Fallback,
+    /// How much longer than the command's own single support a plan may make the whole single
+    /// support (time spent plus T), s. 0: no bound but `t_max` (the paper).
+    pub max_stretch_s: f64,
     /// Largest mean horizontal speed a plan may ask of the swing foot, m/s ([`swing_in_time`];
     /// method.md §3.5, "the swing foot must be able to get there"). 0: no bound (the paper).
     pub max_swing_speed_mps: f64,
@@ -267,7 +270,8 @@ pub enum Infeasible {
     NoSolution,
     /// T below `t_min`.
     TooShort,
-    /// T above `t_max`.
+    /// T above `t_max`, or the single support longer than the command's by more than
+    /// `max_stretch`.
     TooLong,
     /// The swing foot would have to move faster than `max_swing_speed` or accelerate harder
     /// than `max_swing_acceleration`.
@@ -303,7 +307,11 @@ pub fn check(
     let plan = plan_for(lipm, situation, command).ok_or(Infeasible::NoSolution)?;
     if plan.duration_s < limits.t_min_s {
         Err(Infeasible::TooShort)
-    } else if plan.duration_s > limits.t_max_remaining(situation.elapsed_s) {
+    } else if plan.duration_s > limits.t_max_remaining(situation.elapsed_s)
+        || (limits.max_stretch_s > 0.0
+            && situation.elapsed_s + plan.duration_s
+                > command.timing.ss(situation.swing) + limits.max_stretch_s + T_MAX_TOLERANCE_S)
+    {
         Err(Infeasible::TooLong)
     } else if !limits
         .region
