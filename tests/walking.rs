@@ -111,6 +111,20 @@ fn limits(region: ZmpRegion) -> Limits {
     }
 }
 
+/// The start of `swing`'s single support in `command`'s periodic gait (the swing foot at the
+/// support foot's origin unless the caller says where).
+fn at_swing_start(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
+    Situation {
+        state: DesiredStates::of(lipm, command)
+            .unwrap()
+            .start_of_swing(lipm, command, swing),
+        swing,
+        elapsed_s: 0.0,
+        landing_offset: [0.0; 2],
+        swing_from: [0.0; 2],
+    }
+}
+
 /// `feasibility.t_max_of`: "step" bounds the whole single support (0.3 s spent leaves 0.7 s of a
 /// 1 s t_max), "remaining" the time left (the paper's); both allow the bound itself (rounding).
 #[test]
@@ -319,15 +333,7 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
     let reduced = limits(ZmpRegion::REDUCED);
     let limits = limits(ZmpRegion::PAPER);
     let previous = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 4.0, 4.0, 7.4, 7.4, 0.0, 0.0]);
-    let d = DesiredStates::of(&lipm, &previous).unwrap();
-    let state = d.start_of_swing(&lipm, &previous, Side::Left);
-    let situation = Situation {
-        state,
-        swing: Side::Left,
-        elapsed_s: 0.0,
-        landing_offset: [0.0; 2],
-        swing_from: [0.0; 2],
-    };
+    let situation = at_swing_start(&lipm, &previous, Side::Left);
     // The same command from its own periodic state: feasible, P = Q = 0.
     match decide(&lipm, &limits, &situation, &previous, &previous) {
         Decision::AsCommanded { plan } => {
@@ -367,15 +373,11 @@ fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
         Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
     let mut desired = previous;
     desired.placement.forward = [-0.06, -0.06];
-    let d = DesiredStates::of(&lipm, &previous).unwrap();
     let lift_off = previous.placement.landing(Side::Left);
     let situation = Situation {
-        state: d.start_of_swing(&lipm, &previous, Side::Left),
-        swing: Side::Left,
-        elapsed_s: 0.0,
-        landing_offset: [0.0; 2],
         // The swing foot lifts off where it was a step ago: (−F, S) from the support foot.
         swing_from: [-lift_off.x, lift_off.y],
+        ..at_swing_start(&lipm, &previous, Side::Left)
     };
     let travel = |c: &Command, from: [f64; 2]| {
         let l = c.placement.landing(Side::Left);
@@ -426,13 +428,8 @@ fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
     // From 2 cm steps (4 cm of swing: 3 cm would need 6 cm, more than 5.85).
     let slower = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -2.0, -2.0, 7.4, 7.4, 0.0, 0.0]);
     let from_slower = Situation {
-        state: DesiredStates::of(&lipm, &slower).unwrap().start_of_swing(
-            &lipm,
-            &slower,
-            Side::Left,
-        ),
         swing_from: [0.02, lift_off.y],
-        ..situation
+        ..at_swing_start(&lipm, &slower, Side::Left)
     };
     match decide(&lipm, &both, &from_slower, &slower, &desired) {
         Decision::Modified { command, why, .. } => {
@@ -457,19 +454,9 @@ fn a_step_stretched_past_the_command_by_more_than_the_bound_is_too_long() {
     let command = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 4.0, 4.0, 7.4, 7.4, 0.0, 0.0]);
     // At the start of a single support, the COM 1 cm behind the gait's and twice as fast: the
     // plan reaches the gait's end state only by stretching the step.
-    let mut state =
-        DesiredStates::of(&lipm, &command)
-            .unwrap()
-            .start_of_swing(&lipm, &command, Side::Left);
-    state.x.x -= 0.01;
-    state.x.v *= 2.0;
-    let situation = Situation {
-        state,
-        swing: Side::Left,
-        elapsed_s: 0.0,
-        landing_offset: [0.0; 2],
-        swing_from: [0.0; 2],
-    };
+    let mut situation = at_swing_start(&lipm, &command, Side::Left);
+    situation.state.x.x -= 0.01;
+    situation.state.x.v *= 2.0;
     let plan = check(&lipm, &free, &situation, &command).expect("feasible with t_max alone");
     let step = situation.elapsed_s + plan.duration_s;
     assert!(
@@ -506,15 +493,8 @@ fn with_no_feasible_blend_a_shorter_step_from_in_place_is_taken() {
     desired.placement.forward = [-0.06, -0.06];
     let lift_off = steady.placement.landing(Side::Left);
     let situation = Situation {
-        state: DesiredStates::of(&lipm, &steady).unwrap().start_of_swing(
-            &lipm,
-            &steady,
-            Side::Left,
-        ),
-        swing: Side::Left,
-        elapsed_s: 0.0,
-        landing_offset: [0.0; 2],
         swing_from: [-lift_off.x, lift_off.y],
+        ..at_swing_start(&lipm, &steady, Side::Left)
     };
     // Blending from the desired command itself: no line, the previous kept, and not feasible.
     assert_eq!(
