@@ -1139,7 +1139,8 @@ fn the_keyboard_drives_the_simulated_robot_and_the_e_stop_holds_the_posture() {
 /// The fall mechanisms of sudden driving (issue 11), as named scenarios: a full reversal in the
 /// middle of a single support, a change that stretches a slow step to t_max, full forward with
 /// short steps from standing, the shortest single support with 6 cm steps changed to from slow
-/// steps (never feasible from them: the previous command is kept) and from standing backwards
+/// steps (no placement at it is feasible from them: the walker takes a shorter step at the new
+/// period, `feasibility.blend_timing`, and then the fast steps) and from standing backwards
 /// (shortened to what the swing foot can travel, `feasibility.max_swing_speed`; without it the
 /// robot falls). Each walks to its end with no fall, no support-foot tipping (but for a few early
 /// touchdowns of the slow steps), the CP within 40 mm of the reference and every landing within
@@ -1167,6 +1168,14 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
             s.cp_error_max_t_s
         );
         assert_landings_within_1_cm(&s);
+        if name == "fast-long-steps.toml" {
+            // The fast steps are taken: 16 steps of 0.6 s single support would be 1920 ticks.
+            assert!(
+                s.single_support_ticks < 1000,
+                "{name}: {} single-support ticks",
+                s.single_support_ticks
+            );
+        }
     }
     // The fast backward steps as the gait plans them, with no bound on the swing: a fall.
     let mut unbounded = Config::default_config().unwrap();

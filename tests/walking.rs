@@ -19,7 +19,8 @@ use capwalk::walking::command::{Command, Placement};
 use capwalk::walking::desired_state::{DesiredStates, change_frame};
 use capwalk::walking::events::{Events, Outcome, WalkEvent};
 use capwalk::walking::feasibility::{
-    Decision, Infeasible, Limits, Situation, ZmpRegion, check, decide, feasible_plan, shorter_step,
+    Decision, Infeasible, Limits, Situation, ZmpRegion, blend_timing, check, decide, feasible_plan,
+    shorter_step,
 };
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
@@ -104,6 +105,7 @@ fn limits(region: ZmpRegion) -> Limits {
         rule: c.feasibility.rule,
         previous: c.feasibility.previous,
         fallback: c.feasibility.fallback,
+        blend_timing: false,
         max_stretch_s: 0.0,
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
@@ -475,6 +477,37 @@ fn a_step_stretched_past_the_command_by_more_than_the_bound_is_too_long() {
         check(&lipm, &bounded(step - 0.4 + 1e-3), &situation, &command),
         Ok(plan)
     );
+}
+
+/// `feasibility.blend_timing`: from 2 cm steps of 0.6 s no placement at 0.15 s is feasible
+/// (Algorithm 1 keeps the previous command); blending the whole command, the period moves part of
+/// the way towards 0.15 s.
+#[test]
+fn a_period_no_placement_can_walk_at_is_blended_towards() {
+    let lipm = lipm();
+    let limits = Limits {
+        max_swing_speed_mps: 0.5,
+        max_swing_acceleration_mps2: 15.0,
+        ..limits(ZmpRegion::PAPER)
+    };
+    let slow = Command::from_paper_units([0.6, 0.6, 0.4, 0.4, 2.0, 2.0, 7.4, 7.4, 0.0, 0.0]);
+    let fast = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, 6.0, 6.0, 7.4, 7.4, 0.0, 0.0]);
+    let lift_off = slow.placement.landing(Side::Right);
+    let situation = Situation {
+        swing_from: [-lift_off.x, lift_off.y],
+        ..at_swing_start(&lipm, &slow, Side::Left)
+    };
+    assert!(matches!(
+        decide(&lipm, &limits, &situation, &slow, &fast),
+        Decision::KeepPrevious { .. }
+    ));
+    let (command, plan, lambda) = blend_timing(&lipm, &limits, &situation, &slow, &fast).unwrap();
+    assert!(lambda > 0.0 && lambda < 1.0, "λ = {lambda}");
+    let t = command.timing.ss(Side::Left);
+    assert!(t < 0.6 && t > 0.15, "T_ss {t} s");
+    assert_eq!(check(&lipm, &limits, &situation, &command), Ok(plan));
+    // Every command on the line is the same blend of timing and placement.
+    assert_eq!(command, Command::lerp(&slow, &fast, lambda));
 }
 
 /// The walker's fallback at the start of a single support when nothing on Algorithm 1's line is

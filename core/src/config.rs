@@ -113,6 +113,9 @@ pub struct FeasibilityConfig {
     /// is feasible: `"shorter_step"` (the largest feasible step from stepping in place at the
     /// desired timing) or `"previous"` (the previous command's plan, the paper's c_pre).
     pub fallback: Fallback,
+    /// At the start of a single support where Algorithm 1 keeps the previous command, blend the
+    /// timing (single and double support) towards the desired one too.
+    pub blend_timing: bool,
     /// How much longer than the command's own single support a manipulation may make the whole
     /// single support, s (0: no bound but `t_max`).
     pub max_stretch: f64,

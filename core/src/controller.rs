@@ -259,6 +259,7 @@ impl Controller {
                 rule: config.feasibility.rule,
                 previous: config.feasibility.previous,
                 fallback: config.feasibility.fallback,
+                blend_timing: config.feasibility.blend_timing,
                 max_stretch_s: config.feasibility.max_stretch,
                 max_swing_speed_mps: config.feasibility.max_swing_speed,
                 max_swing_acceleration_mps2: config.feasibility.max_swing_acceleration,

@@ -143,7 +143,14 @@ impl Command {
         "T_lss", "T_rss", "T_lds", "T_rds", "F_l", "F_r", "S_l", "S_r", "theta_l", "theta_r",
     ];
 
-    /// The ten numbers of method.md §3.2, SI.
+    /// `a + λ·(b − a)`, all ten numbers (timing too).
+    #[must_use]
+    pub fn lerp(a: &Command, b: &Command, lambda: f64) -> Command {
+        let (a, b) = (a.to_array(), b.to_array());
+        Command::from_array(std::array::from_fn(|i| a[i] + lambda * (b[i] - a[i])))
+    }
+
+    /// The ten numbers of method.md §3.2 in SI units.
     #[must_use]
     pub fn to_array(&self) -> [f64; 10] {
         let t = &self.timing;

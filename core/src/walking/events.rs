@@ -64,7 +64,10 @@ pub struct Manipulation {
     pub remaining_before_s: f64,
     /// The plan in force after (the previous one if the command was kept).
     pub plan: ZmpPlan,
-    /// How far along f_pre → f_d the applied placement is (1 = as commanded).
+    /// How far along f_pre → f_d the applied placement is (1 = as commanded); when the walker
+    /// took a shorter step ([`super::feasibility::shorter_step`]), along stepping in place → f_d,
+    /// and when it blended the period too ([`super::feasibility::blend_timing`]), along the whole
+    /// command's line.
     pub lambda: f64,
     pub outcome: Outcome,
     pub commanded: Placement,

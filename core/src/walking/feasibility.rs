@@ -184,6 +184,9 @@ pub struct Limits {
     pub previous: PreviousCommand,
     /// What the walker falls back on when nothing is feasible at the start of a single support.
     pub fallback: Fallback,
+    /// At the start of a single support where Algorithm 1 kept the previous command, blend the
+    /// timing towards the desired one too ([`blend_timing`]).
+    pub blend_timing: bool,
     /// How much longer than the command's own single support a plan may make the whole single
     /// support (time spent plus T), s. 0: no bound but `t_max` (the paper).
     pub max_stretch_s: f64,
@@ -418,23 +421,9 @@ pub fn decide(
         Ok(plan) => return Decision::AsCommanded { plan },
         Err(why) => why,
     };
-    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-    let mut best = None;
-    for _ in 0..limits.bisection_iterations {
-        let mid = 0.5 * (lo + hi);
-        let candidate = desired.with_placement(Placement::lerp(
-            &previous.placement,
-            &desired.placement,
-            mid,
-        ));
-        match feasible_plan(lipm, limits, situation, &candidate) {
-            Some(plan) => {
-                lo = mid;
-                best = Some((candidate, plan, mid));
-            }
-            None => hi = mid,
-        }
-    }
+    let best = bisect(lipm, limits, situation, |l| {
+        desired.with_placement(Placement::lerp(&previous.placement, &desired.placement, l))
+    });
     match best {
         Some((command, plan, lambda)) => Decision::Modified {
             command,
@@ -444,6 +433,47 @@ pub fn decide(
         },
         None => Decision::KeepPrevious { why },
     }
+}
+
+/// Algorithm 1's bisection (method.md §3.6) along `blend(λ)`: N times λ_m = (λ0 + λ1)/2, feasible →
+/// λ0 = λ_m and remember it, else λ1 = λ_m; the last feasible λ_m with its command and plan.
+fn bisect(
+    lipm: &Lipm,
+    limits: &Limits,
+    situation: &Situation,
+    blend: impl Fn(f64) -> Command,
+) -> Option<(Command, ZmpPlan, f64)> {
+    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+    let mut best = None;
+    for _ in 0..limits.bisection_iterations {
+        let mid = 0.5 * (lo + hi);
+        let candidate = blend(mid);
+        match feasible_plan(lipm, limits, situation, &candidate) {
+            Some(plan) => {
+                lo = mid;
+                best = Some((candidate, plan, mid));
+            }
+            None => hi = mid,
+        }
+    }
+    best
+}
+
+/// With no feasible placement at the desired timing (Algorithm 1 kept the previous command), the
+/// walker's blend of the timing too, not the paper's (Algorithm 1 takes the timing from c_d): the
+/// largest feasible λ on the line from the whole previous command to the whole desired one. A
+/// period the gait cannot change to in one step then moves towards the asked one step by step.
+#[must_use]
+pub fn blend_timing(
+    lipm: &Lipm,
+    limits: &Limits,
+    situation: &Situation,
+    previous: &Command,
+    desired: &Command,
+) -> Option<(Command, ZmpPlan, f64)> {
+    bisect(lipm, limits, situation, |l| {
+        Command::lerp(previous, desired, l)
+    })
 }
 
 /// A shorter step, for the start of a single support where Algorithm 1 found nothing on its line

@@ -23,8 +23,8 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Fallback, Limits, PreviousCommand, Situation, decide, feasible_plan, plan_for,
-    shorter_step,
+    Decision, Fallback, Limits, PreviousCommand, Situation, blend_timing, decide, feasible_plan,
+    plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -1351,12 +1351,26 @@ impl Walker {
     ) -> (Command, ZmpPlan, f64, Outcome) {
         let lipm = &self.params.lipm;
         let limits = &self.params.limits;
-        if let Some(plan) = feasible_plan(lipm, limits, situation, previous) {
-            return (*previous, plan, 0.0, Outcome::KeptPrevious);
-        }
         let in_place = self
             .desired
             .with_placement(Placement::in_place(self.params.stance_width_m));
+        // A new period no placement on Algorithm 1's line can be walked at: a shorter step at it,
+        // else the period blended towards it.
+        if limits.blend_timing && previous.timing != self.desired.timing {
+            if let Some((command, plan, lambda)) =
+                shorter_step(lipm, limits, situation, &in_place, &self.desired)
+            {
+                return (command, plan, lambda, Outcome::Modified);
+            }
+            if let Some((command, plan, lambda)) =
+                blend_timing(lipm, limits, situation, previous, &self.desired)
+            {
+                return (command, plan, lambda, Outcome::Modified);
+            }
+        }
+        if let Some(plan) = feasible_plan(lipm, limits, situation, previous) {
+            return (*previous, plan, 0.0, Outcome::KeptPrevious);
+        }
         if limits.fallback == Fallback::ShorterStep
             && let Some((command, plan, lambda)) =
                 shorter_step(lipm, limits, situation, &in_place, &self.desired)
