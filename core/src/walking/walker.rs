@@ -1339,11 +1339,16 @@ impl Walker {
         (plan.p.is_finite() && plan.q.is_finite()).then_some(plan)
     }
 
-    /// At the start of a single support with no feasible blend: the previous command, inside the
-    /// region if possible, else (`feasibility.fallback = "shorter_step"`) a shorter step at the
-    /// desired timing ([`shorter_step`]), else
-    /// (step adjustment on) the previous command's capture plan, else as it comes, else the ZMP
-    /// at the foot origin.
+    /// At the start of a single support where Algorithm 1 kept the previous command, in this
+    /// order:
+    /// - with a new period (`feasibility.blend_timing`): a shorter step at it ([`shorter_step`]),
+    ///   else the whole command blended towards the desired one ([`blend_timing`]);
+    /// - the previous command, inside the region;
+    /// - (`feasibility.fallback = "shorter_step"`) a shorter step at the desired timing;
+    /// - (step adjustment on) the previous command's capture plan;
+    /// - the previous command as it comes, else the ZMP at the foot origin.
+    ///
+    /// The desired command itself is infeasible here, so a shorter step is always a modification.
     fn fallback(
         &self,
         situation: &Situation,
@@ -1354,12 +1359,12 @@ impl Walker {
         let in_place = self
             .desired
             .with_placement(Placement::in_place(self.params.stance_width_m));
+        let shorter = || shorter_step(lipm, limits, situation, &in_place, &self.desired);
         // A new period no placement on Algorithm 1's line can be walked at: a shorter step at it,
         // else the period blended towards it.
-        if limits.blend_timing && previous.timing != self.desired.timing {
-            if let Some((command, plan, lambda)) =
-                shorter_step(lipm, limits, situation, &in_place, &self.desired)
-            {
+        let new_period = limits.blend_timing && previous.timing != self.desired.timing;
+        if new_period {
+            if let Some((command, plan, lambda)) = shorter() {
                 return (command, plan, lambda, Outcome::Modified);
             }
             if let Some((command, plan, lambda)) =
@@ -1371,16 +1376,12 @@ impl Walker {
         if let Some(plan) = feasible_plan(lipm, limits, situation, previous) {
             return (*previous, plan, 0.0, Outcome::KeptPrevious);
         }
+        // (With a new period the shorter step was tried above.)
         if limits.fallback == Fallback::ShorterStep
-            && let Some((command, plan, lambda)) =
-                shorter_step(lipm, limits, situation, &in_place, &self.desired)
+            && !new_period
+            && let Some((command, plan, lambda)) = shorter()
         {
-            let outcome = if lambda == 1.0 {
-                Outcome::AsCommanded
-            } else {
-                Outcome::Modified
-            };
-            return (command, plan, lambda, outcome);
+            return (command, plan, lambda, Outcome::Modified);
         }
         if self.params.step_adjustment.enabled
             && let Some(plan) = self.capture_plan(situation, previous)
