@@ -22,7 +22,7 @@ use crate::bus::stats::BusStats;
 use crate::controller::TickOutput;
 use crate::viz::records::EventRecord;
 use crate::walking::command::Command;
-use crate::walking::events::{Outcome, WalkEvent};
+use crate::walking::events::{Manipulation, Outcome, WalkEvent};
 
 /// Events shown at most at once.
 const MAX_SHOWN: usize = 3;
@@ -128,7 +128,7 @@ impl Panel {
                         Outcome::Recovering => "recovering: the landing follows the CP".into(),
                     };
                     if m.outcome != Outcome::AsCommanded {
-                        self.note_walk(e, at);
+                        self.note("decision", &decision_line(m), true, at);
                     }
                 }
                 e if e.is_warning() => self.note_walk(e, at),
@@ -172,11 +172,14 @@ impl Panel {
         let command = Command::drive_text;
         let walk = if v.walk { "walk" } else { "stand" };
         lines.push(format!("asked    {}  {walk}", command(v.asked)));
-        lines.push(format!(
-            "applied  {}  {}",
-            command(&out.applied),
-            self.last_decision
-        ));
+        // The decision beside the applied command, or under it when both do not fit.
+        let applied = format!("applied  {}", command(&out.applied));
+        if applied.chars().count() + 2 + self.last_decision.chars().count() <= width {
+            lines.push(format!("{applied}  {}", self.last_decision));
+        } else {
+            lines.push(applied);
+            lines.push(format!("         {}", self.last_decision));
+        }
         for s in &self.recent {
             let age = now.saturating_duration_since(s.at).as_secs_f64();
             if age > SHOWN_S {
@@ -308,6 +311,17 @@ fn wrap(label: &str, text: &str, width: usize) -> Vec<String> {
     lines
 }
 
+/// A decision's line in the panel: the step, and what the event log says of the decision (its
+/// plan's P, Q, T and Tsw left out, so that the reason and the changes fit 80 columns). One topic
+/// for every decision: a command refused at step after step takes one line, the newest.
+fn decision_line(m: &Manipulation) -> String {
+    let full = m.to_string();
+    let what = full
+        .split_once("; ")
+        .map_or(full.as_str(), |(_, what)| what);
+    format!("step {} ({}): {what}", m.step, m.swing)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -381,6 +395,50 @@ mod tests {
         };
         assert_eq!(keys(160), 1);
         assert_eq!(keys(80), 2);
+        // A decision's event line: the step and the decision, without the plan's numbers.
+        let m = Manipulation {
+            t_s: 1.0,
+            step: 7,
+            swing: crate::Side::Right,
+            reason: crate::walking::events::ManipulationReason::SsStart,
+            remaining_before_s: 0.15,
+            plan: crate::walking::manipulation::ZmpPlan {
+                p: 0.0,
+                p_switch_s: 0.15,
+                q: 0.0,
+                duration_s: 0.15,
+                switch_s: 0.075,
+            },
+            lambda: 0.0,
+            outcome: Outcome::KeptPrevious,
+            commanded: asked.placement,
+            applied: out.applied.placement,
+            infeasible: Some(crate::walking::feasibility::Infeasible::SwingSpeed),
+        };
+        assert_eq!(
+            decision_line(&m),
+            "step 7 (right): infeasible (swing speed): previous command kept"
+        );
+        // With its age, within 80 columns.
+        assert!(13 + decision_line(&m).chars().count() <= 80);
+        // A long decision goes under the applied command at 80 columns, beside it at 160.
+        panel.last_decision = "infeasible (swing speed): previous kept".into();
+        for (width, lines_for_it) in [(80, 2), (160, 1)] {
+            let lines = panel.lines(&view(&out, &asked, false), width, now);
+            assert!(
+                lines.iter().all(|l| l.chars().count() <= width),
+                "{lines:#?}"
+            );
+            let at = lines
+                .iter()
+                .position(|l| l.starts_with("applied"))
+                .expect("applied line");
+            let text = lines[at..at + lines_for_it].join("\n");
+            assert!(
+                text.contains("infeasible (swing speed): previous kept"),
+                "{text}"
+            );
+        }
     }
 
     #[test]
