@@ -152,7 +152,6 @@ pub struct GaitConfig {
     /// A command change that comes in the last this many seconds of a single support waits for
     /// the next step's start, where Algorithm 1 plans it from the beginning of a step; 0: at
     /// once, as the paper has it. s.
-    #[serde(default)]
     pub late_change_s: f64,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
     /// in s, m and rad.

@@ -72,8 +72,8 @@ pub struct Manipulation {
     pub outcome: Outcome,
     pub commanded: Placement,
     pub applied: Placement,
-    /// Why the desired command was infeasible (none when it was applied as commanded, or when
-    /// the outcome is the walker's own, such as a capture plan).
+    /// Why the desired command was infeasible (none when it was applied as commanded). Absent
+    /// in recordings made before it was logged, which read as none.
     #[serde(default)]
     pub infeasible: Option<Infeasible>,
 }

@@ -341,7 +341,7 @@ pub fn feasible_plan(
 
 /// Whether the swing foot can travel `command`'s step in time ([`Limits::swing_reach_m`]: the
 /// mean speed, and the peak acceleration of the quintic; its speed peaks at 1.875 times the
-/// mean), in two ways:
+/// mean; always with neither bound), in two ways:
 /// - from where it is to the command's landing (moved by the step adjustment's offset) in `plan`'s
 ///   remaining time;
 /// - in the command's own periodic gait: from where the support foot's step left it to where this
@@ -360,9 +360,6 @@ pub fn swing_in_time(
     command: &Command,
     plan: &ZmpPlan,
 ) -> bool {
-    if limits.max_swing_speed_mps <= 0.0 && limits.max_swing_acceleration_mps2 <= 0.0 {
-        return true;
-    }
     let swing = situation.swing;
     let landing = command.placement.landing(swing);
     let now = [

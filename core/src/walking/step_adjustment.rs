@@ -54,7 +54,6 @@ pub struct StepAdjustmentConfig {
     pub timing: bool,
     /// With `timing` off, the timing adaptation still applies in single supports at least this
     /// long, s (a push early in a slow step has the longest time to run away); 0: nowhere.
-    #[serde(default)]
     pub timing_long_s: f64,
     /// Share of the sole between the nominal ZMP and the edge that the CP controller is counted
     /// on to use (0–1; the rest is left for the estimate's noise and the model's errors).

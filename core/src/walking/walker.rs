@@ -1165,8 +1165,7 @@ impl Walker {
         }
         let current = self.landing_local(swing);
         let current = [current.x, current.y];
-        let swing_now =
-            support.inverse_transform_point([self.swing_foot.pose().x, self.swing_foot.pose().y]);
+        let swing_now = self.swing_from_local();
         let shortest = config.min_single_support.min(remaining);
         let long = config.timing_long_s > 0.0 && elapsed + remaining >= config.timing_long_s;
         let n = if (config.timing || long) && remaining - shortest > 1e-3 {
