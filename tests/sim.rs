@@ -1190,6 +1190,32 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
     assert!(s.fall.is_some(), "fast-backward-steps walked unbounded");
 }
 
+/// The fall of a push while walking (issue 11, random drive 193): 0.53 N·s backwards and towards
+/// the swing foot into a slow forward step rolls the support foot onto its heel. Counting on the
+/// allowable region (`step_adjustment.hold_within = "region"`, the default) the step adjustment
+/// moves the landing back with the CP and the robot walks on to its stop, every landing within
+/// 1 cm of its plan; counting on the whole sole it fell in the step after.
+#[test]
+fn a_push_while_walking_is_caught_by_the_step() {
+    let file = scenario_file("push-while-walking.toml");
+    let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
+    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    assert!(s.adjusted_steps >= 1, "no step was adjusted");
+    assert_landings_within_1_cm(&s);
+    let mut sole = Config::default_config().unwrap();
+    sole.step_adjustment.hold_within = capwalk::walking::step_adjustment::HoldWithin::Sole;
+    let s = capwalk::app::run::run_sim(
+        &sole,
+        &file,
+        &options(capwalk::controller::Stabilizer::Cp, None),
+    )
+    .unwrap();
+    assert!(
+        s.fall.is_some(),
+        "the push was caught counting on the whole sole"
+    );
+}
+
 /// Seeded random gamepad-like drives (`capwalk stress`'s generator: mid-step changes, reversals,
 /// period changes, stick release, stand and walk again, pushes) do not make the robot fall, and
 /// keep the CP near the reference and the ZMP in the region. A few 20 s drives; `capwalk stress

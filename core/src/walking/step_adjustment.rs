@@ -9,8 +9,10 @@
 //!    al., "Capturability-based analysis and control of legged locomotion, Part 1", IJRR 2012;
 //!    the instantaneous capture point of Englsberger et al., "Bipedal walking control based on
 //!    Capture Point dynamics", IROS 2011). Only `sole_share` of the room between the nominal
-//!    ZMP's extremes over the rest of the plan and the sole's edge less `sole_margin` is counted
-//!    on;
+//!    ZMP's extremes over the rest of the plan and the edge of `hold_within` is counted on: the
+//!    robot's allowable region (the default), or the sole's edge less `sole_margin`. A ZMP held
+//!    at the sole's edge rolls the foot onto it; the region is where the measured ZMP stays
+//!    without that;
 //! 3. the rest, s = e − clamp(e, room), cannot be held: the landing moves to where it takes the
 //!    CP, Δ = ξ_nom(T') + s·E' − ξ_periodic (E' = e^{T'/Tc}), so that at touchdown the CP stands
 //!    off the new foot as the command's periodic gait has it (its DCM offset is kept; a plan that
@@ -40,6 +42,17 @@ use serde::{Deserialize, Serialize};
 use super::geometry::Rect;
 use crate::Side;
 
+/// What the support foot is counted on to hold the CP with (`step_adjustment.hold_within`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HoldWithin {
+    /// The robot's allowable ZMP region (config `[region]`): where the measured ZMP can be held
+    /// without the foot rolling onto an edge.
+    Region,
+    /// The sole's rectangle less `sole_margin`: the whole foot, edges the foot tips over on.
+    Sole,
+}
+
 /// The step adjustment's settings (config `[step_adjustment]`), SI.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,10 +68,15 @@ pub struct StepAdjustmentConfig {
     /// With `timing` off, the timing adaptation still applies in single supports at least this
     /// long, s (a push early in a slow step has the longest time to run away); 0: nowhere.
     pub timing_long_s: f64,
-    /// Share of the sole between the nominal ZMP and the edge that the CP controller is counted
-    /// on to use (0–1; the rest is left for the estimate's noise and the model's errors).
+    /// What the support foot is counted on to hold the CP with: the robot's allowable region or
+    /// the sole's rectangle less `sole_margin`.
+    pub hold_within: HoldWithin,
+    /// Share of the room between the nominal ZMP and the edge of `hold_within` that the CP
+    /// controller is counted on to use (0–1; the rest is left for the estimate's noise and the
+    /// model's errors).
     pub sole_share: f64,
-    /// Distance from the sole's edge the ZMP is never counted on to reach, m.
+    /// With `hold_within = "sole"`: distance from the sole's edge the ZMP is never counted on to
+    /// reach, m.
     pub sole_margin: f64,
     /// Begin adjusting a step when the CP error the sole cannot hold exceeds this, m (or when no
     /// plan reaches the periodic gait); once begun, the landing follows the CP until it lands.
@@ -222,6 +240,7 @@ mod tests {
             timing: true,
             timing_long_s: 0.0,
             reseed: true,
+            hold_within: HoldWithin::Sole,
             sole_share: 0.5,
             sole_margin: 0.005,
             trigger: 0.01,

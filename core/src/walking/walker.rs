@@ -23,8 +23,8 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Fallback, Limits, PreviousCommand, Situation, blend_timing, decide, feasible_plan,
-    plan_for, shorter_step,
+    Decision, Fallback, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing, decide,
+    feasible_plan, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -35,8 +35,8 @@ use super::reference_cp::{
     landing_zmp, modifiable_zmp,
 };
 use super::step_adjustment::{
-    AdjustLimit, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent, sole_offsets,
-    within_radius,
+    AdjustLimit, HoldWithin, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent,
+    sole_offsets, within_radius,
 };
 use super::swing::{SwingFoot, SwingShape};
 use crate::Side;
@@ -77,6 +77,8 @@ pub struct WalkerParams {
     pub late_change_s: f64,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
+    /// The robot's allowable ZMP region (config `[region]`, whatever region a scenario plans in).
+    pub robot_region: ZmpRegion,
     /// Swing foot height at mid-swing and speed at landing.
     pub swing: SwingShape,
     /// Capture-point step adjustment ([`Walker::adjust_step`]).
@@ -1094,7 +1096,8 @@ impl Walker {
 
     /// Capture-point step adjustment ([`super::step_adjustment`], module doc): in single support,
     /// once the measured CP `measured_cp` (world, m) leaves the room `step_adjustment.sole_share`
-    /// of the sole leaves around the nominal ZMP, this step's landing follows where the CP goes (and, with
+    /// of what the foot holds (`hold_within`: the robot's region or the sole) leaves around the
+    /// nominal ZMP, this step's landing follows where the CP goes (and, with
     /// `step_adjustment.timing`, the foot lands sooner when that leaves less to reach); the
     /// double support after the landing then brings the COM onto the new foothold's gait
     /// (`Phase::Catching`, from the measured CP with `step_adjustment.reseed`).
@@ -1136,9 +1139,18 @@ impl Walker {
             plan.sagittal().range_from(tau0),
             plan.lateral().range_from(tau0),
         ];
-        let sole = sole_extent(&self.params.sole_of(swing.other()));
-        let offsets =
-            [0, 1].map(|i| sole_offsets(zmp[i], sole[i], config.sole_margin, config.sole_share));
+        // What the support foot holds: the robot's allowable region, or the sole less a margin.
+        let (sole, margin) = match config.hold_within {
+            HoldWithin::Region => {
+                let c = self.params.robot_region.corners(swing.other());
+                ([[c[0][0], c[2][0]], [c[0][1], c[2][1]]], 0.0)
+            }
+            HoldWithin::Sole => (
+                sole_extent(&self.params.sole_of(swing.other())),
+                config.sole_margin,
+            ),
+        };
+        let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], margin, config.sole_share));
         // The CP error the sole cannot hold.
         let s = [0, 1].map(|i| excess_error(e[i], offsets[i]));
         // How far the landing must move from the command's if the foot lands in t, and the
