@@ -10,8 +10,9 @@
 //!    the instantaneous capture point of Englsberger et al., "Bipedal walking control based on
 //!    Capture Point dynamics", IROS 2011). Only `sole_share` of the room between the nominal
 //!    ZMP's extremes over the rest of the plan and the edge of `hold_within` is counted on: the
-//!    robot's allowable region (the default), or the sole's edge less `sole_margin`. A ZMP held
-//!    at the sole's edge rolls the foot onto it; the region is where the measured ZMP stays
+//!    robot's allowable region (the default; on the support foot's outer edge, which no step
+//!    can catch, the sole less `sole_margin` still), or the sole's edge less `sole_margin`. A ZMP
+//!    held at the sole's edge rolls the foot onto it; the region is where the measured ZMP stays
 //!    without that;
 //! 3. the rest, s = e − clamp(e, room), cannot be held: the landing moves to where it takes the
 //!    CP, Δ = ξ_nom(T') + s·E' − ξ_periodic (E' = e^{T'/Tc}), so that at touchdown the CP stands
@@ -47,7 +48,9 @@ use crate::Side;
 #[serde(rename_all = "snake_case")]
 pub enum HoldWithin {
     /// The robot's allowable ZMP region (config `[region]`): where the measured ZMP can be held
-    /// without the foot rolling onto an edge.
+    /// without the foot rolling onto an edge; on the support foot's outer edge the sole less
+    /// `sole_margin` (no step of the swing foot catches a CP there: it would cross, so the CP
+    /// controller gets the whole sole before the step gives up the command).
     Region,
     /// The sole's rectangle less `sole_margin`: the whole foot, edges the foot tips over on.
     Sole,

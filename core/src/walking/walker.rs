@@ -1139,18 +1139,24 @@ impl Walker {
             plan.sagittal().range_from(tau0),
             plan.lateral().range_from(tau0),
         ];
-        // What the support foot holds: the robot's allowable region, or the sole less a margin.
-        let (sole, margin) = match config.hold_within {
-            HoldWithin::Region => {
-                let c = self.params.robot_region.corners(swing.other());
-                ([[c[0][0], c[2][0]], [c[0][1], c[2][1]]], 0.0)
+        // What the support foot holds (support foot frame, m): the sole less a margin, and with
+        // `hold_within = "region"` the robot's allowable region on every side but the support
+        // foot's outer edge, the one side no step of the swing foot can catch (it would cross).
+        let support_side = swing.other();
+        let mut hold = sole_extent(&self.params.sole_of(support_side));
+        for axis in &mut hold {
+            *axis = [axis[0] + config.sole_margin, axis[1] - config.sole_margin];
+        }
+        if config.hold_within == HoldWithin::Region {
+            let c = self.params.robot_region.corners(support_side);
+            hold[0] = [c[0][0], c[2][0]];
+            if support_side.outward() > 0.0 {
+                hold[1][0] = c[0][1];
+            } else {
+                hold[1][1] = c[2][1];
             }
-            HoldWithin::Sole => (
-                sole_extent(&self.params.sole_of(swing.other())),
-                config.sole_margin,
-            ),
-        };
-        let offsets = [0, 1].map(|i| sole_offsets(zmp[i], sole[i], margin, config.sole_share));
+        }
+        let offsets = [0, 1].map(|i| sole_offsets(zmp[i], hold[i], 0.0, config.sole_share));
         // The CP error the sole cannot hold.
         let s = [0, 1].map(|i| excess_error(e[i], offsets[i]));
         // How far the landing must move from the command's if the foot lands in t, and the
