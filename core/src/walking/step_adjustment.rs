@@ -78,8 +78,8 @@ pub struct StepAdjustmentConfig {
     /// controller is counted on to use (0–1; the rest is left for the estimate's noise and the
     /// model's errors).
     pub sole_share: f64,
-    /// With `hold_within = "sole"`: distance from the sole's edge the ZMP is never counted on to
-    /// reach, m.
+    /// Distance from the sole's edge the ZMP is never counted on to reach, m (with
+    /// `hold_within = "region"`, on the support foot's outer edge only).
     pub sole_margin: f64,
     /// Begin adjusting a step when the CP error the sole cannot hold exceeds this, m (or when no
     /// plan reaches the periodic gait); once begun, the landing follows the CP until it lands.

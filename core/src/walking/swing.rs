@@ -162,22 +162,7 @@ fn height_after(
     dt_s: f64,
     shape: &SwingShape,
 ) -> Kinematic {
-    let half = 0.5 * (elapsed_s + remaining_s);
-    let a_max: f64 = std::env::var("CW_LIFT_ACC")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0.0);
-    let limited;
-    let shape = if a_max > 0.0 {
-        limited = SwingShape {
-            lift_m: shape.lift_m.min(a_max * half * half / (10.0 / 3f64.sqrt())),
-            ..*shape
-        };
-        &limited
-    } else {
-        shape
-    };
-    let to_apex = half - elapsed_s;
+    let to_apex = 0.5 * (elapsed_s + remaining_s) - elapsed_s;
     let apex = Kinematic {
         p: shape.lift_m,
         v: 0.0,
