@@ -1177,10 +1177,13 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
             );
         }
     }
-    // The fast backward steps as the gait plans them, with no bound on the swing: a fall.
+    // The fast backward steps as the gait plans them, with no bound on the swing and no step
+    // adjustment: a fall. (The step adjustment, counting on the allowable region, keeps the
+    // unbounded robot up, CP error 11 cm at most: docs/stress.md "Swing speed".)
     let mut unbounded = Config::default_config().unwrap();
     unbounded.feasibility.max_swing_speed = 0.0;
     unbounded.feasibility.max_swing_acceleration = 0.0;
+    unbounded.step_adjustment.enabled = false;
     let s = capwalk::app::run::run_sim(
         &unbounded,
         &scenario_file("fast-backward-steps.toml"),

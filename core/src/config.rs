@@ -141,6 +141,8 @@ pub struct GaitConfig {
     pub lift_height: f64,
     /// Downward speed of the swing foot at landing, m/s (src/walking/swing.rs).
     pub landing_speed: f64,
+    /// Upward speed of the swing foot at lift-off, m/s (src/walking/swing.rs).
+    pub lift_off_speed: f64,
     /// `"paper"` or `"exact"` reference CP (method.md §3.8).
     pub reference: ReferenceMode,
     /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
@@ -204,6 +206,7 @@ impl ControllerConfig {
         SwingShape {
             lift_m: self.gait.lift_height,
             landing_speed_mps: self.gait.landing_speed,
+            lift_off_speed_mps: self.gait.lift_off_speed,
         }
     }
 
@@ -261,6 +264,10 @@ impl ControllerConfig {
             return Err(("gait.late_change_s", "must be at most 0.5 s".into()));
         }
         non_negative("gait.landing_speed", self.gait.landing_speed)?;
+        non_negative("gait.lift_off_speed", self.gait.lift_off_speed)?;
+        if self.gait.lift_off_speed > 1.0 {
+            return Err(("gait.lift_off_speed", "must be at most 1 m/s".into()));
+        }
         if self.gait.landing_speed > 1.0 {
             return Err(("gait.landing_speed", "must be at most 1 m/s".into()));
         }

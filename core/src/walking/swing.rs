@@ -7,7 +7,11 @@
 //! quintic towards the same target at the same time reproduces it exactly: nothing changes unless
 //! the target or T does. Height: a quintic up to the lift height at the middle of the swing
 //! (zero vertical velocity and acceleration there), then one down to the ground at landing,
-//! arriving with a downward speed (config `gait.landing_speed`; 0 is a landing at rest).
+//! arriving with a downward speed (config `gait.landing_speed`; 0 is a landing at rest), and
+//! optionally lifting off with an upward one (config `gait.lift_off_speed`, 0 by default: lifting
+//! off at rest, the foot stays within 0.2 mm of the ground for its first 15 ms, and the soft legs
+//! keep it loaded for two or three periods while the method's single support has the ZMP on the
+//! support foot; docs/stress.md "Lifting off" has what an upward speed changed).
 //!
 //! Why not land at rest: a quintic that ends at rest spends its last ~40 ms within 2 mm of the
 //! ground (it approaches as (T − t)³). A real swing leg is a few millimetres off its trajectory
@@ -76,6 +80,8 @@ pub struct SwingShape {
     pub lift_m: f64,
     /// Downward speed at landing, m/s (≥ 0).
     pub landing_speed_mps: f64,
+    /// Upward speed at lift-off, m/s (≥ 0).
+    pub lift_off_speed_mps: f64,
 }
 
 /// The swing foot's state in the world frame: x, y, z (m) and yaw (rad), each with its rates.
@@ -98,6 +104,21 @@ impl SwingFoot {
             z: rest(0.0),
             yaw: rest(pose.yaw),
         }
+    }
+
+    /// A foot lifting off the ground at `pose` for a swing of `swing_s`: at rest but for its
+    /// upward speed, the configured lift-off speed but at most 2.5·lift / (swing_s / 2), below
+    /// which the rising quintic (the landing's mirror image, [`landing_speed`]) never overshoots
+    /// the lift.
+    #[must_use]
+    pub fn lifting_off(pose: Pose2, swing_s: f64, shape: &SwingShape) -> Self {
+        let rise_s = (0.5 * swing_s).max(MIN_PLAN_TIME_S);
+        let mut foot = Self::at_rest(pose);
+        foot.z.v = shape
+            .lift_off_speed_mps
+            .min(MAX_LIFT_OFF_K * shape.lift_m / rise_s)
+            .max(0.0);
+        foot
     }
 
     /// The foot's pose on the ground plane (its height is `self.z.p`).
@@ -145,6 +166,10 @@ fn landing_speed(shape: &SwingShape, descent_s: f64) -> f64 {
         .max(0.0)
 }
 
+/// Largest lift-off speed × rise time / lift ([`SwingFoot::lifting_off`]): a quintic from
+/// (0, v, 0) to rest at the lift in the rise time stays at or below the lift for k ≤ 2.5.
+const MAX_LIFT_OFF_K: f64 = 2.5;
+
 /// Largest landing speed × descent time / lift ([`landing_speed`]).
 const MAX_LANDING_K: f64 = 10.0 / 3.0;
 
@@ -190,20 +215,35 @@ mod tests {
     const SHAPE: SwingShape = SwingShape {
         lift_m: 0.03,
         landing_speed_mps: 0.5,
+        lift_off_speed_mps: 0.0,
     };
 
     #[test]
     fn the_height_stays_between_the_ground_and_the_lift_and_lands_at_the_landing_speed() {
         let dt = 0.005;
         for lift_m in [0.01, 0.03, 0.1] {
-            for landing_speed_mps in [0.0, 0.5, 1.0] {
+            for (landing_speed_mps, lift_off_speed_mps) in [
+                (0.0, 0.0),
+                (0.5, 0.0),
+                (1.0, 0.0),
+                (0.5, 0.25),
+                (0.0, 1.0),
+                (1.0, 1.0),
+            ] {
                 for swing_s in [0.1, 0.15, 0.3, 0.4, 0.6, 1.0, 2.0] {
                     let shape = SwingShape {
                         lift_m,
                         landing_speed_mps,
+                        lift_off_speed_mps,
                     };
                     let target = Pose2::new(0.05, 0.0, 0.0);
-                    let mut foot = SwingFoot::at_rest(Pose2::new(-0.05, 0.0, 0.0));
+                    let mut foot =
+                        SwingFoot::lifting_off(Pose2::new(-0.05, 0.0, 0.0), swing_s, &shape);
+                    // It lifts off at the configured speed, or at the most that does not
+                    // overshoot the lift.
+                    let v0 = lift_off_speed_mps.min(MAX_LIFT_OFF_K * lift_m / (0.5 * swing_s));
+                    assert!((foot.z.v - v0).abs() < 1e-12, "{shape:?} {swing_s} s");
+                    assert_eq!((foot.z.p, foot.z.a), (0.0, 0.0));
                     let (mut t, mut highest, mut last_v) = (0.0f64, 0.0f64, 0.0);
                     while swing_s - t > dt + 1e-12 {
                         foot.advance(target, t, swing_s - t, dt, &shape);
@@ -233,6 +273,7 @@ mod tests {
         let shape = SwingShape {
             lift_m: 0.03,
             landing_speed_mps: 0.5,
+            lift_off_speed_mps: 0.0,
         };
         // The shipped shape at the paper's 0.4 s single support keeps its 0.5 m/s; 1 s does not.
         assert!((landing_speed(&shape, 0.2) - 0.5).abs() < 1e-12);

@@ -970,7 +970,11 @@ impl Walker {
     /// A new single support of `swing` from state `w` (frame `self.frame`, the support foot).
     fn begin_single(&mut self, swing: Side, w: PlanarState, events: &mut Events) {
         self.step += 1;
-        self.swing_foot = SwingFoot::at_rest(self.feet[swing.index()]);
+        self.swing_foot = SwingFoot::lifting_off(
+            self.feet[swing.index()],
+            self.applied.timing.ss(swing),
+            &self.params.swing,
+        );
         self.landing_offset = [0.0; 2];
         self.measured_cp = None;
         self.reported_landing = None;
