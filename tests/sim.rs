@@ -532,16 +532,16 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
 }
 
 /// Issue 13: a push towards the swing foot harder than the sole alone catches (0.8 N·s with the
-/// step adjustment off, 1.0 N·s with it on: docs/stepping.md) is caught by stepping out; without a push no
-/// step is adjusted.
+/// step adjustment off, the default, 1.0 N·s with it on: docs/stepping.md) is caught by stepping
+/// out; without a push no step is adjusted.
 #[test]
 fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
     let scenario =
         stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 0.9], 8);
-    let on = Config::default_config().unwrap();
-    assert!(on.step_adjustment.enabled, "on by default");
-    let mut off = on;
-    off.step_adjustment.enabled = false;
+    let off = Config::default_config().unwrap();
+    assert!(!off.step_adjustment.enabled, "off by default");
+    let mut on = off;
+    on.step_adjustment.enabled = true;
     let dir = std::env::temp_dir().join(format!("capwalk-step-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("step.rrd");
@@ -1194,18 +1194,29 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
 }
 
 /// The fall of a push while walking (issue 11, random drive 193): 0.53 N·s backwards and towards
-/// the swing foot into a slow forward step rolls the support foot onto its heel. Counting on the
-/// allowable region (`step_adjustment.hold_within = "region"`, the default) the step adjustment
-/// moves the landing back with the CP and the robot walks on to its stop, every landing within
-/// 1 cm of its plan; counting on the whole sole it fell in the step after.
+/// the swing foot into a slow forward step rolls the support foot onto its heel. The default (no
+/// step adjustment) walks on to its stop, every landing within 1 cm of its plan. With the step
+/// adjustment counting on the allowable region (`hold_within = "region"`) it moves the landing
+/// back with the CP and walks on too; counting on the whole sole it fell in the step after.
 #[test]
 fn a_push_while_walking_is_caught_by_the_step() {
     let file = scenario_file("push-while-walking.toml");
     let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    assert_eq!(s.adjusted_steps, 0);
+    assert_landings_within_1_cm(&s);
+    let mut region = Config::default_config().unwrap();
+    region.step_adjustment.enabled = true;
+    let s = capwalk::app::run::run_sim(
+        &region,
+        &file,
+        &options(capwalk::controller::Stabilizer::Cp, None),
+    )
+    .unwrap();
+    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
     assert!(s.adjusted_steps >= 1, "no step was adjusted");
     assert_landings_within_1_cm(&s);
-    let mut sole = Config::default_config().unwrap();
+    let mut sole = region;
     sole.step_adjustment.hold_within = capwalk::walking::step_adjustment::HoldWithin::Sole;
     let s = capwalk::app::run::run_sim(
         &sole,

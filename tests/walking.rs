@@ -1443,7 +1443,8 @@ fn without_a_push_or_with_adjustment_off_the_commanded_footsteps_stay() {
 
 #[test]
 fn an_adjustment_the_ik_cannot_reach_is_refused_for_the_next_best_foothold() {
-    let c = config();
+    let mut c = config();
+    c.step_adjustment.enabled = true;
     let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
     let mut walker = controller.walker().clone();
     let command = c.initial_command();
@@ -1562,6 +1563,7 @@ fn a_push_in_a_long_single_support_lands_sooner() {
     // How long step 4's single support lasted.
     let single_support = |t_ss: f64, timing_long_s: f64| -> f64 {
         let mut c = config();
+        c.step_adjustment.enabled = true;
         c.step_adjustment.timing = false;
         c.step_adjustment.timing_long_s = timing_long_s;
         c.gait.initial_command[0] = t_ss;
