@@ -95,21 +95,13 @@ fn count(out: &capwalk::controller::TickOutput, pred: impl Fn(&WalkEvent) -> boo
 }
 
 fn limits(region: ZmpRegion) -> Limits {
-    let c = config();
     Limits {
-        region,
-        t_min_s: c.feasibility.t_min,
-        t_max_s: c.feasibility.t_max,
-        t_max_of: c.feasibility.t_max_of,
-        bisection_iterations: c.feasibility.bisection_iterations,
-        rule: c.feasibility.rule,
-        previous: c.feasibility.previous,
-        fallback: c.feasibility.fallback,
         blend_timing: false,
         max_stretch_s: 0.0,
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
         max_swing_acceleration_mps2: 0.0,
+        ..config().feasibility.limits(region)
     }
 }
 

@@ -12,7 +12,7 @@ use crate::walking::ankle_damping::AnkleDampingGains;
 use crate::walking::command::Command;
 use crate::walking::cp_control::ZmpControlGains;
 use crate::walking::feasibility::{
-    Fallback, FeasibilityRule, PreviousCommand, TimeBound, ZmpRegion,
+    Fallback, FeasibilityRule, Limits, PreviousCommand, TimeBound, ZmpRegion,
 };
 use crate::walking::reference_cp::{ReferenceAnchor, ReferenceMode, ReferenceZmp};
 use crate::walking::step_adjustment::StepAdjustmentConfig;
@@ -125,6 +125,27 @@ pub struct FeasibilityConfig {
     pub max_swing_speed: f64,
     /// Largest peak horizontal acceleration of the swing foot's quintic, m/s² (0: no bound).
     pub max_swing_acceleration: f64,
+}
+
+impl FeasibilityConfig {
+    /// The feasibility check's limits (SI) in `region`, the allowable region a walk plans in.
+    #[must_use]
+    pub fn limits(&self, region: ZmpRegion) -> Limits {
+        Limits {
+            region,
+            t_min_s: self.t_min,
+            t_max_s: self.t_max,
+            t_max_of: self.t_max_of,
+            bisection_iterations: self.bisection_iterations,
+            rule: self.rule,
+            previous: self.previous,
+            fallback: self.fallback,
+            blend_timing: self.blend_timing,
+            max_stretch_s: self.max_stretch,
+            max_swing_speed_mps: self.max_swing_speed,
+            max_swing_acceleration_mps2: self.max_swing_acceleration,
+        }
+    }
 }
 
 /// Gait shape.

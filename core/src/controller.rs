@@ -26,7 +26,7 @@ use crate::walking::ankle_damping::{AnkleDamping, CopTracking, SoleTilt};
 use crate::walking::command::Command;
 use crate::walking::cp_control::{Correction, ZmpController, desired_zmp, target_ahead};
 use crate::walking::events::{Events, Outcome, WalkEvent};
-use crate::walking::feasibility::{Limits, ZmpRegion};
+use crate::walking::feasibility::ZmpRegion;
 use crate::walking::geometry::{Pose2, Rect};
 use crate::walking::lipm::Lipm;
 use crate::walking::manipulation::ZmpPlan;
@@ -250,20 +250,7 @@ impl Controller {
         let lipm = Lipm::new(zc).ok_or(ControllerError::PostureUnreachable)?;
         let params = WalkerParams {
             lipm,
-            limits: Limits {
-                region: setup.region,
-                t_min_s: config.feasibility.t_min,
-                t_max_s: config.feasibility.t_max,
-                t_max_of: config.feasibility.t_max_of,
-                bisection_iterations: config.feasibility.bisection_iterations,
-                rule: config.feasibility.rule,
-                previous: config.feasibility.previous,
-                fallback: config.feasibility.fallback,
-                blend_timing: config.feasibility.blend_timing,
-                max_stretch_s: config.feasibility.max_stretch,
-                max_swing_speed_mps: config.feasibility.max_swing_speed,
-                max_swing_acceleration_mps2: config.feasibility.max_swing_acceleration,
-            },
+            limits: config.feasibility.limits(setup.region),
             stance_width_m: config.posture.stance_width,
             start_duration_s: config.gait.start_duration,
             stop_duration_s: config.gait.stop_duration,

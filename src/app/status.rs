@@ -311,15 +311,12 @@ fn wrap(label: &str, text: &str, width: usize) -> Vec<String> {
     lines
 }
 
-/// A decision's line in the panel: the step, and what the event log says of the decision (its
-/// plan's P, Q, T and Tsw left out, so that the reason and the changes fit 80 columns). One topic
-/// for every decision: a command refused at step after step takes one line, the newest.
+/// A decision's line in the panel: the step, and what the event log says of the decision
+/// ([`Manipulation::decision`]: the plan's P, Q, T and Tsw left out, so that the reason and the
+/// changes fit 80 columns). One topic for every decision: a command refused at step after step
+/// takes one line, the newest.
 fn decision_line(m: &Manipulation) -> String {
-    let full = m.to_string();
-    let what = full
-        .split_once("; ")
-        .map_or(full.as_str(), |(_, what)| what);
-    format!("step {} ({}): {what}", m.step, m.swing)
+    format!("step {} ({}): {}", m.step, m.swing, m.decision())
 }
 
 #[cfg(test)]

@@ -369,31 +369,46 @@ impl std::fmt::Display for Manipulation {
             self.plan.duration_s,
             self.plan.switch_s
         )?;
-        match self.outcome {
+        if self.outcome == Outcome::AsCommanded {
+            Ok(())
+        } else {
+            write!(f, "; {}", self.decision())
+        }
+    }
+}
+
+impl Manipulation {
+    /// What Algorithm 1 decided, in words, without the step and the plan's numbers (e.g.
+    /// "infeasible (swing speed): previous command kept"); empty when applied as commanded.
+    #[must_use]
+    pub fn decision(&self) -> DecisionText<'_> {
+        DecisionText(self)
+    }
+}
+
+/// [`Manipulation::decision`]'s text.
+pub struct DecisionText<'a>(&'a Manipulation);
+
+impl std::fmt::Display for DecisionText<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = self.0;
+        match m.outcome {
             Outcome::AsCommanded => Ok(()),
             Outcome::Modified => {
-                write!(
-                    f,
-                    "; infeasible (λ = {:.3}{}):",
-                    self.lambda,
-                    Why(self.infeasible)
-                )?;
-                write_changes(f, &self.commanded, &self.applied)
+                write!(f, "infeasible (λ = {:.3}{}):", m.lambda, Why(m.infeasible))?;
+                write_changes(f, &m.commanded, &m.applied)
             }
-            Outcome::KeptPrevious => match self.infeasible {
-                Some(why) => write!(f, "; infeasible ({}): previous command kept", why.name()),
-                None => write!(f, "; infeasible: previous command kept"),
+            Outcome::KeptPrevious => match m.infeasible {
+                Some(why) => write!(f, "infeasible ({}): previous command kept", why.name()),
+                None => write!(f, "infeasible: previous command kept"),
             },
             Outcome::PreviousOutsideRegion => {
-                write!(
-                    f,
-                    "; infeasible: previous command applied outside the region"
-                )
+                write!(f, "infeasible: previous command applied outside the region")
             }
-            Outcome::NoSolution => write!(f, "; no solution: ZMP held at the foot origin"),
+            Outcome::NoSolution => write!(f, "no solution: ZMP held at the foot origin"),
             Outcome::Recovering => write!(
                 f,
-                "; infeasible: ZMP held in the region towards the CP, the landing follows it"
+                "infeasible: ZMP held in the region towards the CP, the landing follows it"
             ),
         }
     }

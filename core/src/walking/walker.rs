@@ -1152,12 +1152,14 @@ impl Walker {
             *axis = [axis[0] + config.sole_margin, axis[1] - config.sole_margin];
         }
         if config.hold_within == HoldWithin::Region {
-            let c = self.params.robot_region.corners(support_side);
-            hold[0] = [c[0][0], c[2][0]];
+            let region = &self.params.robot_region;
+            hold[0] = [region.p_min, region.p_max];
+            // The inner edge: q_min, measured outward (method.md §3.5).
+            let inner = support_side.outward() * region.q_min;
             if support_side.outward() > 0.0 {
-                hold[1][0] = c[0][1];
+                hold[1][0] = inner;
             } else {
-                hold[1][1] = c[2][1];
+                hold[1][1] = inner;
             }
         }
         let offsets = [0, 1].map(|i| sole_offsets(zmp[i], hold[i], 0.0, config.sole_share));
