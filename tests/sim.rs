@@ -477,6 +477,20 @@ fn assert_no_tipping_within(s: &capwalk::app::summary::RunSummary, share: f64) {
         s.touchdown_ticks,
         s.steps
     );
+    // The sorted counts cover what they sort: each tipping tick has one kind, and the ZMP misses
+    // are the ticks the robot region's share leaves out.
+    let k = s.tipping_kinds;
+    let kinds = k.onto_inner_edge + k.onto_outer_edge + k.onto_heel + k.onto_toe;
+    assert_eq!(kinds + k.one_corner + k.other, s.support_unloaded_ticks);
+    assert!(k.second_half <= s.support_unloaded_ticks);
+    let outside = (1.0 - s.zmp_in_robot_region_share) * f64::from(s.single_support_ticks);
+    assert_eq!(
+        f64::from(s.zmp_misses.ticks),
+        outside.round(),
+        "{}",
+        s.scenario
+    );
+    assert!(s.zmp_misses.swing_loaded + s.zmp_misses.no_zmp <= s.zmp_misses.ticks);
 }
 
 fn assert_landings_within_1_cm(s: &capwalk::app::summary::RunSummary) {

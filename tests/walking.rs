@@ -1589,3 +1589,51 @@ fn a_push_in_a_long_single_support_lands_sooner() {
     // A 0.4 s single support is not a long one.
     assert!((single_support(0.4, 0.6) - single_support(0.4, 0.0)).abs() < 1e-9);
 }
+
+/// The walker's preview of the swings (what the swing legs' momentum feedforward sees ahead) is
+/// what then happens on a held command: in single support the swing in progress is the swing
+/// foot's path one period later, and the landing a double support previews is where that foot
+/// lands.
+#[test]
+fn the_swing_preview_is_what_the_walker_then_does() {
+    let c = config();
+    let controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
+    let mut walker = controller.walker().clone();
+    let command = c.initial_command();
+    let dt = c.control.dt;
+    let mut events = Events::default();
+    let mut previewed_landing: Option<(Side, [f64; 2])> = None;
+    let (mut checked_paths, mut checked_landings) = (0, 0);
+    for _ in 0..2000 {
+        let before = walker.swing_preview();
+        let phase = walker.phase();
+        walker.request(true, &command, &mut events);
+        walker.advance(dt, &mut events);
+        if phase == PhaseKind::SingleSupport && walker.phase() == PhaseKind::SingleSupport {
+            let seg = before[0].expect("a swing in progress");
+            assert_eq!(Some(seg.side), walker.swing());
+            let foot = walker.swing_foot().pose();
+            let p = seg.at(dt);
+            assert!((p[0] - foot.x).abs() < 1e-9 && (p[1] - foot.y).abs() < 1e-9);
+            checked_paths += 1;
+        }
+        if phase == PhaseKind::DoubleSupport && previewed_landing.is_none() {
+            let seg = before[0].expect("the next swing");
+            previewed_landing = Some((seg.side, seg.at(seg.start_s + seg.duration_s)));
+        }
+        if let Some((side, at)) = previewed_landing
+            && phase == PhaseKind::SingleSupport
+            && walker.phase() == PhaseKind::DoubleSupport
+        {
+            let landed = walker.feet()[side.index()];
+            assert!((landed.x - at[0]).abs() < 1e-9 && (landed.y - at[1]).abs() < 1e-9);
+            checked_landings += 1;
+            previewed_landing = None;
+        }
+        events.clear();
+    }
+    assert!(
+        checked_paths > 500 && checked_landings >= 5,
+        "{checked_paths} {checked_landings}"
+    );
+}

@@ -164,6 +164,9 @@ pub struct GaitConfig {
     pub landing_speed: f64,
     /// Upward speed of the swing foot at lift-off, m/s (src/walking/swing.rs).
     pub lift_off_speed: f64,
+    /// Gain k = κ/Tc² of the swing legs' momentum feedforward, unitless; 0 = off
+    /// (src/walking/swing_momentum.rs).
+    pub swing_momentum_gain: f64,
     /// `"paper"` or `"exact"` reference CP (method.md §3.8).
     pub reference: ReferenceMode,
     /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
@@ -286,6 +289,10 @@ impl ControllerConfig {
         }
         non_negative("gait.landing_speed", self.gait.landing_speed)?;
         non_negative("gait.lift_off_speed", self.gait.lift_off_speed)?;
+        non_negative("gait.swing_momentum_gain", self.gait.swing_momentum_gain)?;
+        if self.gait.swing_momentum_gain > 1.0 {
+            return Err(("gait.swing_momentum_gain", "must be at most 1".into()));
+        }
         if self.gait.lift_off_speed > 1.0 {
             return Err(("gait.lift_off_speed", "must be at most 1 m/s".into()));
         }

@@ -32,6 +32,8 @@ use crate::walking::lipm::Lipm;
 use crate::walking::manipulation::ZmpPlan;
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::reference_cp::ReferenceMode;
+use crate::walking::swing::Kinematic;
+use crate::walking::swing_momentum::SwingMomentum;
 use crate::walking::walker::{Nominal, PhaseKind, Walker, WalkerParams};
 
 pub use crate::measurement::{BodyMeasurement, FootPressure, Measurement};
@@ -167,6 +169,8 @@ pub struct Controller {
     walker: Walker,
     zmp_control: ZmpController,
     ankle: AnkleDamping,
+    /// The swing legs' momentum feedforward (`gait.swing_momentum_gain`).
+    swing_momentum: SwingMomentum,
     /// The rectangle of each foot's FSRs `[x_min, x_max, y_min, y_max]`, foot frame, m.
     fsr_rect: [[f64; 4]; 2],
     body: WholeBodySolver,
@@ -270,6 +274,7 @@ impl Controller {
             walker,
             zmp_control: ZmpController::new(config.zmp_control, mass, zc),
             ankle: AnkleDamping::new(config.ankle_damping),
+            swing_momentum: SwingMomentum::new(config.gait.swing_momentum_gain, lipm.tc()),
             fsr_rect,
             body,
             upper_body,
@@ -314,6 +319,7 @@ impl Controller {
         self.walker.stand_on(feet, com, t_s);
         self.zmp_control.reset();
         self.ankle.reset();
+        self.swing_momentum.reset();
         self.levelling_weight = [0.0; 2];
         self.levelling_offset = [0.0; 2];
         self.clipping = false;
@@ -426,6 +432,25 @@ impl Controller {
         }
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();
+        // The feedforward's COM offset is intended: the CP feedback sees the CP without it.
+        let standing = self.walker.phase() == PhaseKind::Standing && !request.walk;
+        // `--stabilizer none` is the bare MWPG: none of the extensions on top of it.
+        if standing || self.stabilizer == Stabilizer::None {
+            self.swing_momentum.reset();
+        } else {
+            let swing_foot = *self.walker.swing_foot();
+            let feet = self.walker.feet();
+            let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
+            let at = |s: Side| match self.walker.swing() {
+                Some(w) if w == s => [swing_foot.x, swing_foot.y],
+                _ => [rest(feet[s.index()].x), rest(feet[s.index()].y)],
+            };
+            let preview = self.walker.swing_preview();
+            self.swing_momentum
+                .update([at(Side::Left), at(Side::Right)], &preview, self.dt_s);
+        }
+        let own = self.swing_momentum.cp_offset();
+        let cp_measured = [measurement.cp[0] - own[0], measurement.cp[1] - own[1]];
         // ξ_t = ξ_ref(t + ΔT): the walker is now at t + ΔT.
         let cp_target = nominal.reference_cp;
         let tc = self.lipm.tc();
@@ -436,7 +461,7 @@ impl Controller {
             tc,
             horizon - self.dt_s,
         );
-        let raw = desired_zmp(ahead, measurement.cp, tc, horizon);
+        let raw = desired_zmp(ahead, cp_measured, tc, horizon);
         let polygon = self.walker.support_polygon();
         let clipped = polygon.clip(raw);
         let by = ((clipped[0] - raw[0]).powi(2) + (clipped[1] - raw[1]).powi(2)).sqrt();
@@ -449,7 +474,6 @@ impl Controller {
         }
         self.clipping = is_clipping;
         let was_bounded = self.zmp_control.correction().bounded;
-        let standing = self.walker.phase() == PhaseKind::Standing && !request.walk;
         let correction = if standing || self.stabilizer == Stabilizer::None {
             self.zmp_control.reset();
             self.zmp_control.correction()
@@ -516,6 +540,7 @@ impl Controller {
         let w = &self.walker;
         let nominal = w.nominal();
         let correction = self.zmp_control.correction();
+        let momentum = self.swing_momentum.offset();
         let swing_foot = w.swing_foot();
         let footholds = w.feet();
         let feet = Side::BOTH.map(|s| {
@@ -564,8 +589,8 @@ impl Controller {
             correction,
             sole_tilt: self.ankle.tilt(),
             target_com: [
-                nominal.com[0] + correction.offset[0],
-                nominal.com[1] + correction.offset[1],
+                nominal.com[0] + correction.offset[0] + momentum[0],
+                nominal.com[1] + correction.offset[1] + momentum[1],
                 zc,
             ],
             region,

@@ -6,7 +6,7 @@
 
 use nalgebra::Vector2;
 
-use super::summary::{OutcomeCounts, TippingEpisode};
+use super::summary::{OutcomeCounts, TippingEpisode, TippingKinds, ZmpMisses};
 use crate::walking::events::{Outcome, WalkEvent};
 use crate::walking::polygon::ConvexPolygon;
 use crate::walking::walker::PhaseKind;
@@ -136,8 +136,9 @@ pub struct FeetSample {
     pub swing_height_m: f64,
     /// The swing foot bears load (the estimator's contact).
     pub swing_loaded: bool,
-    /// A support FSR reads 0 (on exact FSRs on the simulator).
-    pub support_reads_zero: bool,
+    /// Which support FSRs read 0 (on exact FSRs on the simulator), in the order of
+    /// `capwalk_core::sensors::fsr_positions`.
+    pub support_zero: [bool; 4],
     /// The control period, s.
     pub dt_s: f64,
 }
@@ -152,6 +153,10 @@ pub struct RunMetrics {
     pub unloaded: u32,
     /// Tipping episodes: runs of consecutive single-support ticks with a support FSR at 0.
     pub tipping: Vec<TippingEpisode>,
+    /// The tipping ticks by what lifted.
+    pub tipping_kinds: TippingKinds,
+    /// The single-support ticks with the measured ZMP outside the robot's region, by why.
+    pub zmp_misses: ZmpMisses,
     tipping_now: bool,
     pub touchdown: u32,
     pub lift_off: u32,
@@ -232,8 +237,9 @@ impl RunMetrics {
             self.lift_off += 1;
         } else if f.swing_loaded && landing && lifted {
             self.touchdown += 1;
-        } else if f.support_reads_zero {
+        } else if f.support_zero.contains(&true) {
             self.unloaded += 1;
+            self.tipping_kinds.add(f.support_zero, descending);
             if !self.tipping_now {
                 self.tipping.push(TippingEpisode {
                     t_s,
@@ -300,7 +306,7 @@ mod tests {
             remaining_s,
             swing_height_m: 0.03,
             swing_loaded,
-            support_reads_zero: true,
+            support_zero: [true, false, false, true],
             dt_s: 0.005,
         };
         m.observe_feet(0.0, &feet(0.0, 0.4, true)); // not yet lifted: lift-off
@@ -311,5 +317,52 @@ mod tests {
         assert_eq!((m.lift_off, m.touchdown, m.unloaded), (1, 1, 2));
         assert_eq!(m.tipping.len(), 1);
         assert_eq!(m.tipping[0].ticks, 2);
+        assert_eq!(m.tipping_kinds.onto_inner_edge, 2);
+        assert_eq!(m.tipping_kinds.second_half, 0);
+    }
+
+    #[test]
+    fn tipping_is_sorted_by_the_edge_that_lifted() {
+        let mut k = TippingKinds::default();
+        k.add([true, false, false, true], true);
+        k.add([false, true, true, false], false);
+        k.add([true, true, false, false], false);
+        k.add([false, false, true, true], false);
+        k.add([false, false, true, false], true);
+        k.add([true, false, true, false], false);
+        k.add([true, true, true, false], false);
+        let expected = TippingKinds {
+            onto_inner_edge: 1,
+            onto_outer_edge: 1,
+            onto_heel: 1,
+            onto_toe: 1,
+            one_corner: 1,
+            other: 2,
+            second_half: 2,
+        };
+        assert_eq!(k, expected);
+    }
+
+    #[test]
+    fn zmp_misses_are_sorted_by_the_edge_they_are_beyond() {
+        let b = [-0.03, 0.03, -0.015, 0.025];
+        let mut z = ZmpMisses::default();
+        z.add(Some([0.0, -0.02]), b, true); // the swing foot still loaded
+        z.add(Some([-0.04, -0.02]), b, false); // beyond the heel and the inner edge
+        z.add(Some([0.04, 0.0]), b, false);
+        z.add(Some([0.0, 0.03]), b, false);
+        z.add(None, b, false);
+        assert_eq!(
+            (
+                z.ticks,
+                z.swing_loaded,
+                z.beyond_heel,
+                z.beyond_toe,
+                z.beyond_inner,
+                z.beyond_outer,
+                z.no_zmp
+            ),
+            (5, 1, 1, 1, 1, 1, 1)
+        );
     }
 }

@@ -590,6 +590,25 @@ impl Session {
                     m.nominal_in_region += 1;
                 }
                 m.other_region |= out.region != out.robot_region;
+                let swing_loaded = self.estimate.loaded[swing.index()];
+                if !step.measured.zmp.is_some_and(|z| robot_region.contains(z)) {
+                    let support = swing.other();
+                    let f = out.footholds[support.index()];
+                    let local = |p: [f64; 2]| {
+                        let q = f.inverse_transform_point(p);
+                        [q[0], support.outward() * q[1]]
+                    };
+                    let corners = out.robot_region.map(local);
+                    let (xs, ys) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
+                    let bounds = [
+                        xs.into_iter().fold(f64::INFINITY, f64::min),
+                        xs.into_iter().fold(f64::NEG_INFINITY, f64::max),
+                        ys.into_iter().fold(f64::INFINITY, f64::min),
+                        ys.into_iter().fold(f64::NEG_INFINITY, f64::max),
+                    ];
+                    m.zmp_misses
+                        .add(step.measured.zmp.map(local), bounds, swing_loaded);
+                }
                 m.observe_feet(
                     out.t_s,
                     &FeetSample {
@@ -597,12 +616,8 @@ impl Session {
                         elapsed_s: out.phase_elapsed_s,
                         remaining_s: out.phase_remaining_s,
                         swing_height_m: out.feet[swing.index()].1,
-                        swing_loaded: self.estimate.loaded[swing.index()],
-                        support_reads_zero: support_reads_zero(
-                            &step.frame,
-                            step.truth.as_ref(),
-                            swing.other(),
-                        ),
+                        swing_loaded,
+                        support_zero: support_zero(&step.frame, step.truth.as_ref(), swing.other()),
                         dt_s: self.controller.dt_s(),
                     },
                 );
@@ -729,6 +744,8 @@ impl Session {
             region_is_the_robots: !m.other_region,
             nominal_zmp_in_region_share: share(m.nominal_in_region, t.single_support_ticks()),
             support_unloaded_ticks: m.unloaded,
+            tipping_kinds: m.tipping_kinds,
+            zmp_misses: m.zmp_misses,
             tipping: m
                 .tipping
                 .iter()
@@ -791,19 +808,17 @@ fn robot_poses(
     }
 }
 
-/// Whether a support FSR reads 0 (its corner has lifted): on the simulator by what exact sensors
+/// Which support FSRs read 0 (their corners have lifted): on the simulator by what exact sensors
 /// would read (so that a sensor's offset or scale error is not taken for tipping), else by the
 /// sensors.
-fn support_reads_zero(
+fn support_zero(
     frame: &crate::sensors::SensorFrame,
     truth: Option<&GroundTruth>,
     support: Side,
-) -> bool {
+) -> [bool; 4] {
     match truth {
-        Some(t) => t.fsr_exact_n[support.index()]
-            .iter()
-            .any(|&f| f < crate::sensors::FSR_MIN_N),
-        None => frame.fsr[support.index()].contains(&0),
+        Some(t) => t.fsr_exact_n[support.index()].map(|f| f < crate::sensors::FSR_MIN_N),
+        None => frame.fsr[support.index()].map(|f| f == 0),
     }
 }
 

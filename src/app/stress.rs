@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use super::backends::BackendChoice;
 use super::live::{LiveOptions, run_live};
-use super::summary::{OutcomeCounts, RunError, RunSummary};
+use super::summary::{OutcomeCounts, RunError, RunSummary, TippingKinds, ZmpMisses};
 use crate::backend::sim::SimParams;
 use crate::config::Config;
 use crate::controller::RunChoices;
@@ -74,6 +74,10 @@ pub struct DriveReport {
     pub support_unloaded_ticks: u32,
     /// When the support foot first tipped, s.
     pub first_tipping_s: Option<f64>,
+    /// The tipping ticks by what lifted.
+    pub tipping_kinds: TippingKinds,
+    /// The single-support ticks with the ZMP outside the robot's region, by why.
+    pub zmp_misses: ZmpMisses,
     /// Worst landing error, m.
     pub landing_error_max_m: f64,
     pub outcomes: OutcomeCounts,
@@ -96,6 +100,8 @@ impl DriveReport {
             zmp_in_region_share: s.zmp_in_region_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
             first_tipping_s: s.tipping.first().map(|e| e.t_s),
+            tipping_kinds: s.tipping_kinds,
+            zmp_misses: s.zmp_misses,
             landing_error_max_m: s.landings.iter().map(|l| l.error_m).fold(0.0, f64::max),
             outcomes: s.outcomes,
             ik_clamps: s.ik_clamps,
@@ -217,6 +223,10 @@ pub struct StressReport {
     /// Drives with a support-foot FSR at 0 outside touchdowns, and those ticks in all.
     pub tipping_drives: u32,
     pub tipping_ticks: u32,
+    /// Those ticks by what lifted, over all drives.
+    pub tipping_kinds: TippingKinds,
+    /// The single-support ticks with the ZMP outside the robot's region, by why, over all drives.
+    pub zmp_misses: ZmpMisses,
     pub landing_error_max_m: Spread,
     pub torso_tilt_max_rad: Spread,
     pub outcomes: OutcomeCounts,
@@ -389,8 +399,12 @@ fn report(
         ran.iter().map(|d| (d.seed, f(d))).collect()
     };
     let mut outcomes = OutcomeCounts::default();
+    let mut tipping_kinds = TippingKinds::default();
+    let mut zmp_misses = ZmpMisses::default();
     for d in &ran {
         outcomes.merge(&d.outcomes);
+        tipping_kinds.merge(&d.tipping_kinds);
+        zmp_misses.merge(&d.zmp_misses);
     }
     let simulated: f64 = ran.iter().map(|d| d.duration_s).sum();
     let missed: Vec<(u64, Vec<String>)> = per_drive
@@ -425,6 +439,8 @@ fn report(
         zmp_in_region_share,
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
         tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
+        tipping_kinds,
+        zmp_misses,
         landing_error_max_m: Spread::of(&figure(|d| d.landing_error_max_m)),
         torso_tilt_max_rad: Spread::of(&figure(|d| d.torso_tilt_max_rad)),
         outcomes,
@@ -500,6 +516,32 @@ impl StressReport {
             s,
             "  support foot tipping (FSR at 0 but touchdowns): {} ticks in {} drives",
             self.tipping_ticks, self.tipping_drives
+        );
+        let k = &self.tipping_kinds;
+        let _ = writeln!(
+            s,
+            "    onto the inner edge {}, outer edge {}, heel {}, toe {};\n    one corner {}, \
+             other {}; {} in the swing foot's descent",
+            k.onto_inner_edge,
+            k.onto_outer_edge,
+            k.onto_heel,
+            k.onto_toe,
+            k.one_corner,
+            k.other,
+            k.second_half
+        );
+        let z = &self.zmp_misses;
+        let _ = writeln!(
+            s,
+            "  ZMP outside the region: {} ticks, {} with the swing foot loaded,\n    {} with no \
+             ZMP; the others beyond the heel {}, toe {},\n    inner edge {}, outer edge {}",
+            z.ticks,
+            z.swing_loaded,
+            z.no_zmp,
+            z.beyond_heel,
+            z.beyond_toe,
+            z.beyond_inner,
+            z.beyond_outer
         );
         let _ = writeln!(
             s,
@@ -593,6 +635,11 @@ mod tests {
             zmp_in_region_share: 0.97,
             support_unloaded_ticks: tipping,
             first_tipping_s: (tipping > 0).then_some(3.21),
+            tipping_kinds: TippingKinds {
+                one_corner: tipping,
+                ..TippingKinds::default()
+            },
+            zmp_misses: ZmpMisses::default(),
             landing_error_max_m: 0.006,
             outcomes: OutcomeCounts::default(),
             ik_clamps: 0,

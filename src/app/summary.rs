@@ -92,6 +92,108 @@ impl OutcomeCounts {
     }
 }
 
+/// The tipping ticks sorted by what lifted. The FSRs sit at the sole's corners; a lifted edge is
+/// both of its corners at 0, the foot rolling onto the opposite one (docs/stress.md "Where the
+/// misses are").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct TippingKinds {
+    /// Both outer corners at 0: the foot rolled onto its inner edge (towards the swing foot).
+    pub onto_inner_edge: u32,
+    /// Both inner corners at 0: onto its outer edge.
+    pub onto_outer_edge: u32,
+    /// Both front corners at 0: onto its heel.
+    pub onto_heel: u32,
+    /// Both rear corners at 0: onto its toe.
+    pub onto_toe: u32,
+    /// One corner at 0 (the CoP within a few mm of the FSR line beside it, carried by the
+    /// other three).
+    pub one_corner: u32,
+    /// Three or four corners, or two diagonal ones, at 0.
+    pub other: u32,
+    /// Of all of them, the ticks in the second half of the single support (the swing foot
+    /// descending).
+    pub second_half: u32,
+}
+
+impl TippingKinds {
+    /// Counts one tipping tick from which support FSRs read 0 (order of
+    /// `capwalk_core::sensors::fsr_positions`: front-outer, front-inner, rear-inner, rear-outer).
+    pub fn add(&mut self, zero: [bool; 4], second_half: bool) {
+        *match zero {
+            [true, false, false, true] => &mut self.onto_inner_edge,
+            [false, true, true, false] => &mut self.onto_outer_edge,
+            [true, true, false, false] => &mut self.onto_heel,
+            [false, false, true, true] => &mut self.onto_toe,
+            z if z.iter().filter(|&&c| c).count() == 1 => &mut self.one_corner,
+            _ => &mut self.other,
+        } += 1;
+        self.second_half += u32::from(second_half);
+    }
+
+    /// Adds another run's counts.
+    pub fn merge(&mut self, o: &TippingKinds) {
+        self.onto_inner_edge += o.onto_inner_edge;
+        self.onto_outer_edge += o.onto_outer_edge;
+        self.onto_heel += o.onto_heel;
+        self.onto_toe += o.onto_toe;
+        self.one_corner += o.one_corner;
+        self.other += o.other;
+        self.second_half += o.second_half;
+    }
+}
+
+/// The single-support ticks with the measured ZMP outside the robot's allowable region, sorted
+/// by why (docs/stress.md "Where the misses are").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct ZmpMisses {
+    /// All of them.
+    pub ticks: u32,
+    /// Of those, the swing foot still bore load (the estimator's contact): not yet lifted off,
+    /// or down again. Both feet carry the robot, so the ZMP lies between them.
+    pub swing_loaded: u32,
+    /// The others by the region's edge the ZMP is beyond, in the support foot's frame (a tick
+    /// beyond a corner counts at both edges).
+    pub beyond_toe: u32,
+    pub beyond_heel: u32,
+    /// Towards the swing foot.
+    pub beyond_inner: u32,
+    pub beyond_outer: u32,
+    /// Outside with no measured ZMP (no foot loaded).
+    pub no_zmp: u32,
+}
+
+impl ZmpMisses {
+    /// Counts one single-support tick outside the region. `zmp` is the measured ZMP in the
+    /// support foot's frame, y outward, m; `bounds` the region's `[p_min, p_max, q_min, q_max]`
+    /// in that frame.
+    pub fn add(&mut self, zmp: Option<[f64; 2]>, bounds: [f64; 4], swing_loaded: bool) {
+        self.ticks += 1;
+        let Some(z) = zmp else {
+            self.no_zmp += 1;
+            return;
+        };
+        if swing_loaded {
+            self.swing_loaded += 1;
+            return;
+        }
+        self.beyond_heel += u32::from(z[0] < bounds[0]);
+        self.beyond_toe += u32::from(z[0] > bounds[1]);
+        self.beyond_inner += u32::from(z[1] < bounds[2]);
+        self.beyond_outer += u32::from(z[1] > bounds[3]);
+    }
+
+    /// Adds another run's counts.
+    pub fn merge(&mut self, o: &ZmpMisses) {
+        self.ticks += o.ticks;
+        self.swing_loaded += o.swing_loaded;
+        self.beyond_toe += o.beyond_toe;
+        self.beyond_heel += o.beyond_heel;
+        self.beyond_inner += o.beyond_inner;
+        self.beyond_outer += o.beyond_outer;
+        self.no_zmp += o.no_zmp;
+    }
+}
+
 /// A support foot tipping: consecutive single-support ticks with one of its FSRs at 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TippingEpisode {
@@ -135,6 +237,10 @@ pub struct RunSummary {
     pub support_unloaded_ticks: u32,
     /// Those ticks as episodes (runs of consecutive ticks), the first 32 of them.
     pub tipping: Vec<TippingEpisode>,
+    /// Those ticks by what lifted.
+    pub tipping_kinds: TippingKinds,
+    /// The single-support ticks with the measured ZMP outside the robot's region, by why.
+    pub zmp_misses: ZmpMisses,
     /// Single-support ticks (by the plan) on which the swing foot, after lifting off, had touched
     /// down again and borne load (the estimator's contact) in its landing: within two periods of
     /// the planned landing, or descending with its planned sole height under 1 cm

@@ -28,4 +28,5 @@ pub mod polygon;
 pub mod reference_cp;
 pub mod step_adjustment;
 pub mod swing;
+pub mod swing_momentum;
 pub mod walker;

@@ -38,7 +38,8 @@ use super::step_adjustment::{
     AdjustLimit, HoldWithin, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent,
     sole_offsets, within_radius,
 };
-use super::swing::{SwingFoot, SwingShape};
+use super::swing::{Kinematic, Quintic, SwingFoot, SwingShape};
+use super::swing_momentum::SwingSegment;
 use crate::Side;
 
 /// Margin inside the feet's hull that the start and stop ZMP must keep, m.
@@ -434,6 +435,58 @@ impl Walker {
     #[must_use]
     pub fn swing_target(&self) -> Option<Pose2> {
         self.swing().map(|swing| self.landing_target(swing))
+    }
+
+    /// The swings ahead on the applied command, at most one per foot (world): in single support
+    /// the one in progress (its quintic from now to the landing) and the other foot's after the
+    /// double support; in a double support or the start, the next two. Each future one is a
+    /// quintic from rest to rest over its single support ([`super::swing_momentum`]).
+    #[must_use]
+    pub fn swing_preview(&self) -> [Option<SwingSegment>; 2] {
+        let a = &self.applied;
+        let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
+        let ahead = |side: Side, start_s: f64, from: Pose2, to: Pose2| {
+            let d = a.timing.ss(side).max(1e-4);
+            SwingSegment {
+                side,
+                start_s,
+                duration_s: d,
+                x: Quintic::new(rest(from.x), rest(to.x), d),
+                y: Quintic::new(rest(from.y), rest(to.y), d),
+            }
+        };
+        let r = self.phase_remaining_s().max(0.0);
+        let two_from = |next: Side, start_s: f64| {
+            let other = next.other();
+            let t1 = self.feet[other.index()].compose(&a.placement.landing(next));
+            let s1 = ahead(next, start_s, self.feet[next.index()], t1);
+            let t2 = t1.compose(&a.placement.landing(other));
+            let start2 = start_s + a.timing.ss(next) + a.timing.ds(next);
+            [
+                Some(s1),
+                Some(ahead(other, start2, self.feet[other.index()], t2)),
+            ]
+        };
+        match self.phase {
+            Phase::Single { swing, .. } => {
+                let target = self.landing_target(swing);
+                let d = r.max(1e-4);
+                let now = SwingSegment {
+                    side: swing,
+                    start_s: 0.0,
+                    duration_s: d,
+                    x: Quintic::new(self.swing_foot.x, rest(target.x), d),
+                    y: Quintic::new(self.swing_foot.y, rest(target.y), d),
+                };
+                let o = swing.other();
+                let next_target = target.compose(&a.placement.landing(o));
+                let next = ahead(o, r + a.timing.ds(swing), self.feet[o.index()], next_target);
+                [Some(now), Some(next)]
+            }
+            Phase::Double { landed, .. } => two_from(landed.other(), r),
+            Phase::Starting { .. } => two_from(self.params.first_swing, r),
+            Phase::Standing | Phase::Stopping { .. } | Phase::Catching { .. } => [None, None],
+        }
     }
 
     /// Where the command puts the swing foot (world), in single support: the landing before any
