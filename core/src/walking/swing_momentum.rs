@@ -25,7 +25,8 @@
 //! IEEE Trans. Ind. Electron. 60(11), 2013) in the closed form of the LIPM's own kernel.
 //!
 //! δ is an intentional offset of the COM from the LIPM's: the CP feedback subtracts it (and its
-//! rate, δ + Tc·δ̇) from the measured CP, so that it does not undo it.
+//! rate, δ + Tc·δ̇) from the measured CP, so that it does not undo it. The step adjustment (off by
+//! default) is given the measured CP as it is, which is how it was measured with this on.
 
 use super::swing::{Kinematic, Quintic};
 use crate::Side;
@@ -269,7 +270,9 @@ mod tests {
         }
         let mut worst: f64 = 0.0;
         let mut peak: f64 = 0.0;
-        for i in 1..deltas.len() - 1 {
+        // The preview appears at tick 80: the offset bends there (new knowledge, absorbed in
+        // position but not in slope) and the check starts after it.
+        for i in (1..deltas.len() - 1).filter(|i| i.abs_diff(80) > 2) {
             let dd = (deltas[i + 1] - 2.0 * deltas[i] + deltas[i - 1]) / (DT * DT);
             let residual = deltas[i] - TC * TC * dd + k * TC * TC * accel[i];
             worst = worst.max(residual.abs());
