@@ -1502,3 +1502,49 @@ fn the_web_viewer_shows_the_run_in_a_browser() {
         "{e}"
     );
 }
+
+/// The swing legs' momentum feedforward (`gait.swing_momentum_gain`) on the simulated robot: on
+/// the 8 cm steps, where the swing foot's braking puts the measured ZMP on the support heel, it
+/// takes the CP error down (measured 13.7 / 35.1 → 9.3 / 25.0 mm RMS / max) and the ZMP into
+/// the region more often; on the 0.15 s backward steps, whose swings the legs cannot follow, the
+/// gain's ramp over the single support's duration leaves them as they were (without the ramp the
+/// ZMP was in the region 63 % instead of 89 %). docs/stress.md "Swing legs' momentum".
+#[test]
+fn the_swing_momentum_feedforward_steadies_long_steps_and_leaves_fast_ones() {
+    let options = options(capwalk::controller::Stabilizer::Cp, None);
+    let with_gain = |name: &str, gain: f64| {
+        let mut config = Config::default_config().unwrap();
+        config.gait.swing_momentum_gain = gain;
+        capwalk::app::run::run_sim(&config, &scenario_file(name), &options).unwrap()
+    };
+    let (off, on) = (
+        with_gain("forward-8.toml", 0.0),
+        with_gain("forward-8.toml", 0.15),
+    );
+    for s in [&off, &on] {
+        assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    }
+    assert!(
+        on.cp_error_rms_m < off.cp_error_rms_m - 0.002
+            && on.cp_error_max_m < off.cp_error_max_m - 0.005,
+        "CP error {} / {} m with it, {} / {} m without",
+        on.cp_error_rms_m,
+        on.cp_error_max_m,
+        off.cp_error_rms_m,
+        off.cp_error_max_m
+    );
+    assert!(on.zmp_in_robot_region_share > off.zmp_in_robot_region_share + 0.01);
+    assert!(on.zmp_misses.beyond_heel < off.zmp_misses.beyond_heel);
+    let (off, on) = (
+        with_gain("fast-backward-steps.toml", 0.0),
+        with_gain("fast-backward-steps.toml", 0.15),
+    );
+    assert!(on.fall.is_none() && on.finished, "fell: {:?}", on.fall);
+    assert!(
+        on.zmp_in_robot_region_share > off.zmp_in_robot_region_share - 0.02,
+        "ZMP in the region {} with it, {} without",
+        on.zmp_in_robot_region_share,
+        off.zmp_in_robot_region_share
+    );
+    assert_no_tipping(&on);
+}

@@ -167,6 +167,8 @@ pub struct GaitConfig {
     /// Gain k = κ/Tc² of the swing legs' momentum feedforward, unitless; 0 = off
     /// (src/walking/swing_momentum.rs).
     pub swing_momentum_gain: f64,
+    /// Single-support durations over which that gain ramps in from 0, s (src/walking/swing_momentum.rs).
+    pub swing_momentum_ramp: [f64; 2],
     /// `"paper"` or `"exact"` reference CP (method.md §3.8).
     pub reference: ReferenceMode,
     /// Where the paper reference restarts at a mid-step change: `"nominal"` (the nominal CP,
@@ -293,6 +295,10 @@ impl ControllerConfig {
         if self.gait.swing_momentum_gain > 1.0 {
             return Err(("gait.swing_momentum_gain", "must be at most 1".into()));
         }
+        let [short, long] = self.gait.swing_momentum_ramp;
+        non_negative("gait.swing_momentum_ramp", short)?;
+        non_negative("gait.swing_momentum_ramp", long)?;
+        ordered("gait.swing_momentum_ramp", short, long)?;
         if self.gait.lift_off_speed > 1.0 {
             return Err(("gait.lift_off_speed", "must be at most 1 m/s".into()));
         }

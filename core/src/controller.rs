@@ -274,7 +274,11 @@ impl Controller {
             walker,
             zmp_control: ZmpController::new(config.zmp_control, mass, zc),
             ankle: AnkleDamping::new(config.ankle_damping),
-            swing_momentum: SwingMomentum::new(config.gait.swing_momentum_gain, lipm.tc()),
+            swing_momentum: SwingMomentum::new(
+                config.gait.swing_momentum_gain,
+                config.gait.swing_momentum_ramp,
+                lipm.tc(),
+            ),
             fsr_rect,
             body,
             upper_body,
@@ -446,8 +450,20 @@ impl Controller {
                 _ => [rest(feet[s.index()].x), rest(feet[s.index()].y)],
             };
             let preview = self.walker.swing_preview();
-            self.swing_momentum
-                .update([at(Side::Left), at(Side::Right)], &preview, self.dt_s);
+            // The single support in progress, or the next one (none ahead: the whole gain, while
+            // the last swings' offset dies away).
+            let single_support_s = match self.walker.phase() {
+                PhaseKind::SingleSupport => {
+                    self.walker.phase_elapsed_s() + self.walker.phase_remaining_s()
+                }
+                _ => preview[0].map_or(f64::INFINITY, |s| s.duration_s),
+            };
+            self.swing_momentum.update(
+                [at(Side::Left), at(Side::Right)],
+                &preview,
+                single_support_s,
+                self.dt_s,
+            );
         }
         let own = self.swing_momentum.cp_offset();
         let cp_measured = [measurement.cp[0] - own[0], measurement.cp[1] - own[1]];

@@ -60,6 +60,8 @@ const PREVIEW_STEP_S: f64 = 0.002;
 pub struct SwingMomentum {
     /// k = κ/Tc², unitless (0 turns it off).
     gain: f64,
+    /// The single-support durations over which the gain ramps from 0 to k, s ([`Self::update`]).
+    ramp_s: [f64; 2],
     /// Tc = √(Zc/g), s.
     tc: f64,
     /// 1/(2Tc) ∫_{−∞}^{t} e^{−(t−s)/Tc} u_f(s) ds per foot, world, m; `None` before the first
@@ -75,11 +77,13 @@ pub struct SwingMomentum {
 }
 
 impl SwingMomentum {
-    /// A feedforward with gain `gain` (k = κ/Tc²) for a LIPM of time constant `tc_s`.
+    /// A feedforward with gain `gain` (k = κ/Tc²) for a LIPM of time constant `tc_s`, ramped in
+    /// over the single-support durations `ramp_s` (`[0, 0]`: the whole gain for any step).
     #[must_use]
-    pub fn new(gain: f64, tc_s: f64) -> Self {
+    pub fn new(gain: f64, ramp_s: [f64; 2], tc_s: f64) -> Self {
         Self {
             gain,
+            ramp_s,
             tc: tc_s,
             past: None,
             last_feet: [[0.0; 2]; 2],
@@ -109,8 +113,14 @@ impl SwingMomentum {
     }
 
     /// Advances by `dt_s` with the feet now at `feet` (world, per [`Side::index`], per axis: the
-    /// position, velocity and acceleration) and the swings ahead (at most one per foot). Returns
-    /// δ.
+    /// position, velocity and acceleration) and the swings ahead (at most one per foot), the
+    /// first of which lasts `single_support_s` in all. Returns δ.
+    ///
+    /// The gain is k for single supports of `ramp_s[1]` and longer, 0 for `ramp_s[0]` and
+    /// shorter, linear between: a named simplification of the legs' bandwidth. The MX-28 legs do
+    /// not give a short swing the acceleration its quintic plans (a 0.15 s backward step plans
+    /// 15 m/s², about 4 cm of ZMP by κ, and moves the measured ZMP far less), so the full
+    /// feedforward over-corrects there (docs/stress.md "Swing legs' momentum").
     ///
     /// When the preview changes (a new target or time for the swing, a new command), δ* jumps.
     /// The commanded offset does not: the jump goes into j, which then decays as e^{−t/Tc}, the
@@ -120,12 +130,19 @@ impl SwingMomentum {
         &mut self,
         feet: [[Kinematic; 2]; 2],
         swings: &[Option<SwingSegment>; 2],
+        single_support_s: f64,
         dt_s: f64,
     ) -> [f64; 2] {
         if self.gain == 0.0 {
             return self.offset();
         }
-        let (tc, k) = (self.tc, self.gain);
+        let [short, long] = self.ramp_s;
+        let share = if long > short {
+            ((single_support_s - short) / (long - short)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let (tc, k) = (self.tc, self.gain * share);
         let pos = feet.map(|f| f.map(|c| c.p));
         let past = match self.past {
             None => pos.map(|u| u.map(|c| 0.5 * c)),
@@ -213,15 +230,43 @@ mod tests {
 
     #[test]
     fn feet_at_rest_ask_for_no_offset() {
-        let mut m = SwingMomentum::new(0.1, TC);
+        let mut m = SwingMomentum::new(0.1, [0.0; 2], TC);
         for _ in 0..100 {
-            let d = m.update(at_rest([[0.1, 0.04], [0.0, -0.04]]), &[None, None], DT);
+            let d = m.update(at_rest([[0.1, 0.04], [0.0, -0.04]]), &[None, None], 0.4, DT);
             assert!(d[0].abs() < 1e-12 && d[1].abs() < 1e-12, "{d:?}");
         }
         assert_eq!(
-            SwingMomentum::new(0.0, TC).update(at_rest([[1.0; 2]; 2]), &[None, None], DT),
+            SwingMomentum::new(0.0, [0.0; 2], TC).update(
+                at_rest([[1.0; 2]; 2]),
+                &[None, None],
+                0.4,
+                DT
+            ),
             [0.0; 2]
         );
+    }
+
+    /// The gain ramps in with the single support's duration: none for a short swing, half of
+    /// it halfway up the ramp (δ is linear in k), all of it past the ramp.
+    #[test]
+    fn short_swings_get_the_ramped_gain() {
+        let seg = SwingSegment {
+            side: Side::Left,
+            start_s: 0.0,
+            duration_s: 0.3,
+            x: Quintic::new(rest(-0.05), rest(0.05), 0.3),
+            y: Quintic::new(rest(0.05), rest(0.05), 0.3),
+        };
+        let feet = at_rest([[-0.05, 0.05], [0.0, -0.05]]);
+        let offset = |single_support_s| {
+            let mut m = SwingMomentum::new(0.2, [0.2, 0.4], TC);
+            m.update(feet, &[Some(seg), None], single_support_s, DT)[0]
+        };
+        assert_eq!(offset(0.15), 0.0);
+        let (half, full) = (offset(0.3), offset(0.5));
+        assert!(full.abs() > 1e-4, "{full}");
+        assert!((half - 0.5 * full).abs() < 1e-12, "{half} {full}");
+        assert_eq!(full, offset(0.4));
     }
 
     /// Along a whole swing, δ − Tc²·δ̈ is −κ·a_s (k = κ/Tc²): the ZMP the offset adds cancels the
@@ -229,7 +274,7 @@ mod tests {
     #[test]
     fn the_offset_cancels_the_swing_feet_share_of_the_zmp() {
         let k = 0.1;
-        let mut m = SwingMomentum::new(k, TC);
+        let mut m = SwingMomentum::new(k, [0.0; 2], TC);
         let swing_s = 0.4;
         let path = Quintic::new(rest(-0.08), rest(0.08), swing_s);
         let mut deltas = Vec::new();
@@ -265,7 +310,7 @@ mod tests {
                 (rest(0.08), None)
             };
             let feet = [[x, rest(0.05)], [rest(0.0), rest(-0.05)]];
-            deltas.push(m.update(feet, &[preview, None], DT)[0]);
+            deltas.push(m.update(feet, &[preview, None], swing_s, DT)[0]);
             accel.push(x.a);
         }
         let mut worst: f64 = 0.0;
@@ -290,7 +335,7 @@ mod tests {
     #[test]
     fn a_swing_retimed_in_its_middle_moves_the_offset_smoothly() {
         let k = 0.15;
-        let mut m = SwingMomentum::new(k, TC);
+        let mut m = SwingMomentum::new(k, [0.0; 2], TC);
         let mut foot = rest(-0.06);
         let target = rest(0.06);
         let (mut deltas, mut accel) = (Vec::new(), Vec::new());
@@ -320,7 +365,7 @@ mod tests {
                 None
             };
             let feet = [[rest(0.0), rest(0.05)], [foot, rest(-0.05)]];
-            deltas.push(m.update(feet, &[None, preview], DT)[0]);
+            deltas.push(m.update(feet, &[None, preview], 0.4, DT)[0]);
             accel.push(foot.a);
             // The foot moves along the preview's quintic for the next period.
             if let Some(p) = preview.filter(|p| p.start_s == 0.0) {
