@@ -436,18 +436,20 @@ impl Controller {
         }
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();
-        // The feedforward's COM offset is intended: the CP feedback sees the CP without it.
         let standing = self.walker.phase() == PhaseKind::Standing && !request.walk;
-        // `--stabilizer none` is the bare MWPG: none of the extensions on top of it.
+        // The swing legs' momentum feedforward (`--stabilizer none` is the bare MWPG: none of
+        // the extensions on top of it).
         if standing || self.stabilizer == Stabilizer::None {
             self.swing_momentum.reset();
         } else {
             let swing_foot = *self.walker.swing_foot();
             let feet = self.walker.feet();
-            let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
             let at = |s: Side| match self.walker.swing() {
                 Some(w) if w == s => [swing_foot.x, swing_foot.y],
-                _ => [rest(feet[s.index()].x), rest(feet[s.index()].y)],
+                _ => [
+                    Kinematic::rest(feet[s.index()].x),
+                    Kinematic::rest(feet[s.index()].y),
+                ],
             };
             let preview = self.walker.swing_preview();
             // The single support in progress, or the next one (none ahead: the whole gain, while
@@ -465,6 +467,7 @@ impl Controller {
                 self.dt_s,
             );
         }
+        // The feedforward's COM offset is intended: the CP feedback sees the CP without it.
         let own = self.swing_momentum.cp_offset();
         let cp_measured = [measurement.cp[0] - own[0], measurement.cp[1] - own[1]];
         // ξ_t = ξ_ref(t + ΔT): the walker is now at t + ΔT.

@@ -38,6 +38,14 @@ pub struct Kinematic {
     pub a: f64,
 }
 
+impl Kinematic {
+    /// At rest at `p`.
+    #[must_use]
+    pub const fn rest(p: f64) -> Self {
+        Self { p, v: 0.0, a: 0.0 }
+    }
+}
+
 impl Quintic {
     /// The quintic from `start` to `end` in `duration_s` (> 0).
     #[must_use]
@@ -97,12 +105,11 @@ impl SwingFoot {
     /// A foot at rest on the ground at `pose`.
     #[must_use]
     pub fn at_rest(pose: Pose2) -> Self {
-        let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
         Self {
-            x: rest(pose.x),
-            y: rest(pose.y),
-            z: rest(0.0),
-            yaw: rest(pose.yaw),
+            x: Kinematic::rest(pose.x),
+            y: Kinematic::rest(pose.y),
+            z: Kinematic::rest(0.0),
+            yaw: Kinematic::rest(pose.yaw),
         }
     }
 
@@ -143,11 +150,10 @@ impl SwingFoot {
             return;
         }
         let tr = remaining_s.max(MIN_PLAN_TIME_S);
-        let goal = |p| Kinematic { p, v: 0.0, a: 0.0 };
-        self.x = Quintic::new(self.x, goal(target.x), tr).at(dt_s);
-        self.y = Quintic::new(self.y, goal(target.y), tr).at(dt_s);
+        self.x = Quintic::new(self.x, Kinematic::rest(target.x), tr).at(dt_s);
+        self.y = Quintic::new(self.y, Kinematic::rest(target.y), tr).at(dt_s);
         let yaw_goal = self.yaw.p + super::geometry::wrap_angle(target.yaw - self.yaw.p);
-        self.yaw = Quintic::new(self.yaw, goal(yaw_goal), tr).at(dt_s);
+        self.yaw = Quintic::new(self.yaw, Kinematic::rest(yaw_goal), tr).at(dt_s);
         self.z = height_after(self.z, elapsed_s, remaining_s, dt_s, shape);
     }
 }

@@ -220,8 +220,8 @@ mod tests {
     const TC: f64 = 0.139;
     const DT: f64 = 0.005;
 
-    fn rest(p: f64) -> Kinematic {
-        Kinematic { p, v: 0.0, a: 0.0 }
+    const fn rest(p: f64) -> Kinematic {
+        Kinematic::rest(p)
     }
 
     fn at_rest(feet: [[f64; 2]; 2]) -> [[Kinematic; 2]; 2] {

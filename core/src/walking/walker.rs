@@ -444,15 +444,14 @@ impl Walker {
     #[must_use]
     pub fn swing_preview(&self) -> [Option<SwingSegment>; 2] {
         let a = &self.applied;
-        let rest = |p| Kinematic { p, v: 0.0, a: 0.0 };
         let ahead = |side: Side, start_s: f64, from: Pose2, to: Pose2| {
             let d = a.timing.ss(side).max(1e-4);
             SwingSegment {
                 side,
                 start_s,
                 duration_s: d,
-                x: Quintic::new(rest(from.x), rest(to.x), d),
-                y: Quintic::new(rest(from.y), rest(to.y), d),
+                x: Quintic::new(Kinematic::rest(from.x), Kinematic::rest(to.x), d),
+                y: Quintic::new(Kinematic::rest(from.y), Kinematic::rest(to.y), d),
             }
         };
         let r = self.phase_remaining_s().max(0.0);
@@ -475,8 +474,8 @@ impl Walker {
                     side: swing,
                     start_s: 0.0,
                     duration_s: d,
-                    x: Quintic::new(self.swing_foot.x, rest(target.x), d),
-                    y: Quintic::new(self.swing_foot.y, rest(target.y), d),
+                    x: Quintic::new(self.swing_foot.x, Kinematic::rest(target.x), d),
+                    y: Quintic::new(self.swing_foot.y, Kinematic::rest(target.y), d),
                 };
                 let o = swing.other();
                 let next_target = target.compose(&a.placement.landing(o));
