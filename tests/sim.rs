@@ -827,6 +827,14 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
         "ZMP in region {}",
         s.zmp_in_region_share
     );
+    // Most misses are the first periods of a single support, the swing foot still loaded: on
+    // one foot the share is higher.
+    assert!(
+        s.zmp_in_robot_region_on_one_foot_share > s.zmp_in_robot_region_share,
+        "on one foot {}, by the plan {}",
+        s.zmp_in_robot_region_on_one_foot_share,
+        s.zmp_in_robot_region_share
+    );
     assert_eq!(s.landings.len(), 14);
     assert_landings_within_1_cm(&s);
     assert!(

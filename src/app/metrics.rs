@@ -157,6 +157,9 @@ pub struct RunMetrics {
     pub tipping_kinds: TippingKinds,
     /// The single-support ticks with the measured ZMP outside the robot's region, by why.
     pub zmp_misses: ZmpMisses,
+    /// Single-support ticks (by the plan) on which the swing foot bore load (the estimator's
+    /// contact): the robot was physically on both feet.
+    pub swing_loaded_ticks: u32,
     tipping_now: bool,
     pub touchdown: u32,
     pub lift_off: u32,
@@ -364,5 +367,9 @@ mod tests {
             ),
             (5, 1, 1, 1, 1, 1, 1)
         );
+        // Of 20 single-support ticks, 3 had the swing foot loaded (one of them a miss): on one
+        // foot 17 ticks, 4 misses among them.
+        assert!((z.share_on_one_foot(20, 3) - 13.0 / 17.0).abs() < 1e-15);
+        assert_eq!(z.share_on_one_foot(3, 3), 1.0);
     }
 }

@@ -591,6 +591,7 @@ impl Session {
                 }
                 m.other_region |= out.region != out.robot_region;
                 let swing_loaded = self.estimate.loaded[swing.index()];
+                m.swing_loaded_ticks += u32::from(swing_loaded);
                 if !step.measured.zmp.is_some_and(|z| robot_region.contains(z)) {
                     let support = swing.other();
                     let f = out.footholds[support.index()];
@@ -746,6 +747,9 @@ impl Session {
             support_unloaded_ticks: m.unloaded,
             tipping_kinds: m.tipping_kinds,
             zmp_misses: m.zmp_misses,
+            zmp_in_robot_region_on_one_foot_share: m
+                .zmp_misses
+                .share_on_one_foot(t.single_support_ticks(), m.swing_loaded_ticks),
             tipping: m
                 .tipping
                 .iter()

@@ -70,6 +70,8 @@ pub struct DriveReport {
     pub cp_error_max_t_s: f64,
     /// Share of single-support ticks with the measured ZMP in the allowable region.
     pub zmp_in_region_share: f64,
+    /// The same over the single-support ticks with the swing foot unloaded (on one foot).
+    pub zmp_on_one_foot_share: f64,
     /// Support-foot FSR at 0 in single support, but for touchdowns.
     pub support_unloaded_ticks: u32,
     /// When the support foot first tipped, s.
@@ -98,6 +100,7 @@ impl DriveReport {
             cp_error_max_m: s.cp_error_max_m,
             cp_error_max_t_s: s.cp_error_max_t_s,
             zmp_in_region_share: s.zmp_in_region_share,
+            zmp_on_one_foot_share: s.zmp_in_robot_region_on_one_foot_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
             first_tipping_s: s.tipping.first().map(|e| e.t_s),
             tipping_kinds: s.tipping_kinds,
@@ -220,6 +223,8 @@ pub struct StressReport {
     pub cp_error_rms_m: Spread,
     pub cp_error_max_m: Spread,
     pub zmp_in_region_share: Spread,
+    /// The same over the ticks with the swing foot unloaded (not a target: docs/decisions.md).
+    pub zmp_on_one_foot_share: Spread,
     /// Drives with a support-foot FSR at 0 outside touchdowns, and those ticks in all.
     pub tipping_drives: u32,
     pub tipping_ticks: u32,
@@ -437,6 +442,7 @@ fn report(
         cp_error_rms_m,
         cp_error_max_m: Spread::of(&figure(|d| d.cp_error_max_m)),
         zmp_in_region_share,
+        zmp_on_one_foot_share: Spread::of_share(&figure(|d| d.zmp_on_one_foot_share)),
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
         tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
         tipping_kinds,
@@ -511,6 +517,11 @@ impl StressReport {
             100.0 * z.p90,
             100.0 * z.worst,
             z.worst_seed
+        );
+        let _ = writeln!(
+            s,
+            "    on one foot (the swing foot unloaded; not the target): median {:.1} %",
+            100.0 * self.zmp_on_one_foot_share.median
         );
         let _ = writeln!(
             s,
@@ -633,6 +644,7 @@ mod tests {
             cp_error_max_m: cp_max_m,
             cp_error_max_t_s: 12.345,
             zmp_in_region_share: 0.97,
+            zmp_on_one_foot_share: 0.99,
             support_unloaded_ticks: tipping,
             first_tipping_s: (tipping > 0).then_some(3.21),
             tipping_kinds: TippingKinds {
