@@ -114,6 +114,21 @@ pub fn rms(sum_sq: f64, n: u32) -> f64 {
     }
 }
 
+/// The share of the ZMP in the region over the single-support ticks with the swing foot
+/// unloaded: of `single_support_ticks`, `swing_loaded_ticks` bore load on the swing foot (in the
+/// region or not), and the misses among the others are `misses` less those with the swing foot
+/// loaded. 1 with no such tick.
+#[must_use]
+pub fn zmp_share_on_one_foot(
+    misses: &ZmpMisses,
+    single_support_ticks: u32,
+    swing_loaded_ticks: u32,
+) -> f64 {
+    let on_one_foot = single_support_ticks.saturating_sub(swing_loaded_ticks);
+    let missed = misses.ticks.saturating_sub(misses.swing_loaded);
+    share(on_one_foot.saturating_sub(missed), on_one_foot)
+}
+
 /// k / n, 1 for n = 0 (nothing to miss).
 #[must_use]
 pub fn share(k: u32, n: u32) -> f64 {
@@ -369,7 +384,7 @@ mod tests {
         );
         // Of 20 single-support ticks, 3 had the swing foot loaded (one of them a miss): on one
         // foot 17 ticks, 4 misses among them.
-        assert!((z.share_on_one_foot(20, 3) - 13.0 / 17.0).abs() < 1e-15);
-        assert_eq!(z.share_on_one_foot(3, 3), 1.0);
+        assert!((zmp_share_on_one_foot(&z, 20, 3) - 13.0 / 17.0).abs() < 1e-15);
+        assert_eq!(zmp_share_on_one_foot(&z, 3, 3), 1.0);
     }
 }

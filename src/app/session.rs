@@ -6,7 +6,9 @@
 
 use nalgebra::Vector2;
 
-use super::metrics::{FeetSample, MAX_TIPPING_EPISODES, RunMetrics, TrackingSample, share};
+use super::metrics::{
+    FeetSample, MAX_TIPPING_EPISODES, RunMetrics, TrackingSample, share, zmp_share_on_one_foot,
+};
 use super::summary::{
     FALL_HEIGHT_SHARE, FALL_TILT_RAD, LandingError, LoggingStats, RunError, RunSummary,
 };
@@ -747,9 +749,11 @@ impl Session {
             support_unloaded_ticks: m.unloaded,
             tipping_kinds: m.tipping_kinds,
             zmp_misses: m.zmp_misses,
-            zmp_in_robot_region_on_one_foot_share: m
-                .zmp_misses
-                .share_on_one_foot(t.single_support_ticks(), m.swing_loaded_ticks),
+            zmp_in_robot_region_on_one_foot_share: zmp_share_on_one_foot(
+                &m.zmp_misses,
+                t.single_support_ticks(),
+                m.swing_loaded_ticks,
+            ),
             tipping: m
                 .tipping
                 .iter()

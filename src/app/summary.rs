@@ -182,17 +182,6 @@ impl ZmpMisses {
         self.beyond_outer += u32::from(z[1] > bounds[3]);
     }
 
-    /// The share of the ZMP in the region over the single-support ticks with the swing foot
-    /// unloaded: of `single_support_ticks`, `swing_loaded_ticks` bore load on the swing foot
-    /// (in the region or not), and the misses among the others are these counts less
-    /// [`Self::swing_loaded`]. 1 with no such tick.
-    #[must_use]
-    pub fn share_on_one_foot(&self, single_support_ticks: u32, swing_loaded_ticks: u32) -> f64 {
-        let on_one_foot = single_support_ticks.saturating_sub(swing_loaded_ticks);
-        let missed = self.ticks.saturating_sub(self.swing_loaded);
-        super::metrics::share(on_one_foot.saturating_sub(missed), on_one_foot)
-    }
-
     /// Adds another run's counts.
     pub fn merge(&mut self, o: &ZmpMisses) {
         self.ticks += o.ticks;
@@ -253,7 +242,7 @@ pub struct RunSummary {
     /// The single-support ticks with the measured ZMP outside the robot's region, by why.
     pub zmp_misses: ZmpMisses,
     /// The robot region's share over the single-support ticks on which the swing foot bore no
-    /// load, the robot physically on one foot ([`ZmpMisses::share_on_one_foot`]). The issue's
+    /// load, the robot physically on one foot (`metrics::zmp_share_on_one_foot`). The issue's
     /// target is read on the plan's single support (`zmp_in_robot_region_share`); this one
     /// leaves out the ticks on which both feet still carry the robot (docs/decisions.md).
     pub zmp_in_robot_region_on_one_foot_share: f64,
