@@ -147,13 +147,9 @@ pub fn fsr_positions(model: &RobotModel, side: Side) -> Option<[[f64; 2]; 4]> {
 /// The rectangle the four FSRs of `side` span, `[x_min, x_max, y_min, y_max]`, foot frame, m.
 #[must_use]
 pub fn fsr_rectangle(model: &RobotModel, side: Side) -> Option<[f64; 4]> {
-    let p = fsr_positions(model, side)?;
-    let (xs, ys) = (p.map(|q| q[0]), p.map(|q| q[1]));
-    let (min, max) = (
-        |v: [f64; 4]| v.into_iter().fold(f64::INFINITY, f64::min),
-        |v: [f64; 4]| v.into_iter().fold(f64::NEG_INFINITY, f64::max),
-    );
-    Some([min(xs), max(xs), min(ys), max(ys)])
+    Some(crate::walking::polygon::bounding_box(&fsr_positions(
+        model, side,
+    )?))
 }
 
 #[cfg(test)]

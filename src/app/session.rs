@@ -24,7 +24,7 @@ use crate::viz::records::{EventRecord, HoldReason};
 use crate::viz::{Frame, Recorder};
 use crate::walking::events::WalkEvent;
 use crate::walking::geometry::Pose2;
-use crate::walking::polygon::ConvexPolygon;
+use crate::walking::polygon::{ConvexPolygon, bounding_box};
 use crate::walking::walker::PhaseKind;
 
 /// Why a session ended.
@@ -601,14 +601,7 @@ impl Session {
                         let q = f.inverse_transform_point(p);
                         [q[0], support.outward() * q[1]]
                     };
-                    let corners = out.robot_region.map(local);
-                    let (xs, ys) = (corners.map(|c| c[0]), corners.map(|c| c[1]));
-                    let bounds = [
-                        xs.into_iter().fold(f64::INFINITY, f64::min),
-                        xs.into_iter().fold(f64::NEG_INFINITY, f64::max),
-                        ys.into_iter().fold(f64::INFINITY, f64::min),
-                        ys.into_iter().fold(f64::NEG_INFINITY, f64::max),
-                    ];
+                    let bounds = bounding_box(&out.robot_region.map(local));
                     m.zmp_misses
                         .add(step.measured.zmp.map(local), bounds, swing_loaded);
                 }

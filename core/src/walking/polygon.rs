@@ -10,6 +10,28 @@ pub struct ConvexPolygon {
     len: usize,
 }
 
+/// The axis-aligned box around `points`, `[x_min, x_max, y_min, y_max]` (in their frame; the
+/// infinities for none).
+#[must_use]
+pub fn bounding_box(points: &[[f64; 2]]) -> [f64; 4] {
+    points.iter().fold(
+        [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].max(p[0]),
+                b[2].min(p[1]),
+                b[3].max(p[1]),
+            ]
+        },
+    )
+}
+
 fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
@@ -91,6 +113,14 @@ impl ConvexPolygon {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bounding_box_of_points() {
+        assert_eq!(
+            bounding_box(&[[0.1, -0.2], [-0.3, 0.4], [0.0, 0.0]]),
+            [-0.3, 0.1, -0.2, 0.4]
+        );
+    }
 
     #[test]
     fn hull_of_two_rectangles_and_clipping() {
