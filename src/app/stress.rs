@@ -57,6 +57,19 @@ pub enum DriveEnd {
     Error(String),
 }
 
+/// A drive's largest CP error is put down to a push given at most this long before it, s: a push
+/// moves the CP at once (by Tc·J/M) and the error peaks by the next landing or two.
+pub const PUSH_WINDOW_S: f64 = 1.0;
+
+/// A push some time before a drive's largest CP error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PushBefore {
+    /// How long before the largest CP error it came, s.
+    pub s_before: f64,
+    /// Its size, N·s.
+    pub impulse_ns: f64,
+}
+
 /// One drive's figures.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct DriveReport {
@@ -68,6 +81,8 @@ pub struct DriveReport {
     pub cp_error_max_m: f64,
     /// When it was largest, s.
     pub cp_error_max_t_s: f64,
+    /// The push that came within [`PUSH_WINDOW_S`] before the largest CP error, if one did.
+    pub push_before_cp_max: Option<PushBefore>,
     /// Share of single-support ticks with the measured ZMP in the allowable region.
     pub zmp_in_region_share: f64,
     /// The same over the single-support ticks with the swing foot unloaded (on one foot).
@@ -99,6 +114,7 @@ impl DriveReport {
             cp_error_rms_m: s.cp_error_rms_m,
             cp_error_max_m: s.cp_error_max_m,
             cp_error_max_t_s: s.cp_error_max_t_s,
+            push_before_cp_max: None,
             zmp_in_region_share: s.zmp_in_region_share,
             zmp_on_one_foot_share: s.zmp_in_robot_region_on_one_foot_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
@@ -130,8 +146,11 @@ impl DriveReport {
             DriveEnd::Error(e) => missed.push(format!("failed: {e}")),
         }
         if self.cp_error_max_m > TARGETS.cp_error_max_m {
+            let after = self.push_before_cp_max.map_or(String::new(), |p| {
+                format!(", {:.2} s after a push", p.s_before)
+            });
             missed.push(format!(
-                "CP error max {:.1} mm at {:.2} s",
+                "CP error max {:.1} mm at {:.2} s{after}",
                 1e3 * self.cp_error_max_m,
                 self.cp_error_max_t_s
             ));
@@ -222,6 +241,10 @@ pub struct StressReport {
     pub errors: u32,
     pub cp_error_rms_m: Spread,
     pub cp_error_max_m: Spread,
+    /// Drives whose CP error max is over the target, and how many of them had it within
+    /// [`PUSH_WINDOW_S`] after a push.
+    pub cp_max_over_drives: u32,
+    pub cp_max_over_after_push: u32,
     pub zmp_in_region_share: Spread,
     /// The same over the ticks with the swing foot unloaded (not a target: docs/decisions.md).
     pub zmp_on_one_foot_share: Spread,
@@ -284,7 +307,16 @@ fn run_drive(
                 },
                 None => DriveEnd::Finished,
             };
-            DriveReport::new(seed, end, &l.run)
+            let mut report = DriveReport::new(seed, end, &l.run);
+            let t = report.cp_error_max_t_s;
+            report.push_before_cp_max = drive
+                .last_push_before(t)
+                .filter(|&(at, _)| t - at <= PUSH_WINDOW_S)
+                .map(|(at, p)| PushBefore {
+                    s_before: t - at,
+                    impulse_ns: p[0].hypot(p[1]),
+                });
+            report
         }
         Err(e) => DriveReport {
             seed,
@@ -418,6 +450,10 @@ fn report(
         .filter(|(_, m)| !m.is_empty())
         .collect();
     let cp_error_rms_m = Spread::of(&figure(|d| d.cp_error_rms_m));
+    let over: Vec<&&DriveReport> = ran
+        .iter()
+        .filter(|d| d.cp_error_max_m > TARGETS.cp_error_max_m)
+        .collect();
     let zmp_in_region_share = Spread::of_share(&figure(|d| d.zmp_in_region_share));
     let targets_met = missed.is_empty()
         && !per_drive.is_empty()
@@ -441,6 +477,11 @@ fn report(
             .count() as u32,
         cp_error_rms_m,
         cp_error_max_m: Spread::of(&figure(|d| d.cp_error_max_m)),
+        cp_max_over_drives: over.len() as u32,
+        cp_max_over_after_push: over
+            .iter()
+            .filter(|d| d.push_before_cp_max.is_some())
+            .count() as u32,
         zmp_in_region_share,
         zmp_on_one_foot_share: Spread::of_share(&figure(|d| d.zmp_on_one_foot_share)),
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
@@ -508,6 +549,14 @@ impl StressReport {
         };
         let _ = writeln!(s, "  CP error RMS  {}", mm(&self.cp_error_rms_m));
         let _ = writeln!(s, "  CP error max  {}", mm(&self.cp_error_max_m));
+        let _ = writeln!(
+            s,
+            "    over {:.0} mm in {} drives, {} of them within {:.0} s after a push",
+            1e3 * TARGETS.cp_error_max_m,
+            self.cp_max_over_drives,
+            self.cp_max_over_after_push,
+            PUSH_WINDOW_S
+        );
         let z = &self.zmp_in_region_share;
         let _ = writeln!(
             s,
@@ -643,6 +692,7 @@ mod tests {
             cp_error_rms_m: 0.008,
             cp_error_max_m: cp_max_m,
             cp_error_max_t_s: 12.345,
+            push_before_cp_max: None,
             zmp_in_region_share: 0.97,
             zmp_on_one_foot_share: 0.99,
             support_unloaded_ticks: tipping,
@@ -687,6 +737,10 @@ mod tests {
         );
         assert!(good.targets_met && good.missed.is_empty());
         let mut fell = drive(3, 0.09, 7);
+        fell.push_before_cp_max = Some(PushBefore {
+            s_before: 0.42,
+            impulse_ns: 0.54,
+        });
         fell.end = DriveEnd::Fell {
             t_s: 4.5,
             reason: "torso tilted".into(),
@@ -710,6 +764,14 @@ mod tests {
         assert_eq!(bad.missed[1].1.len(), 3, "{:?}", bad.missed[1]);
         let text = bad.to_text();
         assert!(text.contains("seed 3: fell at 4.50 s"), "{text}");
+        assert!(
+            text.contains("CP error max 90.0 mm at 12.35 s, 0.42 s after a push"),
+            "{text}"
+        );
+        assert!(
+            text.contains("over 40 mm in 2 drives, 1 of them within 1 s after a push"),
+            "{text}"
+        );
         assert!(
             text.contains("support foot tipping in 7 ticks, first at 3.21 s"),
             "{text}"

@@ -172,6 +172,15 @@ impl RandomDrive {
             .map(|&(t, e)| (t, describe(&e)))
     }
 
+    /// The last push given at or before `t_s`: its time (s) and impulse (world x, y, N·s).
+    #[must_use]
+    pub fn last_push_before(&self, t_s: f64) -> Option<(f64, [f64; 2])> {
+        self.log.iter().rev().find_map(|&(t, e)| match e {
+            Entry::Push(p) if t <= t_s => Some((t, p)),
+            _ => None,
+        })
+    }
+
     fn draw_pending(&mut self, now_s: f64) -> Pending {
         let [lo, hi] = self.params.change_every_s;
         let due_s = now_s + self.rng.uniform(lo, hi);
@@ -454,9 +463,19 @@ mod tests {
             ..DriveParams::default()
         };
         let mut drive = RandomDrive::new(&config().input(), params, 5);
+        let planned = drive.pushes.clone();
         let live = play(&mut drive, 3000);
         assert!(drive.log.len() > 4, "{} changes", drive.log.len());
         assert!(drive.log.iter().any(|(_, e)| matches!(e, Entry::Push(_))));
+        // What a report puts a CP error down to: the last push given by then (the planned
+        // ones, given on the first tick at or after their time).
+        let (first, second) = (planned[1], planned[0]);
+        assert_eq!(drive.last_push_before(first.0 - 0.01), None);
+        let given = drive
+            .last_push_before(second.0 - 0.01)
+            .expect("the first push");
+        assert!(given.0 >= first.0 && given.0 < first.0 + 0.01 && given.1 == first.1);
+        assert_eq!(drive.last_push_before(1e9).map(|p| p.1), Some(second.1));
         let text = drive.scenario_toml();
         let scenario = crate::scenario::Scenario::from_toml_str(&text, "d.toml".as_ref())
             .unwrap_or_else(|e| panic!("{e}\n{text}"));
