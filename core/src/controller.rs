@@ -356,6 +356,31 @@ impl Controller {
         self.body.model()
     }
 
+    /// Advances the swing legs' momentum feedforward by a period: the feet where the walker has
+    /// them (the swing foot on its path, the others at rest) and the swings it previews, with
+    /// the single support in progress, or the next one (none ahead: the whole gain, while the
+    /// last swings' offset dies away).
+    fn update_swing_momentum(&mut self) {
+        let w = &self.walker;
+        let swing_foot = *w.swing_foot();
+        let feet = w.feet();
+        let at = |s: Side| match w.swing() {
+            Some(swing) if swing == s => [swing_foot.x, swing_foot.y],
+            _ => [
+                Kinematic::rest(feet[s.index()].x),
+                Kinematic::rest(feet[s.index()].y),
+            ],
+        };
+        let preview = w.swing_preview();
+        let single_support_s = match w.phase() {
+            PhaseKind::SingleSupport => w.phase_elapsed_s() + w.phase_remaining_s(),
+            _ => preview[0].map_or(f64::INFINITY, |s| s.duration_s),
+        };
+        let feet = [at(Side::Left), at(Side::Right)];
+        self.swing_momentum
+            .update(feet, &preview, single_support_s, self.dt_s);
+    }
+
     /// The last output (before the first tick: the standing posture).
     #[must_use]
     pub fn output(&self) -> &TickOutput {
@@ -437,35 +462,13 @@ impl Controller {
         self.walker.advance(self.dt_s, &mut events);
         let nominal = self.walker.nominal();
         let standing = self.walker.phase() == PhaseKind::Standing && !request.walk;
-        // The swing legs' momentum feedforward (`--stabilizer none` is the bare MWPG: none of
-        // the extensions on top of it).
-        if standing || self.stabilizer == Stabilizer::None {
+        // Standing and `--stabilizer none` (the bare MWPG) run none of the feedback and
+        // feedforward on top of the method.
+        let extensions_off = standing || self.stabilizer == Stabilizer::None;
+        if extensions_off {
             self.swing_momentum.reset();
         } else {
-            let swing_foot = *self.walker.swing_foot();
-            let feet = self.walker.feet();
-            let at = |s: Side| match self.walker.swing() {
-                Some(w) if w == s => [swing_foot.x, swing_foot.y],
-                _ => [
-                    Kinematic::rest(feet[s.index()].x),
-                    Kinematic::rest(feet[s.index()].y),
-                ],
-            };
-            let preview = self.walker.swing_preview();
-            // The single support in progress, or the next one (none ahead: the whole gain, while
-            // the last swings' offset dies away).
-            let single_support_s = match self.walker.phase() {
-                PhaseKind::SingleSupport => {
-                    self.walker.phase_elapsed_s() + self.walker.phase_remaining_s()
-                }
-                _ => preview[0].map_or(f64::INFINITY, |s| s.duration_s),
-            };
-            self.swing_momentum.update(
-                [at(Side::Left), at(Side::Right)],
-                &preview,
-                single_support_s,
-                self.dt_s,
-            );
+            self.update_swing_momentum();
         }
         // The feedforward's COM offset is intended: the CP feedback sees the CP without it.
         let own = self.swing_momentum.cp_offset();
@@ -493,7 +496,7 @@ impl Controller {
         }
         self.clipping = is_clipping;
         let was_bounded = self.zmp_control.correction().bounded;
-        let correction = if standing || self.stabilizer == Stabilizer::None {
+        let correction = if extensions_off {
             self.zmp_control.reset();
             self.zmp_control.correction()
         } else {
@@ -502,7 +505,7 @@ impl Controller {
                 .map_or([0.0; 2], |p| [clipped[0] - p[0], clipped[1] - p[1]]);
             self.zmp_control.update(error, self.dt_s)
         };
-        if standing || self.stabilizer == Stabilizer::None {
+        if extensions_off {
             self.ankle.reset();
         } else {
             let single_support = self.walker.phase() == PhaseKind::SingleSupport;

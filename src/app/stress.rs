@@ -105,7 +105,15 @@ pub struct DriveReport {
 }
 
 impl DriveReport {
-    fn new(seed: u64, end: DriveEnd, s: &RunSummary) -> Self {
+    fn new(seed: u64, end: DriveEnd, s: &RunSummary, drive: &RandomDrive) -> Self {
+        let t = s.cp_error_max_t_s;
+        let push_before_cp_max = drive
+            .last_push_before(t)
+            .filter(|&(at, _)| t - at <= PUSH_WINDOW_S)
+            .map(|(at, p)| PushBefore {
+                s_before: t - at,
+                impulse_ns: p[0].hypot(p[1]),
+            });
         Self {
             seed,
             end,
@@ -114,7 +122,7 @@ impl DriveReport {
             cp_error_rms_m: s.cp_error_rms_m,
             cp_error_max_m: s.cp_error_max_m,
             cp_error_max_t_s: s.cp_error_max_t_s,
-            push_before_cp_max: None,
+            push_before_cp_max,
             zmp_in_region_share: s.zmp_in_region_share,
             zmp_on_one_foot_share: s.zmp_in_robot_region_on_one_foot_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
@@ -307,16 +315,7 @@ fn run_drive(
                 },
                 None => DriveEnd::Finished,
             };
-            let mut report = DriveReport::new(seed, end, &l.run);
-            let t = report.cp_error_max_t_s;
-            report.push_before_cp_max = drive
-                .last_push_before(t)
-                .filter(|&(at, _)| t - at <= PUSH_WINDOW_S)
-                .map(|(at, p)| PushBefore {
-                    s_before: t - at,
-                    impulse_ns: p[0].hypot(p[1]),
-                });
-            report
+            DriveReport::new(seed, end, &l.run, &drive)
         }
         Err(e) => DriveReport {
             seed,

@@ -79,7 +79,7 @@ impl Quintic {
 }
 
 /// Shortest remaining time a quintic is planned over, s (avoids dividing by ~0 at landing).
-const MIN_PLAN_TIME_S: f64 = 1e-4;
+pub(crate) const MIN_PLAN_TIME_S: f64 = 1e-4;
 
 /// The shape of the swing height: lift at mid-swing and the downward speed at landing.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,6 +128,18 @@ impl SwingFoot {
         foot
     }
 
+    /// The quintics that take the foot's x and y from where it is now to rest at `target` (world)
+    /// in `remaining_s` (at least [`MIN_PLAN_TIME_S`]): the path [`Self::advance`] follows, and
+    /// the walker's swing preview shows.
+    #[must_use]
+    pub fn horizontal_path(&self, target: Pose2, remaining_s: f64) -> [Quintic; 2] {
+        let tr = remaining_s.max(MIN_PLAN_TIME_S);
+        [
+            Quintic::new(self.x, Kinematic::rest(target.x), tr),
+            Quintic::new(self.y, Kinematic::rest(target.y), tr),
+        ]
+    }
+
     /// The foot's pose on the ground plane (its height is `self.z.p`).
     #[must_use]
     pub fn pose(&self) -> Pose2 {
@@ -150,8 +162,9 @@ impl SwingFoot {
             return;
         }
         let tr = remaining_s.max(MIN_PLAN_TIME_S);
-        self.x = Quintic::new(self.x, Kinematic::rest(target.x), tr).at(dt_s);
-        self.y = Quintic::new(self.y, Kinematic::rest(target.y), tr).at(dt_s);
+        let [x, y] = self.horizontal_path(target, remaining_s);
+        self.x = x.at(dt_s);
+        self.y = y.at(dt_s);
         let yaw_goal = self.yaw.p + super::geometry::wrap_angle(target.yaw - self.yaw.p);
         self.yaw = Quintic::new(self.yaw, Kinematic::rest(yaw_goal), tr).at(dt_s);
         self.z = height_after(self.z, elapsed_s, remaining_s, dt_s, shape);

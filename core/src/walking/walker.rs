@@ -38,7 +38,7 @@ use super::step_adjustment::{
     AdjustLimit, HoldWithin, StepAdjustmentConfig, clamp_to_box, excess_error, sole_extent,
     sole_offsets, within_radius,
 };
-use super::swing::{Kinematic, Quintic, SwingFoot, SwingShape};
+use super::swing::{Kinematic, MIN_PLAN_TIME_S, Quintic, SwingFoot, SwingShape};
 use super::swing_momentum::SwingSegment;
 use crate::Side;
 
@@ -445,7 +445,7 @@ impl Walker {
     pub fn swing_preview(&self) -> [Option<SwingSegment>; 2] {
         let a = &self.applied;
         let ahead = |side: Side, start_s: f64, from: Pose2, to: Pose2| {
-            let d = a.timing.ss(side).max(1e-4);
+            let d = a.timing.ss(side).max(MIN_PLAN_TIME_S);
             SwingSegment {
                 side,
                 start_s,
@@ -469,13 +469,13 @@ impl Walker {
         match self.phase {
             Phase::Single { swing, .. } => {
                 let target = self.landing_target(swing);
-                let d = r.max(1e-4);
+                let [x, y] = self.swing_foot.horizontal_path(target, r);
                 let now = SwingSegment {
                     side: swing,
                     start_s: 0.0,
-                    duration_s: d,
-                    x: Quintic::new(self.swing_foot.x, Kinematic::rest(target.x), d),
-                    y: Quintic::new(self.swing_foot.y, Kinematic::rest(target.y), d),
+                    duration_s: r.max(MIN_PLAN_TIME_S),
+                    x,
+                    y,
                 };
                 let o = swing.other();
                 let next_target = target.compose(&a.placement.landing(o));
