@@ -143,6 +143,10 @@ struct StressArgs {
     /// Length of each drive, s of simulated time.
     #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
     duration: f64,
+    /// Which commands the drives draw: `teleop`, a gamepad's (within the teleop maxima);
+    /// `limits`, a script's (every field of the command anywhere in `[limits]`).
+    #[arg(long, value_enum, default_value = "teleop")]
+    commands: DriveCommands,
     /// Drives run at once (threads); default: the number of cores.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     jobs: Option<u32>,
@@ -337,6 +341,13 @@ impl StepAdjustmentArg {
 enum StabilizerKind {
     Cp,
     None,
+}
+
+/// Which commands `capwalk stress` draws.
+#[derive(Clone, Copy, ValueEnum)]
+enum DriveCommands {
+    Teleop,
+    Limits,
 }
 
 #[derive(Subcommand)]
@@ -753,6 +764,10 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
     use std::io::{IsTerminal as _, Write as _};
     let params = capwalk::input::random_drive::DriveParams {
         duration_s: args.duration,
+        range: match args.commands {
+            DriveCommands::Teleop => capwalk::input::random_drive::DriveRange::Teleop,
+            DriveCommands::Limits => capwalk::input::random_drive::DriveRange::Limits,
+        },
         ..Default::default()
     };
     params.validate().map_err(anyhow::Error::msg)?;

@@ -245,6 +245,8 @@ pub struct StressReport {
     pub drive_duration_s: f64,
     pub reference: String,
     pub stabilizer: String,
+    /// Which commands the drives drew (`teleop` or `limits`).
+    pub commands: String,
     pub falls: u32,
     pub errors: u32,
     pub cp_error_rms_m: Spread,
@@ -466,6 +468,7 @@ fn report(
         drive_duration_s: options.params.duration_s,
         reference: format!("{:?}", options.setup.reference).to_lowercase(),
         stabilizer: format!("{:?}", options.setup.stabilizer).to_lowercase(),
+        commands: options.params.range.name().to_string(),
         falls: per_drive
             .iter()
             .filter(|d| matches!(d.end, DriveEnd::Fell { .. }))
@@ -524,8 +527,8 @@ impl StressReport {
         );
         let _ = writeln!(
             s,
-            "  reference {}, stabilizer {}; {:.1}× real time in all",
-            self.reference, self.stabilizer, self.real_time_factor
+            "  reference {}, stabilizer {}, {} commands; {:.1}× real time in all",
+            self.reference, self.stabilizer, self.commands, self.real_time_factor
         );
         let _ = writeln!(
             s,

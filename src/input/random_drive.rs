@@ -10,6 +10,11 @@
 //! - a new single-support duration within `[limits]` (the shoulder buttons, all at once);
 //! - stand, or walk again (the start/stop button).
 //!
+//! With [`DriveRange::Limits`] (`capwalk stress --commands limits`) the drive is a script's
+//! rather than a gamepad's: every field of the command (both legs' single and double supports,
+//! forward steps, lateral distances and turns) is drawn anywhere in `[limits]`, at one of its ends
+//! a third of the time, each leg its own value half of the time.
+//!
 //! Most changes are held back until the middle of a single support (a share `mid_ss_share`, at a
 //! drawn fraction of it), since that is where a changed command hurts most (method.md §3.4: the step in
 //! progress is re-planned). Pushes of a drawn size and direction come at drawn times.
@@ -27,6 +32,28 @@ use crate::rng::XorShift64;
 use crate::walking::command::Command;
 use crate::walking::walker::PhaseKind;
 
+/// Which commands a drive draws.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DriveRange {
+    /// A gamepad's: forward step, side step and turn within the teleop maxima, T_lss = T_rss,
+    /// the double supports the initial command's.
+    #[default]
+    Teleop,
+    /// A script's: every field of the command anywhere in `[limits]`.
+    Limits,
+}
+
+impl DriveRange {
+    /// The name the CLI and the report use.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            DriveRange::Teleop => "teleop",
+            DriveRange::Limits => "limits",
+        }
+    }
+}
+
 /// What a randomized drive may do. SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveParams {
@@ -41,6 +68,8 @@ pub struct DriveParams {
     /// Size of a push (horizontal impulse on the torso, any direction), uniform in `[min, max]`,
     /// N·s.
     pub push_impulse_ns: [f64; 2],
+    /// Which commands it draws.
+    pub range: DriveRange,
 }
 
 impl Default for DriveParams {
@@ -53,6 +82,7 @@ impl Default for DriveParams {
             mid_ss_share: 0.8,
             pushes: [0, 3],
             push_impulse_ns: [0.2, 0.6],
+            range: DriveRange::Teleop,
         }
     }
 }
@@ -111,6 +141,8 @@ pub struct RandomDrive {
     name: String,
     rng: XorShift64,
     teleop: Teleop,
+    /// The command in force with [`DriveRange::Limits`] (`None`: the teleop's).
+    scripted: Option<Command>,
     walk: bool,
     next: Pending,
     /// Push times (s) and impulses (N·s), in time order; the next one first.
@@ -143,6 +175,8 @@ impl RandomDrive {
             name: format!("drive-{seed}"),
             rng,
             teleop: Teleop::in_place(config),
+            scripted: (params.range == DriveRange::Limits)
+                .then(|| Teleop::in_place(config).command(config)),
             walk: true,
             next: Pending {
                 due_s: 0.0,
@@ -158,7 +192,8 @@ impl RandomDrive {
     /// The command the drive asks for now (method.md §3.2, SI).
     #[must_use]
     pub fn command(&self) -> Command {
-        self.teleop.command(&self.config)
+        self.scripted
+            .unwrap_or_else(|| self.teleop.command(&self.config))
     }
 
     /// The last change of the command or the walk before `t_s`, as text (cm, degrees), with its
@@ -211,6 +246,9 @@ impl RandomDrive {
 
     /// Draws one change of the drive.
     fn change(&mut self) -> Entry {
+        if self.params.range == DriveRange::Limits {
+            return self.change_in_limits();
+        }
         let t = self.config.teleop;
         let l = self.config.limits;
         let max_f = t.max_forward.min(l.max_forward);
@@ -262,6 +300,65 @@ impl RandomDrive {
             return Entry::Walk(self.walk);
         }
         Entry::Command(self.command())
+    }
+
+    /// Draws one change of a script-like drive ([`DriveRange::Limits`]): a new command, a
+    /// reversal of the forward steps, stepping in place, new single and double supports, or
+    /// stand / walk.
+    fn change_in_limits(&mut self) -> Entry {
+        let l = self.config.limits;
+        let mut c = self.command().to_array();
+        // Field i of `Command::to_array` in its range, at one of its ends a third of the time.
+        let draw = |rng: &mut XorShift64, i: usize| {
+            let (lo, hi) = l.bounds(i);
+            if rng.chance(1.0 / 3.0) {
+                if rng.chance(0.5) { hi } else { lo }
+            } else {
+                rng.uniform(lo, hi)
+            }
+        };
+        // The left leg's field i and the right leg's i + 1: the same half of the time.
+        let pair = |rng: &mut XorShift64, c: &mut [f64; 10], i: usize| {
+            c[i] = draw(rng, i);
+            c[i + 1] = if rng.chance(0.5) {
+                c[i]
+            } else {
+                draw(rng, i + 1)
+            };
+        };
+        let r = self.rng.next_f64();
+        if r < 0.4 {
+            pair(&mut self.rng, &mut c, 4);
+            pair(&mut self.rng, &mut c, 6);
+            if self.rng.chance(0.4) {
+                pair(&mut self.rng, &mut c, 8);
+            } else {
+                c[8] = 0.0;
+                c[9] = 0.0;
+            }
+        } else if r < 0.55 {
+            // A full reversal of the forward steps (from none: to one end).
+            let sign = if c[4] + c[5] > 0.0 || (c[4] + c[5] == 0.0 && self.rng.chance(0.5)) {
+                -1.0
+            } else {
+                1.0
+            };
+            c[4] = sign * l.max_forward;
+            c[5] = sign * l.max_forward;
+        } else if r < 0.65 {
+            // Stepping in place, the timing kept.
+            let w = self.config.stance_width_m;
+            c[4..10].copy_from_slice(&[0.0, 0.0, w, w, 0.0, 0.0]);
+        } else if r < 0.9 {
+            pair(&mut self.rng, &mut c, 0);
+            pair(&mut self.rng, &mut c, 2);
+        } else {
+            self.walk = !self.walk;
+            return Entry::Walk(self.walk);
+        }
+        let command = l.clamp(&Command::from_array(c));
+        self.scripted = Some(command);
+        Entry::Command(command)
     }
 
     /// The drive as a scenario file (SI units, time triggers): `capwalk run --scenario` replays it
@@ -427,6 +524,49 @@ mod tests {
             }
         }
         assert!(reversals > 100 && releases > 100 && walks > 100 && periods > 100);
+    }
+
+    /// A script-like drive draws every field of the command over the whole of `[limits]`: each
+    /// field reaches both of its ends, the legs differ, the double supports change, and every
+    /// command is within the limits.
+    #[test]
+    fn limits_drives_cover_every_field_of_the_limits() {
+        let c = config();
+        let params = DriveParams {
+            range: DriveRange::Limits,
+            ..DriveParams::default()
+        };
+        let mut d = RandomDrive::new(&c.input(), params, 3);
+        let (mut low, mut high) = ([false; 10], [false; 10]);
+        let (mut legs_differ, mut in_place, mut walks) = (0, 0, 0);
+        for _ in 0..3000 {
+            match d.change() {
+                Entry::Command(cmd) => {
+                    c.limits.check(&cmd).expect("within limits");
+                    assert_eq!(d.command(), cmd, "the drive asks for what it drew");
+                    let v = cmd.to_array();
+                    for (i, x) in v.iter().enumerate() {
+                        let (lo, hi) = c.limits.bounds(i);
+                        low[i] |= (x - lo).abs() < 1e-12;
+                        high[i] |= (x - hi).abs() < 1e-12;
+                    }
+                    legs_differ += u32::from(v[4] != v[5] || v[6] != v[7] || v[2] != v[3]);
+                    in_place += u32::from(v[4] == 0.0 && v[5] == 0.0 && v[8] == 0.0);
+                }
+                Entry::Walk(_) => walks += 1,
+                Entry::Push(_) => unreachable!("changes are never pushes"),
+            }
+        }
+        assert!(low.iter().chain(&high).all(|&b| b), "{low:?} {high:?}");
+        assert!(legs_differ > 300 && in_place > 100 && walks > 100);
+        // The gamepad-like drive of the same seed never leaves the initial double supports.
+        let mut g = RandomDrive::new(&c.input(), DriveParams::default(), 3);
+        let ds = c.initial_command().timing.double_support;
+        for _ in 0..500 {
+            if let Entry::Command(cmd) = g.change() {
+                assert_eq!(cmd.timing.double_support, ds);
+            }
+        }
     }
 
     /// Drives `input` on the ideal LIPM for `ticks` periods; every tick's request and actions.
