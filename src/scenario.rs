@@ -404,7 +404,20 @@ impl Scenario {
 
     fn outside_limits(&self, limits: &CommandLimits, c: &Command) -> Result<(), String> {
         let Some((i, v)) = limits.first_outside(c) else {
-            return Ok(());
+            return match limits.single_support_gap(c) {
+                Some(gap) => {
+                    let [l, r] = c.timing.single_support;
+                    Err(format!(
+                        "T_lss = {} s and T_rss = {} s differ by {} s, more than the limit {} s \
+                         (config `limits.max_single_support_difference`)",
+                        round6(l),
+                        round6(r),
+                        round6(gap),
+                        round6(limits.max_single_support_difference)
+                    ))
+                }
+                None => Ok(()),
+            };
         };
         let (lo, hi) = limits.bounds(i);
         let (scale, unit) = match (self.units, i) {
@@ -619,7 +632,7 @@ mod tests {
              0]\n"
         ))
         .expect("parses: the limits are the config's");
-        let err = s.check_limits(&limits).expect_err("12 cm is beyond 10 cm");
+        let err = s.check_limits(&limits).expect_err("12 cm is beyond 9 cm");
         let text = err.to_string();
         assert!(text.starts_with("s.toml:10: F_l = 12 cm"), "{text}");
         assert!(text.contains("limits.max_forward"), "{text}");
@@ -627,6 +640,21 @@ mod tests {
             parse(&BASE.replace("0.4, 0.4, 0.4, 0.4, 2", "0.1, 0.4, 0.4, 0.4, 2")).expect("parses");
         let text = s.check_limits(&limits).expect_err("0.1 s").to_string();
         assert!(text.starts_with("s.toml:5: T_lss = 0.1 s"), "{text}");
+        // Each within its range, but a limping gait: the two legs' single supports too far apart.
+        let s =
+            parse(&BASE.replace("0.4, 0.4, 0.4, 0.4, 2", "0.7, 0.4, 0.4, 0.4, 2")).expect("parses");
+        let text = s
+            .check_limits(&limits)
+            .expect_err("0.3 s apart")
+            .to_string();
+        assert!(
+            text.starts_with("s.toml:5: T_lss = 0.7 s and T_rss = 0.4 s differ by 0.3 s"),
+            "{text}"
+        );
+        assert!(
+            text.contains("limits.max_single_support_difference"),
+            "{text}"
+        );
         assert!(parse(BASE).expect("parses").check_limits(&limits).is_ok());
     }
 }

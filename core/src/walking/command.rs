@@ -269,6 +269,9 @@ pub struct CommandLimits {
     /// Double-support duration range, s.
     pub min_double_support: f64,
     pub max_double_support: f64,
+    /// Largest |T_lss − T_rss|, s: how far the two legs' single supports may differ (a limping
+    /// gait; docs/stress.md "Script-like drives").
+    pub max_single_support_difference: f64,
 }
 
 impl CommandLimits {
@@ -290,6 +293,10 @@ impl CommandLimits {
             "limits.max_double_support",
             l.min_double_support,
             l.max_double_support,
+        )?;
+        non_negative(
+            "limits.max_single_support_difference",
+            l.max_single_support_difference,
         )?;
         Ok(())
     }
@@ -329,21 +336,35 @@ impl CommandLimits {
         })
     }
 
+    /// How far apart T_lss and T_rss of `c` are when that is beyond
+    /// `max_single_support_difference`, s (`None`: within it).
+    #[must_use]
+    pub fn single_support_gap(&self, c: &Command) -> Option<f64> {
+        let [l, r] = c.timing.single_support;
+        let gap = (l - r).abs();
+        (gap > self.max_single_support_difference + 1e-12).then_some(gap)
+    }
+
     /// Whether a command respects the limits; the reason names the field.
     pub fn check(&self, c: &Command) -> Result<(), String> {
-        match self.first_outside(c) {
-            Some((i, v)) => {
-                let (lo, hi) = self.bounds(i);
-                Err(format!(
-                    "{} = {v} is outside [{lo}, {hi}] (SI units)",
-                    Command::NAMES[i]
-                ))
-            }
+        if let Some((i, v)) = self.first_outside(c) {
+            let (lo, hi) = self.bounds(i);
+            return Err(format!(
+                "{} = {v} is outside [{lo}, {hi}] (SI units)",
+                Command::NAMES[i]
+            ));
+        }
+        match self.single_support_gap(c) {
+            Some(gap) => Err(format!(
+                "T_lss and T_rss differ by {gap}, more than {} (SI units)",
+                self.max_single_support_difference
+            )),
             None => Ok(()),
         }
     }
 
-    /// The nearest command within the limits (a non-finite field becomes its minimum).
+    /// The nearest command within the limits (a non-finite field becomes its minimum; T_rss is
+    /// brought within `max_single_support_difference` of T_lss).
     #[must_use]
     pub fn clamp(&self, c: &Command) -> Command {
         let mut v = c.to_array();
@@ -351,6 +372,8 @@ impl CommandLimits {
             let (lo, hi) = self.bounds(i);
             *x = if x.is_finite() { x.clamp(lo, hi) } else { lo };
         }
+        let d = self.max_single_support_difference;
+        v[1] = v[1].clamp(v[0] - d, v[0] + d);
         Command::from_array(v)
     }
 }
@@ -358,6 +381,41 @@ impl CommandLimits {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A limping command is refused by `check` and clamped to the nearest one: T_rss within
+    /// `max_single_support_difference` of T_lss, every other field as the box has it.
+    #[test]
+    fn the_two_single_supports_are_kept_within_their_difference() {
+        let limits = CommandLimits {
+            max_forward: 0.09,
+            min_side: 0.06,
+            max_side: 0.104,
+            max_turn: 0.35,
+            min_single_support: 0.15,
+            max_single_support: 1.0,
+            min_double_support: 0.1,
+            max_double_support: 1.0,
+            max_single_support_difference: 0.1,
+        };
+        assert!(limits.validate().is_ok());
+        let limping =
+            Command::from_array([0.15, 0.6, 0.4, 0.4, 0.05, 0.05, 0.074, 0.074, 0.0, 0.0]);
+        assert!((limits.single_support_gap(&limping).expect("0.45 s apart") - 0.45).abs() < 1e-12);
+        let err = limits.check(&limping).expect_err("limping");
+        assert!(err.contains("T_lss and T_rss differ"), "{err}");
+        let c = limits.clamp(&limping);
+        assert_eq!(c.timing.single_support, [0.15, 0.25]);
+        assert_eq!(c.placement, limping.placement);
+        assert!(limits.check(&c).is_ok());
+        // Within the difference nothing moves; a negative difference is refused.
+        let even = Command::from_array([0.4, 0.45, 0.4, 0.4, 0.05, 0.05, 0.074, 0.074, 0.0, 0.0]);
+        assert_eq!(limits.clamp(&even), even);
+        let bad = CommandLimits {
+            max_single_support_difference: -0.1,
+            ..limits
+        };
+        assert!(bad.validate().is_err());
+    }
 
     #[test]
     fn the_command_names_end_with_the_placement_names() {
