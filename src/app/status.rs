@@ -123,7 +123,9 @@ impl Panel {
                             Some(w) => format!("infeasible ({}): previous kept", w.name()),
                             None => "infeasible: previous kept".into(),
                         },
-                        Outcome::PreviousOutsideRegion => "infeasible: outside region".into(),
+                        Outcome::PreviousOutsideRegion => {
+                            "infeasible: previous applied anyway".into()
+                        }
                         Outcome::NoSolution => "no solution".into(),
                         Outcome::Recovering => "recovering: the landing follows the CP".into(),
                     };

@@ -622,7 +622,7 @@ impl StressReport {
         let _ = writeln!(
             s,
             "  Algorithm 1: {} as commanded, {} modified, {} kept previous,\n    {} previous \
-             outside the region, {} without solution, {} capture plans",
+             applied (nothing feasible), {} without solution, {} capture plans",
             o.as_commanded,
             o.modified,
             o.kept_previous,
@@ -671,9 +671,16 @@ impl StressReport {
             let _ = writeln!(s, "  saved {p}");
         }
         if !self.missed.is_empty() && self.saved.is_empty() {
+            // The kind of drive is part of what a seed replays (80 columns: on two lines).
+            let commands = if self.commands == "teleop" {
+                String::new()
+            } else {
+                format!(" --commands {}\n   ", self.commands)
+            };
             let _ = writeln!(
                 s,
-                "  (run one alone: capwalk stress --drives 1 --seed SEED --save-failures DIR)"
+                "  (run one alone: capwalk stress --drives 1 --seed SEED{commands} \
+                 --save-failures DIR)"
             );
         }
         s
@@ -778,7 +785,22 @@ mod tests {
             text.contains("support foot tipping in 7 ticks, first at 3.21 s"),
             "{text}"
         );
-        for line in text.lines() {
+        assert!(text.contains("--seed SEED --save-failures DIR"), "{text}");
+        // A script-like run says so, and its rerun line asks for the same kind of drive.
+        let mut o = options();
+        o.params.range = crate::input::random_drive::DriveRange::Limits;
+        let scripted = report(&o, vec![drive(2, 0.045, 0)], false, 1.0, vec![]);
+        assert_eq!(scripted.commands, "limits");
+        let scripted_text = scripted.to_text();
+        assert!(
+            scripted_text.contains(", limits commands;"),
+            "{scripted_text}"
+        );
+        assert!(
+            scripted_text.contains("--seed SEED --commands limits"),
+            "{scripted_text}"
+        );
+        for line in text.lines().chain(scripted_text.lines()) {
             assert!(
                 line.chars().count() <= 80,
                 "{} columns: {line}",

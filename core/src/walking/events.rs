@@ -43,7 +43,10 @@ pub enum Outcome {
     Modified,
     /// No blend feasible: the previous command stays (λ = 0).
     KeptPrevious,
-    /// Not even the previous command fits the region from this state; it is applied anyway.
+    /// Nothing is feasible from this state, not even the previous command (its ZMP outside the
+    /// region, its single support outside [t_min, t_max], or its swing faster than the legs):
+    /// the previous command's plan is applied anyway. (The name is the JSON key's; most of these
+    /// are swings too fast, docs/stress.md "Script-like drives".)
     PreviousOutsideRegion,
     /// The manipulation has no solution at all; the ZMP stays at the foot origin for T_ss.
     NoSolution,
@@ -403,7 +406,10 @@ impl std::fmt::Display for DecisionText<'_> {
                 None => write!(f, "infeasible: previous command kept"),
             },
             Outcome::PreviousOutsideRegion => {
-                write!(f, "infeasible: previous command applied outside the region")
+                write!(
+                    f,
+                    "infeasible: nothing feasible, previous command applied anyway"
+                )
             }
             Outcome::NoSolution => write!(f, "no solution: ZMP held at the foot origin"),
             Outcome::Recovering => write!(
