@@ -1215,6 +1215,26 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
     assert!(s.fall.is_some(), "fast-backward-steps walked unbounded");
 }
 
+/// A script at the corners of `[limits]` (assets/scenarios/limits-corners.toml; issue 11: no
+/// legal command sequence may make it fall): each corner given in the middle of a single support
+/// and held for five steps. It walks to its end with the CP within 60 mm of the reference
+/// (43 mm on the release build, 2026-12-21). Its commands are checked against the shipped limits
+/// first, so it cannot drift outside them.
+#[test]
+fn a_script_at_the_corners_of_the_limits_walks() {
+    let file = scenario_file("limits-corners.toml");
+    file.check_limits(&Config::default_config().unwrap().limits)
+        .unwrap();
+    let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
+    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    assert!(
+        s.cp_error_max_m < 0.06,
+        "CP error max {} m at {} s",
+        s.cp_error_max_m,
+        s.cp_error_max_t_s
+    );
+}
+
 /// The fall of a push while walking (issue 11, random drive 193): 0.53 N·s backwards and towards
 /// the swing foot into a slow forward step rolls the support foot onto its heel. The default (no
 /// step adjustment) walks on to its stop, every landing within 1 cm of its plan. With the step
