@@ -20,7 +20,7 @@ use capwalk::walking::desired_state::{DesiredStates, change_frame};
 use capwalk::walking::events::{Events, Outcome, WalkEvent};
 use capwalk::walking::feasibility::{
     Decision, Infeasible, Limits, Situation, ZmpRegion, blend_timing, check, decide, feasible_plan,
-    shorter_step,
+    nearest_landing, plan_for, shorter_step,
 };
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
@@ -349,6 +349,57 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
             why: Infeasible::Region
         }
     );
+}
+
+/// The walker's last resort where nothing is feasible (`feasibility::nearest_landing`): of the
+/// candidates whose plan fails nothing but the swing's speed, the one landing nearest the swing
+/// foot, with its plan; a candidate that fails another check, or none, is not taken.
+#[test]
+fn with_nothing_feasible_the_nearest_landing_is_taken() {
+    let lipm = lipm();
+    let bounded = Limits {
+        max_swing_speed_mps: 0.5,
+        ..limits(ZmpRegion::PAPER)
+    };
+    let previous =
+        Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
+    let lift_off = previous.placement.landing(Side::Left);
+    let situation = Situation {
+        swing_from: [-lift_off.x, lift_off.y],
+        ..at_swing_start(&lipm, &previous, Side::Left)
+    };
+    let backward = |f: f64| {
+        let mut c = previous;
+        c.placement.forward = [f, f];
+        c
+    };
+    let (six, eight) = (backward(-0.06), backward(-0.08));
+    for c in [&six, &eight] {
+        assert_eq!(
+            check(&lipm, &bounded, &situation, c).err(),
+            Some(Infeasible::SwingSpeed)
+        );
+    }
+    let (taken, plan) =
+        nearest_landing(&lipm, &bounded, &situation, &[eight, six]).expect("both only too fast");
+    assert_eq!(taken, six);
+    assert_eq!(Some(plan), plan_for(&lipm, &situation, &six));
+    // The previous command is feasible (the fallback took it before), and an outside-region
+    // one fails another check: neither is this one's.
+    assert!(check(&lipm, &bounded, &situation, &previous).is_ok());
+    let narrow = Limits {
+        region: ZmpRegion {
+            p_min: -0.0001,
+            p_max: 0.0001,
+            q_min: -0.0001,
+            q_max: 0.0001,
+        },
+        ..bounded
+    };
+    let outside = check(&lipm, &narrow, &situation, &six).err();
+    assert!(matches!(outside, Some(Infeasible::Region)), "{outside:?}");
+    assert!(nearest_landing(&lipm, &bounded, &situation, &[previous]).is_none());
+    assert!(nearest_landing(&lipm, &narrow, &situation, &[six]).is_none());
 }
 
 /// `feasibility.max_swing_speed`: a step whose swing foot would have to travel faster than the

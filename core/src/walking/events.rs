@@ -45,8 +45,9 @@ pub enum Outcome {
     KeptPrevious,
     /// Nothing is feasible from this state, not even the previous command (its ZMP outside the
     /// region, its single support outside [t_min, t_max], or its swing faster than the legs):
-    /// the previous command's plan is applied anyway. (The name is the JSON key's; most of these
-    /// are swings too fast, docs/stress.md "Script-like drives".)
+    /// the step the swing foot is nearest among those too fast only for the legs, else the
+    /// previous command's plan, is applied anyway (`Walker::fallback`). (The name is the JSON
+    /// key's; most of these are swings too fast, docs/stress.md "Script-like drives".)
     PreviousOutsideRegion,
     /// The manipulation has no solution at all; the ZMP stays at the foot origin for T_ss.
     NoSolution,
@@ -408,8 +409,14 @@ impl std::fmt::Display for DecisionText<'_> {
             Outcome::PreviousOutsideRegion => {
                 write!(
                     f,
-                    "infeasible: nothing feasible, previous command applied anyway"
-                )
+                    "infeasible: nothing feasible, the nearest step applied anyway"
+                )?;
+                if m.commanded == m.applied {
+                    Ok(())
+                } else {
+                    write!(f, ":")?;
+                    write_changes(f, &m.commanded, &m.applied)
+                }
             }
             Outcome::NoSolution => write!(f, "no solution: ZMP held at the foot origin"),
             Outcome::Recovering => write!(

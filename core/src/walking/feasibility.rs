@@ -473,6 +473,36 @@ pub fn blend_timing(
     })
 }
 
+/// Of `candidates`, those whose plan fails nothing but the swing's speed bound ([`check`]'s last
+/// check), the one whose landing is nearest the swing foot now, with its plan: the last resort
+/// of the walker's fallback when nothing is feasible (the least the legs are asked for). `None`
+/// when every candidate fails another check.
+#[must_use]
+pub fn nearest_landing(
+    lipm: &Lipm,
+    limits: &Limits,
+    situation: &Situation,
+    candidates: &[Command],
+) -> Option<(Command, ZmpPlan)> {
+    let swing = situation.swing;
+    let mut best: Option<(f64, Command, ZmpPlan)> = None;
+    for c in candidates {
+        if check(lipm, limits, situation, c) != Err(Infeasible::SwingSpeed) {
+            continue;
+        }
+        let Some(plan) = plan_for(lipm, situation, c) else {
+            continue;
+        };
+        let landing = c.placement.landing(swing);
+        let d = (landing.x + situation.landing_offset[0] - situation.swing_from[0])
+            .hypot(landing.y + situation.landing_offset[1] - situation.swing_from[1]);
+        if best.as_ref().is_none_or(|b| d < b.0) {
+            best = Some((d, *c, plan));
+        }
+    }
+    best.map(|(_, c, plan)| (c, plan))
+}
+
 /// A shorter step, for the start of a single support where Algorithm 1 found nothing on its line
 /// and the previous command is not feasible either (the walker's fallback, not the paper's): the
 /// largest feasible blend on the line from stepping in place (`in_place`: the desired timing, no

@@ -24,7 +24,7 @@ use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
     Decision, Fallback, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing, decide,
-    feasible_plan, plan_for, shorter_step,
+    feasible_plan, nearest_landing, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -1421,6 +1421,9 @@ impl Walker {
     /// - the previous command, inside the region;
     /// - (`feasibility.fallback = "shorter_step"`) a shorter step at the desired timing;
     /// - (step adjustment on) the previous command's capture plan;
+    /// - (`"shorter_step"`) of the previous command, stepping in place and the desired one,
+    ///   those that fail only the swing's speed, the one whose landing is nearest the swing foot
+    ///   ([`nearest_landing`]);
     /// - the previous command as it comes, else the ZMP at the foot origin.
     ///
     /// The desired command itself is infeasible here, so a shorter step is always a modification.
@@ -1462,6 +1465,19 @@ impl Walker {
             && let Some(plan) = self.capture_plan(situation, previous)
         {
             return (*previous, plan, 0.0, Outcome::Recovering);
+        }
+        // Nothing feasible: of the previous command, stepping in place and the desired one,
+        // those too fast only for the legs, the one the swing foot is nearest (docs/stress.md
+        // "Script-like drives": 12 → 9 falls in 200); else the previous command as it comes.
+        if limits.fallback == Fallback::ShorterStep
+            && let Some((command, plan)) = nearest_landing(
+                lipm,
+                limits,
+                situation,
+                &[in_place, *previous, self.desired],
+            )
+        {
+            return (command, plan, 0.0, Outcome::PreviousOutsideRegion);
         }
         if let Some(plan) = plan_for(lipm, situation, previous) {
             return (*previous, plan, 0.0, Outcome::PreviousOutsideRegion);
