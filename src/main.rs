@@ -350,6 +350,15 @@ enum DriveCommands {
     Limits,
 }
 
+impl From<DriveCommands> for capwalk::input::random_drive::DriveRange {
+    fn from(c: DriveCommands) -> Self {
+        match c {
+            DriveCommands::Teleop => Self::Teleop,
+            DriveCommands::Limits => Self::Limits,
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum Commands {
     /// Run the walking method on the ideal LIPM for a scenario and print its manipulations and
@@ -764,10 +773,7 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
     use std::io::{IsTerminal as _, Write as _};
     let params = capwalk::input::random_drive::DriveParams {
         duration_s: args.duration,
-        range: match args.commands {
-            DriveCommands::Teleop => capwalk::input::random_drive::DriveRange::Teleop,
-            DriveCommands::Limits => capwalk::input::random_drive::DriveRange::Limits,
-        },
+        range: args.commands.into(),
         ..Default::default()
     };
     params.validate().map_err(anyhow::Error::msg)?;

@@ -119,6 +119,16 @@ fn at_swing_start(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
     }
 }
 
+/// The start of `swing`'s single support in `command`'s periodic gait, the swing foot lifting off
+/// where it was a step ago: (−F, S) from the support foot.
+fn at_lift_off(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
+    let lift_off = command.placement.landing(swing);
+    Situation {
+        swing_from: [-lift_off.x, lift_off.y],
+        ..at_swing_start(lipm, command, swing)
+    }
+}
+
 /// `feasibility.t_max_of`: "step" bounds the whole single support (0.3 s spent leaves 0.7 s of a
 /// 1 s t_max), "remaining" the time left (the paper's); both allow the bound itself (rounding).
 #[test]
@@ -363,11 +373,7 @@ fn with_nothing_feasible_the_nearest_landing_is_taken() {
     };
     let previous =
         Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
-    let lift_off = previous.placement.landing(Side::Left);
-    let situation = Situation {
-        swing_from: [-lift_off.x, lift_off.y],
-        ..at_swing_start(&lipm, &previous, Side::Left)
-    };
+    let situation = at_lift_off(&lipm, &previous, Side::Left);
     let backward = |f: f64| {
         let mut c = previous;
         c.placement.forward = [f, f];
@@ -418,12 +424,8 @@ fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
         Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
     let mut desired = previous;
     desired.placement.forward = [-0.06, -0.06];
-    let lift_off = previous.placement.landing(Side::Left);
-    let situation = Situation {
-        // The swing foot lifts off where it was a step ago: (−F, S) from the support foot.
-        swing_from: [-lift_off.x, lift_off.y],
-        ..at_swing_start(&lipm, &previous, Side::Left)
-    };
+    // The swing foot lifts off where it was a step ago: (−F, S) from the support foot.
+    let situation = at_lift_off(&lipm, &previous, Side::Left);
     let travel = |c: &Command, from: [f64; 2]| {
         let l = c.placement.landing(Side::Left);
         (l.x - from[0]).hypot(l.y - from[1])
@@ -473,7 +475,7 @@ fn a_step_the_swing_foot_cannot_travel_in_time_is_shortened() {
     // From 2 cm steps (4 cm of swing: 3 cm would need 6 cm, more than 5.85).
     let slower = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -2.0, -2.0, 7.4, 7.4, 0.0, 0.0]);
     let from_slower = Situation {
-        swing_from: [0.02, lift_off.y],
+        swing_from: [0.02, previous.placement.landing(Side::Left).y],
         ..at_swing_start(&lipm, &slower, Side::Left)
     };
     match decide(&lipm, &both, &from_slower, &slower, &desired) {
@@ -567,11 +569,7 @@ fn with_no_feasible_blend_a_shorter_step_from_in_place_is_taken() {
     let steady = Command::from_paper_units([0.15, 0.15, 0.4, 0.4, -3.0, -3.0, 7.4, 7.4, 0.0, 0.0]);
     let mut desired = steady;
     desired.placement.forward = [-0.06, -0.06];
-    let lift_off = steady.placement.landing(Side::Left);
-    let situation = Situation {
-        swing_from: [-lift_off.x, lift_off.y],
-        ..at_swing_start(&lipm, &steady, Side::Left)
-    };
+    let situation = at_lift_off(&lipm, &steady, Side::Left);
     // Blending from the desired command itself: no line, the previous kept, and not feasible.
     assert_eq!(
         decide(&lipm, &limits, &situation, &desired, &desired),

@@ -110,7 +110,7 @@ fn outcome_name(o: Outcome) -> &'static str {
         Outcome::AsCommanded => "as_commanded",
         Outcome::Modified => "modified",
         Outcome::KeptPrevious => "kept_previous",
-        Outcome::PreviousOutsideRegion => "previous_outside_region",
+        Outcome::NothingFeasible => "previous_outside_region",
         Outcome::NoSolution => "no_solution",
         Outcome::Recovering => "recovering",
     }

@@ -123,9 +123,7 @@ impl Panel {
                             Some(w) => format!("infeasible ({}): previous kept", w.name()),
                             None => "infeasible: previous kept".into(),
                         },
-                        Outcome::PreviousOutsideRegion => {
-                            "infeasible: previous applied anyway".into()
-                        }
+                        Outcome::NothingFeasible => "infeasible: nothing feasible".into(),
                         Outcome::NoSolution => "no solution".into(),
                         Outcome::Recovering => "recovering: the landing follows the CP".into(),
                     };

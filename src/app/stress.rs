@@ -18,7 +18,7 @@ use super::summary::{OutcomeCounts, RunError, RunSummary, TippingKinds, ZmpMisse
 use crate::backend::sim::SimParams;
 use crate::config::Config;
 use crate::controller::RunChoices;
-use crate::input::random_drive::{DriveParams, RandomDrive};
+use crate::input::random_drive::{DriveParams, DriveRange, RandomDrive};
 use crate::viz::Sinks;
 
 /// How a stress run is made.
@@ -246,7 +246,7 @@ pub struct StressReport {
     pub reference: String,
     pub stabilizer: String,
     /// Which commands the drives drew (`teleop` or `limits`).
-    pub commands: String,
+    pub commands: DriveRange,
     pub falls: u32,
     pub errors: u32,
     pub cp_error_rms_m: Spread,
@@ -468,7 +468,7 @@ fn report(
         drive_duration_s: options.params.duration_s,
         reference: format!("{:?}", options.setup.reference).to_lowercase(),
         stabilizer: format!("{:?}", options.setup.stabilizer).to_lowercase(),
-        commands: options.params.range.name().to_string(),
+        commands: options.params.range,
         falls: per_drive
             .iter()
             .filter(|d| matches!(d.end, DriveEnd::Fell { .. }))
@@ -528,7 +528,10 @@ impl StressReport {
         let _ = writeln!(
             s,
             "  reference {}, stabilizer {}, {} commands; {:.1}× real time in all",
-            self.reference, self.stabilizer, self.commands, self.real_time_factor
+            self.reference,
+            self.stabilizer,
+            self.commands.name(),
+            self.real_time_factor
         );
         let _ = writeln!(
             s,
@@ -672,10 +675,9 @@ impl StressReport {
         }
         if !self.missed.is_empty() && self.saved.is_empty() {
             // The kind of drive is part of what a seed replays (80 columns: on two lines).
-            let commands = if self.commands == "teleop" {
-                String::new()
-            } else {
-                format!(" --commands {}\n   ", self.commands)
+            let commands = match self.commands {
+                DriveRange::Teleop => String::new(),
+                other => format!(" --commands {}\n   ", other.name()),
             };
             let _ = writeln!(
                 s,
@@ -788,9 +790,9 @@ mod tests {
         assert!(text.contains("--seed SEED --save-failures DIR"), "{text}");
         // A script-like run says so, and its rerun line asks for the same kind of drive.
         let mut o = options();
-        o.params.range = crate::input::random_drive::DriveRange::Limits;
+        o.params.range = DriveRange::Limits;
         let scripted = report(&o, vec![drive(2, 0.045, 0)], false, 1.0, vec![]);
-        assert_eq!(scripted.commands, "limits");
+        assert_eq!(scripted.commands, DriveRange::Limits);
         let scripted_text = scripted.to_text();
         assert!(
             scripted_text.contains(", limits commands;"),

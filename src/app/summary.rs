@@ -62,6 +62,7 @@ pub struct OutcomeCounts {
     pub as_commanded: u32,
     pub modified: u32,
     pub kept_previous: u32,
+    /// [`Outcome::NothingFeasible`] (the JSON key keeps its earlier name).
     pub previous_outside_region: u32,
     pub no_solution: u32,
     /// Capture-point plans of the step adjustment ([`Outcome::Recovering`]).
@@ -75,7 +76,7 @@ impl OutcomeCounts {
             Outcome::AsCommanded => &mut self.as_commanded,
             Outcome::Modified => &mut self.modified,
             Outcome::KeptPrevious => &mut self.kept_previous,
-            Outcome::PreviousOutsideRegion => &mut self.previous_outside_region,
+            Outcome::NothingFeasible => &mut self.previous_outside_region,
             Outcome::NoSolution => &mut self.no_solution,
             Outcome::Recovering => &mut self.recovering,
         } += 1;

@@ -33,7 +33,8 @@ use crate::walking::command::Command;
 use crate::walking::walker::PhaseKind;
 
 /// Which commands a drive draws.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum DriveRange {
     /// A gamepad's: forward step, side step and turn within the teleop maxima, T_lss = T_rss,
     /// the double supports the initial command's.

@@ -46,9 +46,10 @@ pub enum Outcome {
     /// Nothing is feasible from this state, not even the previous command (its ZMP outside the
     /// region, its single support outside [t_min, t_max], or its swing faster than the legs):
     /// the step the swing foot is nearest among those too fast only for the legs, else the
-    /// previous command's plan, is applied anyway (`Walker::fallback`). (The name is the JSON
-    /// key's; most of these are swings too fast, docs/stress.md "Script-like drives".)
-    PreviousOutsideRegion,
+    /// previous command's plan, is applied anyway (`Walker::fallback`). Most of these are swings
+    /// too fast (docs/stress.md "Script-like drives"). Serialized under its earlier name.
+    #[serde(rename = "previous_outside_region")]
+    NothingFeasible,
     /// The manipulation has no solution at all; the ZMP stays at the foot origin for T_ss.
     NoSolution,
     /// Step adjustment on and no command fits: the ZMP is held, inside the region, where it takes
@@ -406,11 +407,8 @@ impl std::fmt::Display for DecisionText<'_> {
                 Some(why) => write!(f, "infeasible ({}): previous command kept", why.name()),
                 None => write!(f, "infeasible: previous command kept"),
             },
-            Outcome::PreviousOutsideRegion => {
-                write!(
-                    f,
-                    "infeasible: nothing feasible, the nearest step applied anyway"
-                )?;
+            Outcome::NothingFeasible => {
+                write!(f, "infeasible: nothing feasible, applied anyway")?;
                 if m.commanded == m.applied {
                     Ok(())
                 } else {

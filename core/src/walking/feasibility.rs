@@ -362,17 +362,21 @@ pub fn swing_in_time(
 ) -> bool {
     let swing = situation.swing;
     let landing = command.placement.landing(swing);
-    let now = [
-        landing.x + situation.landing_offset[0] - situation.swing_from[0],
-        landing.y + situation.landing_offset[1] - situation.swing_from[1],
-    ];
     // The swing foot's lift-off in the periodic gait, support foot frame: the support foot
     // landed at `landing(support)` from it.
     let lift_off = command.placement.landing(swing.other()).inverse();
     let periodic = [landing.x - lift_off.x, landing.y - lift_off.y];
-    now[0].hypot(now[1]) <= limits.swing_reach_m(plan.duration_s) + SWING_TOLERANCE_M
+    swing_travel_m(situation, command) <= limits.swing_reach_m(plan.duration_s) + SWING_TOLERANCE_M
         && periodic[0].hypot(periodic[1])
             <= limits.swing_reach_m(command.timing.ss(swing)) + SWING_TOLERANCE_M
+}
+
+/// How far the swing foot is from `command`'s landing (moved by the step adjustment's offset),
+/// m: what it has to travel in the rest of the single support.
+fn swing_travel_m(situation: &Situation, command: &Command) -> f64 {
+    let landing = command.placement.landing(situation.swing);
+    (landing.x + situation.landing_offset[0] - situation.swing_from[0])
+        .hypot(landing.y + situation.landing_offset[1] - situation.swing_from[1])
 }
 
 /// A rest-to-rest quintic over distance d in time T peaks at 10/√3 · d/T² (at τ = T/2 ∓ T/(2√3)):
@@ -484,7 +488,6 @@ pub fn nearest_landing(
     situation: &Situation,
     candidates: &[Command],
 ) -> Option<(Command, ZmpPlan)> {
-    let swing = situation.swing;
     let mut best: Option<(f64, Command, ZmpPlan)> = None;
     for c in candidates {
         if check(lipm, limits, situation, c) != Err(Infeasible::SwingSpeed) {
@@ -493,9 +496,7 @@ pub fn nearest_landing(
         let Some(plan) = plan_for(lipm, situation, c) else {
             continue;
         };
-        let landing = c.placement.landing(swing);
-        let d = (landing.x + situation.landing_offset[0] - situation.swing_from[0])
-            .hypot(landing.y + situation.landing_offset[1] - situation.swing_from[1]);
+        let d = swing_travel_m(situation, c);
         if best.as_ref().is_none_or(|b| d < b.0) {
             best = Some((d, *c, plan));
         }

@@ -1477,10 +1477,10 @@ impl Walker {
                 &[in_place, *previous, self.desired],
             )
         {
-            return (command, plan, 0.0, Outcome::PreviousOutsideRegion);
+            return (command, plan, 0.0, Outcome::NothingFeasible);
         }
         if let Some(plan) = plan_for(lipm, situation, previous) {
-            return (*previous, plan, 0.0, Outcome::PreviousOutsideRegion);
+            return (*previous, plan, 0.0, Outcome::NothingFeasible);
         }
         let t = previous.timing.ss(situation.swing);
         let plan = ZmpPlan {
