@@ -107,7 +107,7 @@ fn limits(region: ZmpRegion) -> Limits {
 
 /// The start of `swing`'s single support in `command`'s periodic gait (the swing foot at the
 /// support foot's origin unless the caller says where).
-fn at_swing_start(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
+fn at_swing_start(lipm: &Lipm, command: &Command, swing: Side) -> Situation<'static> {
     Situation {
         state: DesiredStates::of(lipm, command)
             .unwrap()
@@ -116,12 +116,13 @@ fn at_swing_start(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
         elapsed_s: 0.0,
         landing_offset: [0.0; 2],
         swing_from: [0.0; 2],
+        reach: None,
     }
 }
 
 /// The start of `swing`'s single support in `command`'s periodic gait, the swing foot lifting off
 /// where it was a step ago: (−F, S) from the support foot.
-fn at_lift_off(lipm: &Lipm, command: &Command, swing: Side) -> Situation {
+fn at_lift_off(lipm: &Lipm, command: &Command, swing: Side) -> Situation<'static> {
     let lift_off = command.placement.landing(swing);
     Situation {
         swing_from: [-lift_off.x, lift_off.y],
@@ -271,7 +272,7 @@ proptest! {
             x: lipm.propagate(start.x, 0.0, elapsed),
             y: lipm.propagate(start.y, 0.0, elapsed),
         };
-        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed, landing_offset: [0.0; 2], swing_from: [0.0; 2] };
+        let situation = Situation { state, swing: Side::Right, elapsed_s: elapsed, landing_offset: [0.0; 2], swing_from: [0.0; 2], reach: None };
         let blend = |l: f64| desired.with_placement(Placement::lerp(&previous.placement, &desired.placement, l));
         let n = limits.bisection_iterations;
         match decide(&lipm, &limits, &situation, &previous, &desired) {
@@ -1310,6 +1311,7 @@ fn turning_from_stepping_in_place_is_feasible() {
         elapsed_s: 0.0,
         landing_offset: [0.0; 2],
         swing_from: [0.0; 2],
+        reach: None,
     };
     match decide(&lipm, &limits, &situation, &previous, &turn) {
         Decision::AsCommanded { plan } => {

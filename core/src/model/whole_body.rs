@@ -199,19 +199,37 @@ impl WholeBodySolver {
     ) -> StandingPosture {
         let sole =
             |side: Side| Isometry3::translation(0.0, side.outward() * feet_spacing_m / 2.0, 0.0);
-        let target = BodyTarget {
-            com_world: Vector3::zeros(),
-            torso_rotation: UnitQuaternion::identity(),
-            world_from_left_sole: sole(Side::Left),
-            world_from_right_sole: sole(Side::Right),
-            upper_body: *upper_body,
-        };
-        let start = Vector3::new(0.0, 0.0, torso_height_m);
-        let solution = self.iterate(&target, start, Vector3::new(1.0, 1.0, 0.0));
+        let solution = self.over_com(
+            torso_height_m,
+            Side::BOTH.map(sole),
+            UnitQuaternion::identity(),
+            upper_body,
+        );
         StandingPosture {
             com_height_m: solution.com_world.z,
             solution,
         }
+    }
+
+    /// The posture with the soles at `world_from_sole` (`[left, right]`), the torso turned by
+    /// `torso_rotation`, its origin at `torso_height_m` above the world's ground plane (m) and
+    /// shifted horizontally so that the whole-body COM is above the world origin.
+    pub fn over_com(
+        &mut self,
+        torso_height_m: f64,
+        world_from_sole: [Isometry3<f64>; 2],
+        torso_rotation: UnitQuaternion<f64>,
+        upper_body: &UpperBody,
+    ) -> WholeBodySolution {
+        let target = BodyTarget {
+            com_world: Vector3::zeros(),
+            torso_rotation,
+            world_from_left_sole: world_from_sole[0],
+            world_from_right_sole: world_from_sole[1],
+            upper_body: *upper_body,
+        };
+        let start = Vector3::new(0.0, 0.0, torso_height_m);
+        self.iterate(&target, start, Vector3::new(1.0, 1.0, 0.0))
     }
 
     /// The fixed-point iteration; `free` is 1 for the world axes along which the torso may move

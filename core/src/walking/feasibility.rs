@@ -1,12 +1,17 @@
 //! Allowable ZMP region, feasibility (method.md §3.5) and the infeasible-command search (method.md §3.6,
 //! the paper's Algorithm 1).
 
+use std::fmt;
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 use super::command::{Command, Placement};
 use super::desired_state::DesiredStates;
+use super::geometry::Pose2;
 use super::lipm::{Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, manipulate};
+use super::swing::{SwingShape, height_before_landing};
 use crate::Side;
 
 /// Slack on the region's borders, m: a plan exactly on a border is inside.
@@ -227,9 +232,49 @@ impl Limits {
     }
 }
 
+/// Whether the legs reach the feet: `reaches(swing, foot, z, com)` with the support foot at the
+/// origin, the swing foot at `foot`, `z` above the ground, and the nominal COM at `com`
+/// (horizontal), all in the support foot's frame (m, rad); and the swing foot's height profile
+/// `shape`. The walker's reach check ([`check`], not the paper's); the controller builds it from
+/// the legs' IK (`controller::com_reachable`). Shared, so that a walker stays cheap to clone.
+#[derive(Clone)]
+pub struct LegReach {
+    shape: SwingShape,
+    reaches: Arc<ReachFn>,
+}
+
+/// [`LegReach`]'s predicate.
+type ReachFn = dyn Fn(Side, Pose2, f64, [f64; 2]) -> bool + Send + Sync;
+
+impl LegReach {
+    /// A reach check from `reaches(swing, foot, z, com)`, for swings of height profile `shape`.
+    pub fn new(
+        shape: SwingShape,
+        reaches: impl Fn(Side, Pose2, f64, [f64; 2]) -> bool + Send + Sync + 'static,
+    ) -> Self {
+        Self {
+            shape,
+            reaches: Arc::new(reaches),
+        }
+    }
+
+    /// Whether the legs reach `swing`'s foot at `foot`, `z` up, with the COM at `com` (support
+    /// foot frame).
+    #[must_use]
+    pub fn reaches(&self, swing: Side, foot: Pose2, z: f64, com: [f64; 2]) -> bool {
+        (self.reaches)(swing, foot, z, com)
+    }
+}
+
+impl fmt::Debug for LegReach {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("LegReach")
+    }
+}
+
 /// Where a manipulation starts: the nominal state now, which leg swings, and how long it has.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Situation {
+#[derive(Debug, Clone, Copy)]
+pub struct Situation<'a> {
     /// Current nominal state, in the support foot's frame.
     pub state: PlanarState,
     pub swing: Side,
@@ -241,9 +286,12 @@ pub struct Situation {
     /// Where the swing foot is now (horizontal), support foot frame, m: at the start of a single
     /// support, where it lifts off.
     pub swing_from: [f64; 2],
+    /// The legs' reach, checked on every landing a plan is made for (`feasibility.check_reach`);
+    /// `None`: no check (the paper).
+    pub reach: Option<&'a LegReach>,
 }
 
-impl Situation {
+impl Situation<'_> {
     /// The supporting foot.
     #[must_use]
     pub fn support(&self) -> Side {
@@ -281,6 +329,8 @@ pub enum Infeasible {
     SwingSpeed,
     /// A ZMP value the plan asks for lies outside the region.
     Region,
+    /// The legs' IK does not reach the landing ([`Situation::reach`]).
+    Reach,
 }
 
 impl Infeasible {
@@ -293,14 +343,17 @@ impl Infeasible {
             Self::TooLong => "T > t_max",
             Self::SwingSpeed => "swing speed",
             Self::Region => "ZMP region",
+            Self::Reach => "out of reach",
         }
     }
 }
 
 /// The plan for `command` if it is feasible (method.md §3.5): parameters exist, T lies in
 /// `[t_min, t_max]`, the ZMP values that `limits.rule` counts (P, Q and −Q; or P and Q) lie in
-/// the region, and the swing foot can get to the landing in T ([`swing_in_time`]); else the
-/// first check it fails, in that order (the paper's checks first).
+/// the region, the legs reach the landing ([`Situation::reach`]), and the swing foot can get to
+/// it in T ([`swing_in_time`]); else the first check it fails, in that order (the paper's checks
+/// first; the reach before the speed, so that a plan failing only the speed is one the legs can
+/// land, [`nearest_landing`]).
 pub fn check(
     lipm: &Lipm,
     limits: &Limits,
@@ -321,6 +374,8 @@ pub fn check(
         .contains_plan(situation.support(), &plan, limits.rule)
     {
         Err(Infeasible::Region)
+    } else if !landing_in_reach(lipm, situation, command, &plan) {
+        Err(Infeasible::Reach)
     } else if !swing_in_time(limits, situation, command, &plan) {
         Err(Infeasible::SwingSpeed)
     } else {
@@ -370,6 +425,44 @@ pub fn swing_in_time(
         && periodic[0].hypot(periodic[1])
             <= limits.swing_reach_m(command.timing.ss(swing)) + SWING_TOLERANCE_M
 }
+
+/// Whether the legs reach the swing foot on its way to `command`'s landing (moved by the step
+/// adjustment's offset) with the COM where `plan` has it, at [`REACH_SAMPLES`] of the rest of the
+/// single support; always without a reach check. The foot is taken on the rest-to-rest quintic
+/// from where it is ([`swing_in_time`]'s model), at the height of its descent
+/// ([`height_before_landing`]), facing the landing's yaw.
+fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan: &ZmpPlan) -> bool {
+    situation.reach.is_none_or(|reach| {
+        let single_support_s = situation.elapsed_s + plan.duration_s;
+        let landing = command.placement.landing(situation.swing);
+        let to = [
+            landing.x + situation.landing_offset[0],
+            landing.y + situation.landing_offset[1],
+        ];
+        let from = situation.swing_from;
+        REACH_SAMPLES.iter().all(|&tau| {
+            let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+            let com = plan.propagate(lipm, situation.state, tau * plan.duration_s);
+            let foot = Pose2::new(
+                from[0] + s * (to[0] - from[0]),
+                from[1] + s * (to[1] - from[1]),
+                landing.yaw,
+            );
+            let z = height_before_landing(
+                &reach.shape,
+                single_support_s,
+                (1.0 - tau) * plan.duration_s,
+            );
+            reach.reaches(situation.swing, foot, z, [com.x.x, com.y.x])
+        })
+    })
+}
+
+/// Where in the rest of the single support the reach is checked (fractions of it): the end of the
+/// swing, the foot near its landing and the COM still on its way there. On 9 cm backward steps
+/// 10.4 cm apart turning 20° the IK clamped the swing foot 75 ms before a 0.96 s touchdown that
+/// was itself in reach (docs/stress.md "Out of reach").
+const REACH_SAMPLES: [f64; 3] = [0.8, 0.9, 1.0];
 
 /// How far the swing foot is from `command`'s landing (moved by the step adjustment's offset),
 /// m: what it has to travel in the rest of the single support.

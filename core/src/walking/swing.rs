@@ -227,6 +227,32 @@ fn height_after(
     }
 }
 
+/// The nominal height of the swing foot `before_landing_s` before it lands in a single support of
+/// `single_support_s`, m: the descent from the lift at mid-swing at the landing speed
+/// ([`height_after`]'s, for a swing that was not re-planned), the lift before mid-swing.
+#[must_use]
+pub fn height_before_landing(shape: &SwingShape, single_support_s: f64, before_landing_s: f64) -> f64 {
+    let descent_s = 0.5 * single_support_s;
+    if before_landing_s >= descent_s {
+        return shape.lift_m;
+    }
+    let apex = Kinematic {
+        p: shape.lift_m,
+        v: 0.0,
+        a: 0.0,
+    };
+    let ground = Kinematic {
+        p: 0.0,
+        v: -landing_speed(shape, descent_s),
+        a: 0.0,
+    };
+    let descent = descent_s.max(MIN_PLAN_TIME_S);
+    Quintic::new(apex, ground, descent)
+        .at((descent - before_landing_s).max(0.0))
+        .p
+        .max(0.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

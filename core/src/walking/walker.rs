@@ -23,7 +23,7 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Fallback, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing, decide,
+    Decision, Fallback, LegReach, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing, decide,
     feasible_plan, nearest_landing, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
@@ -224,6 +224,9 @@ pub struct Walker {
     step: u32,
     lambda: f64,
     outcome: Outcome,
+    /// The legs' reach Algorithm 1 and its fallbacks check every landing against
+    /// ([`Walker::check_reach`]); `None`: no check (the paper's Algorithm 1).
+    reach: Option<LegReach>,
 }
 
 /// A snapshot of the nominal trajectory and the reference, world frame.
@@ -261,9 +264,11 @@ impl Walker {
     /// COM from there).
     pub fn stand_on(&mut self, feet: [Pose2; 2], com: [f64; 2], time_s: f64) {
         let step = self.step;
+        let reach = self.reach.take();
         *self = Self::standing_on(self.params, self.valid_desired, feet);
         self.time_s = time_s;
         self.step = step;
+        self.reach = reach;
         let com = self.support_polygon().clip(com);
         let local = feet[self.frame.index()].inverse_transform_point(com);
         self.rest = PlanarState::from_array([local[0], 0.0, local[1], 0.0]);
@@ -297,7 +302,16 @@ impl Walker {
             step: 0,
             lambda: 1.0,
             outcome: Outcome::AsCommanded,
+            reach: None,
         }
+    }
+
+    /// Checks every landing Algorithm 1 and its fallbacks plan for against the legs' `reach`
+    /// (`feasibility.check_reach`; [`super::feasibility::Infeasible::Reach`]): a command the legs cannot land is
+    /// shortened like one the region cannot hold. Without it (the paper) a landing out of reach
+    /// is planned as asked and the IK clamps it.
+    pub fn check_reach(&mut self, reach: LegReach) {
+        self.reach = Some(reach);
     }
 
     /// Time since the walker was created, s.
@@ -1071,6 +1085,7 @@ impl Walker {
             elapsed_s: elapsed,
             landing_offset: self.landing_offset,
             swing_from: self.swing_from_local(),
+            reach: self.reach.as_ref(),
         };
         let remaining_before = self.phase_remaining_s();
         let previous = self.applied;
