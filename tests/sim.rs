@@ -1235,6 +1235,31 @@ fn a_script_at_the_corners_of_the_limits_walks() {
     );
 }
 
+/// A corner of `[limits]` out of the legs' reach (assets/scenarios/out-of-reach.toml: 9 cm
+/// backward steps 10.4 cm apart turning 20°, at 1 s single and double supports): Algorithm 1's
+/// reach check (`feasibility.check_reach`) shortens the steps, and the robot walks to its stop with
+/// no IK clamp; without the check the IK clamps the swing foot and the robot falls (at 6.1 s on
+/// the release build, 2026-12-21).
+#[test]
+fn a_command_out_of_reach_is_shortened_to_what_the_legs_land() {
+    let file = scenario_file("out-of-reach.toml");
+    file.check_limits(&Config::default_config().unwrap().limits)
+        .unwrap();
+    let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
+    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    assert_eq!(s.ik_clamps, 0, "IK clamps with the reach check");
+    assert!(s.outcomes.modified >= 1, "nothing shortened: {:?}", s.outcomes);
+    let mut unchecked = Config::default_config().unwrap();
+    unchecked.feasibility.check_reach = false;
+    let s = capwalk::app::run::run_sim(
+        &unchecked,
+        &file,
+        &options(capwalk::controller::Stabilizer::Cp, None),
+    )
+    .unwrap();
+    assert!(s.ik_clamps > 0, "no IK clamp without the reach check");
+}
+
 /// The fall of a push while walking (issue 11, random drive 193): 0.53 N·s backwards and towards
 /// the swing foot into a slow forward step rolls the support foot onto its heel. The default (no
 /// step adjustment) walks on to its stop, every landing within 1 cm of its plan. With the step

@@ -19,7 +19,7 @@ use capwalk::walking::command::{Command, Placement};
 use capwalk::walking::desired_state::{DesiredStates, change_frame};
 use capwalk::walking::events::{Events, Outcome, WalkEvent};
 use capwalk::walking::feasibility::{
-    Decision, Infeasible, Limits, Situation, ZmpRegion, blend_timing, check, decide, feasible_plan,
+    Decision, Infeasible, LegReach, Limits, Situation, ZmpRegion, blend_timing, check, decide, feasible_plan,
     nearest_landing, plan_for, shorter_step,
 };
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
@@ -360,6 +360,55 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
             why: Infeasible::Region
         }
     );
+}
+
+/// Algorithm 1's reach check (`feasibility.check_reach`): a landing the legs do not reach is
+/// infeasible ([`Infeasible::Reach`]), after the paper's checks and before the swing's speed, and
+/// the bisection shortens the step to the reach; the check sees the swing foot at the end of its
+/// swing, on the ground at the touchdown and lifted before it, with the plan's COM.
+#[test]
+fn a_landing_out_of_reach_is_shortened() {
+    let lipm = lipm();
+    let limits = limits(ZmpRegion::PAPER);
+    let previous = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 0.0, 0.0, 7.4, 7.4, 0.0, 0.0]);
+    let desired = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, -6.0, -6.0, 7.4, 7.4, 0.0, 0.0]);
+    let shape = config().controller().swing_shape();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let log = seen.clone();
+    // The legs reach 4 cm behind the support foot.
+    let reach = LegReach::new(shape, move |_, foot, z, com| {
+        log.lock().unwrap().push((foot, z, com));
+        foot.x >= -0.04
+    });
+    let situation = Situation {
+        reach: Some(&reach),
+        ..at_lift_off(&lipm, &previous, Side::Left)
+    };
+    assert!(check(&lipm, &limits, &situation, &previous).is_ok());
+    assert_eq!(
+        check(&lipm, &limits, &situation, &desired).err(),
+        Some(Infeasible::Reach)
+    );
+    let unchecked = Situation {
+        reach: None,
+        ..situation
+    };
+    assert!(check(&lipm, &limits, &unchecked, &desired).is_ok());
+    {
+        let seen = seen.lock().unwrap();
+        assert!(seen.iter().any(|&(_, z, _)| z == 0.0), "never at the touchdown");
+        assert!(seen.iter().any(|&(_, z, _)| z > 0.0), "never lifted");
+        // The COM moves between the samples of one plan.
+        assert!(seen.windows(2).any(|w| w[0].2 != w[1].2));
+    }
+    match decide(&lipm, &limits, &situation, &previous, &desired) {
+        Decision::Modified { command, why, .. } => {
+            assert_eq!(why, Infeasible::Reach);
+            let f = command.placement.forward[0];
+            assert!(f >= -0.04 - 1e-9 && f < -0.039, "shortened to {f} m");
+        }
+        other => panic!("not shortened: {other:?}"),
+    }
 }
 
 /// The walker's last resort where nothing is feasible (`feasibility::nearest_landing`): of the
