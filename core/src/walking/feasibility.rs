@@ -402,7 +402,10 @@ pub fn feasible_plan(
 /// - in the command's own periodic gait: from where the support foot's step left it to where this
 ///   one lands, in the command's single support. Without this a greedy step after a short one
 ///   (more room) and a short one after a long one alternate: a limp of 6 and 1.5 cm steps where
-///   3.75 cm steps fit.
+///   3.75 cm steps fit. Both legs, each in its own single support: with a shorter single support
+///   on the other leg, a step this leg swings in time could not be swung by the other one next
+///   (script-like drive 68: 6.2 cm backward steps taken at a 0.25 s single support, then nothing
+///   feasible at the other leg's 0.15 s, and a fall; docs/stress.md "Out of reach").
 ///
 /// A plan that asks a leg to move faster than its servos can leaves the foot behind its
 /// trajectory: on the realistic simulator 6 cm backward steps in 0.15 s single supports (a 12 cm
@@ -415,15 +418,20 @@ pub fn swing_in_time(
     command: &Command,
     plan: &ZmpPlan,
 ) -> bool {
-    let swing = situation.swing;
-    let landing = command.placement.landing(swing);
-    // The swing foot's lift-off in the periodic gait, support foot frame: the support foot
-    // landed at `landing(support)` from it.
-    let lift_off = command.placement.landing(swing.other()).inverse();
-    let periodic = [landing.x - lift_off.x, landing.y - lift_off.y];
     swing_travel_m(situation, command) <= limits.swing_reach_m(plan.duration_s) + SWING_TOLERANCE_M
-        && periodic[0].hypot(periodic[1])
-            <= limits.swing_reach_m(command.timing.ss(swing)) + SWING_TOLERANCE_M
+        && Side::BOTH.iter().all(|&leg| {
+            periodic_swing_m(command, leg)
+                <= limits.swing_reach_m(command.timing.ss(leg)) + SWING_TOLERANCE_M
+        })
+}
+
+/// How far `leg`'s foot travels in a step of `command`'s periodic gait, m: from its lift-off to
+/// its landing, both in the support foot's frame (the support foot landed at
+/// `landing(support)` from where the swing foot lifts off).
+fn periodic_swing_m(command: &Command, leg: Side) -> f64 {
+    let landing = command.placement.landing(leg);
+    let lift_off = command.placement.landing(leg.other()).inverse();
+    (landing.x - lift_off.x).hypot(landing.y - lift_off.y)
 }
 
 /// Whether the legs reach the swing foot on its way to `command`'s landing (moved by the step
