@@ -11,7 +11,7 @@ use super::desired_state::DesiredStates;
 use super::geometry::Pose2;
 use super::lipm::{Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, manipulate};
-use super::swing::{SwingShape, height_before_landing};
+use super::swing::{SwingShape, nominal_height};
 use crate::Side;
 
 /// Slack on the region's borders, m: a plan exactly on a border is inside.
@@ -434,43 +434,69 @@ fn periodic_swing_m(command: &Command, leg: Side) -> f64 {
     (landing.x - lift_off.x).hypot(landing.y - lift_off.y)
 }
 
-/// Whether the legs reach the swing foot on its way to `command`'s landing (moved by the step
-/// adjustment's offset) with the COM where `plan` has it, at [`REACH_SAMPLES`] of the rest of the
-/// single support; always without a reach check. The foot is taken on the rest-to-rest quintic
-/// from where it is ([`swing_in_time`]'s model), at the height of its descent
-/// ([`height_before_landing`]), facing the landing's yaw.
+/// Whether the legs reach the feet around `command`'s landing (moved by the step adjustment's
+/// offset); always without a reach check. Two ends of a step, where the feet are farthest from
+/// the COM:
+/// - this swing's end, at [`LANDING_SAMPLES`] of the rest of the single support: the foot on the
+///   rest-to-rest quintic from where it is ([`swing_in_time`]'s model) at its nominal height
+///   ([`nominal_height`]), facing the landing's yaw, the COM where `plan` has it;
+/// - the next swing's start, at [`LIFT_OFF_SAMPLES`] of the other leg's single support: the
+///   support foot rising where it stands, the COM from the periodic gait's state at that single
+///   support's start on the ZMP at the landed foot's origin.
 fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan: &ZmpPlan) -> bool {
-    situation.reach.is_none_or(|reach| {
-        let single_support_s = situation.elapsed_s + plan.duration_s;
-        let landing = command.placement.landing(situation.swing);
-        let to = [
-            landing.x + situation.landing_offset[0],
-            landing.y + situation.landing_offset[1],
-        ];
-        let from = situation.swing_from;
-        REACH_SAMPLES.iter().all(|&tau| {
-            let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
-            let com = plan.propagate(lipm, situation.state, tau * plan.duration_s);
-            let foot = Pose2::new(
-                from[0] + s * (to[0] - from[0]),
-                from[1] + s * (to[1] - from[1]),
-                landing.yaw,
-            );
-            let z = height_before_landing(
-                &reach.shape,
-                single_support_s,
-                (1.0 - tau) * plan.duration_s,
-            );
-            reach.reaches(situation.swing, foot, z, [com.x.x, com.y.x])
+    let Some(reach) = situation.reach else {
+        return true;
+    };
+    let swing = situation.swing;
+    let commanded = command.placement.landing(swing);
+    let landing = Pose2::new(
+        commanded.x + situation.landing_offset[0],
+        commanded.y + situation.landing_offset[1],
+        commanded.yaw,
+    );
+    let from = situation.swing_from;
+    let single_support_s = situation.elapsed_s + plan.duration_s;
+    let lands = LANDING_SAMPLES.iter().all(|&tau| {
+        let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+        let com = plan.propagate(lipm, situation.state, tau * plan.duration_s);
+        let foot = Pose2::new(
+            from[0] + s * (landing.x - from[0]),
+            from[1] + s * (landing.y - from[1]),
+            landing.yaw,
+        );
+        let z = nominal_height(
+            &reach.shape,
+            single_support_s,
+            situation.elapsed_s + tau * plan.duration_s,
+        );
+        reach.reaches(swing, foot, z, [com.x.x, com.y.x])
+    });
+    lands && {
+        // The next single support, in the frame of the foot that lands now.
+        let next = swing.other();
+        let next_s = command.timing.ss(next);
+        let start = DesiredStates::of(lipm, command).map(|d| d.start_of_swing(lipm, command, next));
+        let foot = landing.inverse();
+        start.is_some_and(|start| {
+            LIFT_OFF_SAMPLES.iter().all(|&tau| {
+                let com = lipm.propagate_planar(start, [0.0; 2], tau * next_s);
+                let z = nominal_height(&reach.shape, next_s, tau * next_s);
+                reach.reaches(next, foot, z, [com.x.x, com.y.x])
+            })
         })
-    })
+    }
 }
 
-/// Where in the rest of the single support the reach is checked (fractions of it): the end of the
-/// swing, the foot near its landing and the COM still on its way there. On 9 cm backward steps
-/// 10.4 cm apart turning 20° the IK clamped the swing foot 75 ms before a 0.96 s touchdown that
-/// was itself in reach (docs/stress.md "Out of reach").
-const REACH_SAMPLES: [f64; 3] = [0.8, 0.9, 1.0];
+/// Where in the rest of the single support the landing is checked (fractions of it): the end of
+/// the swing, the foot near its landing and the COM still on its way there. On 9 cm backward
+/// steps 10.4 cm apart turning 20° the IK clamped the swing foot 75 ms before a 0.96 s touchdown
+/// that was itself in reach (docs/stress.md "Out of reach").
+const LANDING_SAMPLES: [f64; 3] = [0.8, 0.9, 1.0];
+
+/// Where in the next single support its lift-off is checked (fractions of it): with the feet
+/// 9 cm apart fore and aft at 1 s single supports, the foot behind was out of reach 75 ms after
+/// it lifted off, the COM over the other one.
+const LIFT_OFF_SAMPLES: [f64; 3] = [0.0, 0.1, 0.2];
 
 /// How far the swing foot is from `command`'s landing (moved by the step adjustment's offset),
 /// m: what it has to travel in the rest of the single support.

@@ -227,30 +227,29 @@ fn height_after(
     }
 }
 
-/// The nominal height of the swing foot `before_landing_s` before it lands in a single support of
-/// `single_support_s`, m: the descent from the lift at mid-swing at the landing speed
-/// ([`height_after`]'s, for a swing that was not re-planned), the lift before mid-swing.
+/// The nominal height of the swing foot `t_s` into a single support of `single_support_s`, m: the
+/// rise to the lift at mid-swing from the lift-off speed ([`SwingFoot::lifting_off`]), then the
+/// descent at the landing speed ([`height_after`]'s, for a swing that was not re-planned).
 #[must_use]
-pub fn height_before_landing(shape: &SwingShape, single_support_s: f64, before_landing_s: f64) -> f64 {
-    let descent_s = 0.5 * single_support_s;
-    if before_landing_s >= descent_s {
-        return shape.lift_m;
-    }
+pub fn nominal_height(shape: &SwingShape, single_support_s: f64, t_s: f64) -> f64 {
+    let half_s = (0.5 * single_support_s).max(MIN_PLAN_TIME_S);
     let apex = Kinematic {
         p: shape.lift_m,
         v: 0.0,
         a: 0.0,
     };
-    let ground = Kinematic {
-        p: 0.0,
-        v: -landing_speed(shape, descent_s),
-        a: 0.0,
+    let z = if t_s < half_s {
+        let lift_off = SwingFoot::lifting_off(Pose2::default(), single_support_s, shape).z;
+        Quintic::new(lift_off, apex, half_s).at(t_s.max(0.0))
+    } else {
+        let ground = Kinematic {
+            p: 0.0,
+            v: -landing_speed(shape, half_s),
+            a: 0.0,
+        };
+        Quintic::new(apex, ground, half_s).at((t_s - half_s).min(half_s))
     };
-    let descent = descent_s.max(MIN_PLAN_TIME_S);
-    Quintic::new(apex, ground, descent)
-        .at((descent - before_landing_s).max(0.0))
-        .p
-        .max(0.0)
+    z.p.max(0.0)
 }
 
 #[cfg(test)]
