@@ -365,7 +365,8 @@ fn a_feasible_command_is_applied_unmodified_and_an_impossible_one_keeps_the_prev
 /// Algorithm 1's reach check (`feasibility.check_reach`): a landing the legs do not reach is
 /// infeasible ([`Infeasible::Reach`]), after the paper's checks and before the swing's speed, and
 /// the bisection shortens the step to the reach; the check sees the swing foot at the end of its
-/// swing, on the ground at the touchdown and lifted before it, with the plan's COM.
+/// swing, on the ground at the touchdown and lifted before it, with the plan's COM, and the next
+/// swing's lift-off.
 #[test]
 fn a_landing_out_of_reach_is_shortened() {
     let lipm = lipm();
@@ -409,6 +410,18 @@ fn a_landing_out_of_reach_is_shortened() {
         }
         other => panic!("not shortened: {other:?}"),
     }
+    // The next swing's lift-off: after a 6 cm backward step the support foot lifts off 6 cm in
+    // front of the landed one; legs that reach 4 cm ahead cannot take that step either.
+    let ahead = LegReach::new(shape, |_, foot, _, _| foot.x <= 0.04);
+    let situation = Situation {
+        reach: Some(&ahead),
+        ..situation
+    };
+    assert!(check(&lipm, &limits, &situation, &previous).is_ok());
+    assert_eq!(
+        check(&lipm, &limits, &situation, &desired).err(),
+        Some(Infeasible::Reach)
+    );
 }
 
 /// The walker's last resort where nothing is feasible (`feasibility::nearest_landing`): of the
