@@ -469,7 +469,8 @@ fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan:
             single_support_s,
             situation.elapsed_s + tau * plan.duration_s,
         );
-        reach.reaches(swing, foot, z, [com.x.x, com.y.x])
+        let com = [com.x.x, com.y.x];
+        reach.reaches(swing, within_tolerance(foot, com), z, com)
     });
     lands && {
         // The next single support, in the frame of the foot that lands now.
@@ -481,11 +482,31 @@ fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan:
             LIFT_OFF_SAMPLES.iter().all(|&tau| {
                 let com = lipm.propagate_planar(start, [0.0; 2], tau * next_s);
                 let z = nominal_height(&reach.shape, next_s, tau * next_s);
-                reach.reaches(next, foot, z, [com.x.x, com.y.x])
+                let com = [com.x.x, com.y.x];
+                reach.reaches(next, within_tolerance(foot, com), z, com)
             })
         })
     }
 }
+
+/// `foot` moved [`REACH_TOLERANCE_M`] towards `com` (horizontally, same frame): what the reach
+/// check asks the legs for.
+fn within_tolerance(foot: Pose2, com: [f64; 2]) -> Pose2 {
+    let d = [foot.x - com[0], foot.y - com[1]];
+    let n = d[0].hypot(d[1]);
+    let k = if n > REACH_TOLERANCE_M {
+        1.0 - REACH_TOLERANCE_M / n
+    } else {
+        0.0
+    };
+    Pose2::new(com[0] + k * d[0], com[1] + k * d[1], foot.yaw)
+}
+
+/// How far beyond the legs' reach a foot may be, m: the IK clamps a target that much without a
+/// landing error anyone sees (scenario 2's 9 cm backward steps, 4.6 mm beyond the hip pitch's
+/// limit at the touchdown on the nominal trajectory, land within 3 mm on the realistic
+/// simulator, which puts the COM elsewhere), and the model's legs are not known better.
+const REACH_TOLERANCE_M: f64 = 0.005;
 
 /// Where in the rest of the single support the landing is checked (fractions of it): the end of
 /// the swing, the foot near its landing and the COM still on its way there. On 9 cm backward
