@@ -1248,7 +1248,11 @@ fn a_command_out_of_reach_is_shortened_to_what_the_legs_land() {
     let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
     assert_eq!(s.ik_clamps, 0, "IK clamps with the reach check");
-    assert!(s.outcomes.modified >= 1, "nothing shortened: {:?}", s.outcomes);
+    assert!(
+        s.outcomes.modified >= 1,
+        "nothing shortened: {:?}",
+        s.outcomes
+    );
     let mut unchecked = Config::default_config().unwrap();
     unchecked.feasibility.check_reach = false;
     let s = capwalk::app::run::run_sim(

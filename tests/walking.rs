@@ -19,8 +19,8 @@ use capwalk::walking::command::{Command, Placement};
 use capwalk::walking::desired_state::{DesiredStates, change_frame};
 use capwalk::walking::events::{Events, Outcome, WalkEvent};
 use capwalk::walking::feasibility::{
-    Decision, Infeasible, LegReach, Limits, Situation, ZmpRegion, blend_timing, check, decide, feasible_plan,
-    nearest_landing, plan_for, shorter_step,
+    Decision, Infeasible, LegReach, Limits, Situation, ZmpRegion, blend_timing, check, decide,
+    feasible_plan, nearest_landing, plan_for, shorter_step,
 };
 use capwalk::walking::lipm::{AxisState, Lipm, PlanarState};
 use capwalk::walking::manipulation::{ZmpPlan, manipulate};
@@ -397,7 +397,10 @@ fn a_landing_out_of_reach_is_shortened() {
     assert!(check(&lipm, &limits, &unchecked, &desired).is_ok());
     {
         let seen = seen.lock().unwrap();
-        assert!(seen.iter().any(|&(_, z, _)| z == 0.0), "never at the touchdown");
+        assert!(
+            seen.iter().any(|&(_, z, _)| z == 0.0),
+            "never at the touchdown"
+        );
         assert!(seen.iter().any(|&(_, z, _)| z > 0.0), "never lifted");
         // The COM moves between the samples of one plan.
         assert!(seen.windows(2).any(|w| w[0].2 != w[1].2));
@@ -405,8 +408,10 @@ fn a_landing_out_of_reach_is_shortened() {
     match decide(&lipm, &limits, &situation, &previous, &desired) {
         Decision::Modified { command, why, .. } => {
             assert_eq!(why, Infeasible::Reach);
+            // To the reach and the check's 5 mm of tolerance (the foot is asked for 5 mm nearer
+            // the COM than it lands).
             let f = command.placement.forward[0];
-            assert!(f >= -0.04 - 1e-9 && f < -0.039, "shortened to {f} m");
+            assert!(f < -0.04 && f > -0.045 - 1e-9, "shortened to {f} m");
         }
         other => panic!("not shortened: {other:?}"),
     }

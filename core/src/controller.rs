@@ -476,8 +476,7 @@ impl Controller {
         // Step adjustment is feedback: with `--stabilizer none` nothing measured reaches the
         // walker (the bare MWPG).
         if let (Some(swing), Stabilizer::Cp) = (self.walker.swing(), self.stabilizer) {
-            let (model, height, pitch) =
-                (self.body.model(), self.torso_height_m, self.torso_pitch);
+            let (model, height, pitch) = (self.body.model(), self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {
                 landing_reachable(model, height, pitch, swing, support, landing)
             };
@@ -835,10 +834,7 @@ fn feet_reachable(
                 Vector3::new(pose.x, pose.y, *z).into(),
                 UnitQuaternion::from_euler_angles(0.0, 0.0, pose.yaw),
             );
-            !model
-                .leg_ik(*side, &(torso.inverse() * sole))
-                .clamp
-                .any()
+            !model.leg_ik(*side, &(torso.inverse() * sole)).clamp.any()
         })
 }
 
@@ -907,7 +903,10 @@ impl TorsoOverCom {
                 -sin * d[0] + cos * d[1] - side.outward() * 0.5 * self.stance_width_m,
             ]
         };
-        let (s, f) = (moved([0.0; 2], swing.other()), moved([foot.x, foot.y], swing));
+        let (s, f) = (
+            moved([0.0; 2], swing.other()),
+            moved([foot.x, foot.y], swing),
+        );
         let rel = [
             self.offset[0] + self.per_foot[0] * (s[0] + f[0]),
             self.offset[1] + self.per_foot[1] * (s[1] + f[1]),

@@ -23,8 +23,8 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Fallback, LegReach, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing, decide,
-    feasible_plan, nearest_landing, plan_for, shorter_step,
+    Decision, Fallback, LegReach, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing,
+    decide, feasible_plan, nearest_landing, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
