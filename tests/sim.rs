@@ -1218,8 +1218,8 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
 /// A script at the corners of `[limits]` (assets/scenarios/limits-corners.toml; issue 11: no
 /// legal command sequence may make it fall): each corner given in the middle of a single support
 /// and held for five steps. It walks to its end with the CP within 60 mm of the reference
-/// (43 mm on the release build, 2026-12-21). Its commands are checked against the shipped limits
-/// first, so it cannot drift outside them.
+/// (29 mm on the release build with the reach check, 43 mm before, 2026-12-21). Its commands are
+/// checked against the shipped limits first, so it cannot drift outside them.
 #[test]
 fn a_script_at_the_corners_of_the_limits_walks() {
     let file = scenario_file("limits-corners.toml");

@@ -236,7 +236,8 @@ impl Limits {
 /// origin, the swing foot at `foot`, `z` above the ground, and the nominal COM at `com`
 /// (horizontal), all in the support foot's frame (m, rad); and the swing foot's height profile
 /// `shape`. The walker's reach check ([`check`], not the paper's); the controller builds it from
-/// the legs' IK (`controller::com_reachable`). Shared, so that a walker stays cheap to clone.
+/// the legs' IK, the torso placed over the COM by `controller::TorsoOverCom`. Shared, so that a
+/// walker stays cheap to clone.
 #[derive(Clone)]
 pub struct LegReach {
     shape: SwingShape,
@@ -329,7 +330,8 @@ pub enum Infeasible {
     SwingSpeed,
     /// A ZMP value the plan asks for lies outside the region.
     Region,
-    /// The legs' IK does not reach the landing ([`Situation::reach`]).
+    /// The legs' IK does not reach the end of the swing or the next swing's lift-off
+    /// ([`Situation::reach`]).
     Reach,
 }
 
