@@ -18,6 +18,7 @@ pub mod controller;
 pub mod display;
 pub mod estimation;
 pub mod ideal_lipm;
+pub mod leg_reach;
 pub mod measurement;
 pub mod model;
 pub mod rng;
