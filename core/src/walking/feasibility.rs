@@ -11,7 +11,7 @@ use super::desired_state::DesiredStates;
 use super::geometry::Pose2;
 use super::lipm::{Lipm, PlanarState};
 use super::manipulation::{StepFunction, ZmpPlan, manipulate};
-use super::swing::{SwingShape, nominal_height};
+use super::swing::{SwingShape, nominal_height, rest_to_rest_share};
 use crate::Side;
 
 /// Slack on the region's borders, m: a plan exactly on a border is inside.
@@ -235,9 +235,8 @@ impl Limits {
 /// Whether the legs reach the feet: `reaches(swing, foot, z, com)` with the support foot at the
 /// origin, the swing foot at `foot`, `z` above the ground, and the nominal COM at `com`
 /// (horizontal), all in the support foot's frame (m, rad); and the swing foot's height profile
-/// `shape`. The walker's reach check ([`check`], not the paper's); the controller builds it from
-/// the legs' IK, the torso placed over the COM by `controller::TorsoOverCom`. Shared, so that a
-/// walker stays cheap to clone.
+/// `shape`. The walker's reach check ([`check`], not the paper's); `leg_reach::walker_reach`
+/// builds it from the legs' IK. Shared, so that a walker stays cheap to clone.
 #[derive(Clone)]
 pub struct LegReach {
     shape: SwingShape,
@@ -304,7 +303,16 @@ impl Situation<'_> {
 /// the manipulation has no solution.
 #[must_use]
 pub fn plan_for(lipm: &Lipm, situation: &Situation, command: &Command) -> Option<ZmpPlan> {
-    let desired = DesiredStates::of(lipm, command)?;
+    plan_towards(lipm, situation, command, &DesiredStates::of(lipm, command)?)
+}
+
+/// [`plan_for`] with `command`'s desired states already at hand.
+fn plan_towards(
+    lipm: &Lipm,
+    situation: &Situation,
+    command: &Command,
+    desired: &DesiredStates,
+) -> Option<ZmpPlan> {
     let remaining = command.timing.ss(situation.swing) - situation.elapsed_s;
     // The state the periodic gait has at the end of this single support, relative to the foot
     // where it lands: shifted with an adjusted landing.
@@ -362,7 +370,8 @@ pub fn check(
     situation: &Situation,
     command: &Command,
 ) -> Result<ZmpPlan, Infeasible> {
-    let plan = plan_for(lipm, situation, command).ok_or(Infeasible::NoSolution)?;
+    let desired = DesiredStates::of(lipm, command).ok_or(Infeasible::NoSolution)?;
+    let plan = plan_towards(lipm, situation, command, &desired).ok_or(Infeasible::NoSolution)?;
     if plan.duration_s < limits.t_min_s {
         Err(Infeasible::TooShort)
     } else if plan.duration_s > limits.t_max_remaining(situation.elapsed_s)
@@ -376,7 +385,7 @@ pub fn check(
         .contains_plan(situation.support(), &plan, limits.rule)
     {
         Err(Infeasible::Region)
-    } else if !landing_in_reach(lipm, situation, command, &plan) {
+    } else if !landing_in_reach(lipm, situation, command, &desired, &plan) {
         Err(Infeasible::Reach)
     } else if !swing_in_time(limits, situation, command, &plan) {
         Err(Infeasible::SwingSpeed)
@@ -445,7 +454,13 @@ fn periodic_swing_m(command: &Command, leg: Side) -> f64 {
 /// - the next swing's start, at [`LIFT_OFF_SAMPLES`] of the other leg's single support: the
 ///   support foot rising where it stands, the COM from the periodic gait's state at that single
 ///   support's start on the ZMP at the landed foot's origin.
-fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan: &ZmpPlan) -> bool {
+fn landing_in_reach(
+    lipm: &Lipm,
+    situation: &Situation,
+    command: &Command,
+    desired: &DesiredStates,
+    plan: &ZmpPlan,
+) -> bool {
     let Some(reach) = situation.reach else {
         return true;
     };
@@ -459,7 +474,7 @@ fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan:
     let from = situation.swing_from;
     let single_support_s = situation.elapsed_s + plan.duration_s;
     let lands = LANDING_SAMPLES.iter().all(|&tau| {
-        let s = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+        let s = rest_to_rest_share(tau);
         let com = plan.propagate(lipm, situation.state, tau * plan.duration_s);
         let foot = Pose2::new(
             from[0] + s * (landing.x - from[0]),
@@ -478,15 +493,13 @@ fn landing_in_reach(lipm: &Lipm, situation: &Situation, command: &Command, plan:
         // The next single support, in the frame of the foot that lands now.
         let next = swing.other();
         let next_s = command.timing.ss(next);
-        let start = DesiredStates::of(lipm, command).map(|d| d.start_of_swing(lipm, command, next));
+        let start = desired.start_of_swing(lipm, command, next);
         let foot = landing.inverse();
-        start.is_some_and(|start| {
-            LIFT_OFF_SAMPLES.iter().all(|&tau| {
-                let com = lipm.propagate_planar(start, [0.0; 2], tau * next_s);
-                let z = nominal_height(&reach.shape, next_s, tau * next_s);
-                let com = [com.x.x, com.y.x];
-                reach.reaches(next, within_tolerance(foot, com), z, com)
-            })
+        LIFT_OFF_SAMPLES.iter().all(|&tau| {
+            let com = lipm.propagate_planar(start, [0.0; 2], tau * next_s);
+            let z = nominal_height(&reach.shape, next_s, tau * next_s);
+            let com = [com.x.x, com.y.x];
+            reach.reaches(next, within_tolerance(foot, com), z, com)
         })
     }
 }

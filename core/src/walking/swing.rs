@@ -207,16 +207,8 @@ fn height_after(
     shape: &SwingShape,
 ) -> Kinematic {
     let to_apex = 0.5 * (elapsed_s + remaining_s) - elapsed_s;
-    let apex = Kinematic {
-        p: shape.lift_m,
-        v: 0.0,
-        a: 0.0,
-    };
-    let ground = Kinematic {
-        p: 0.0,
-        v: -landing_speed(shape, 0.5 * (elapsed_s + remaining_s)),
-        a: 0.0,
-    };
+    let apex = apex(shape);
+    let ground = touchdown(shape, 0.5 * (elapsed_s + remaining_s));
     if to_apex > dt_s {
         Quintic::new(z, apex, to_apex).at(dt_s)
     } else if to_apex > 0.0 {
@@ -233,23 +225,40 @@ fn height_after(
 #[must_use]
 pub fn nominal_height(shape: &SwingShape, single_support_s: f64, t_s: f64) -> f64 {
     let half_s = (0.5 * single_support_s).max(MIN_PLAN_TIME_S);
-    let apex = Kinematic {
+    let z = if t_s < half_s {
+        let lift_off = SwingFoot::lifting_off(Pose2::default(), single_support_s, shape).z;
+        Quintic::new(lift_off, apex(shape), half_s).at(t_s.max(0.0))
+    } else {
+        Quintic::new(apex(shape), touchdown(shape, half_s), half_s).at((t_s - half_s).min(half_s))
+    };
+    z.p.max(0.0)
+}
+
+/// The swing foot's vertical state at mid-swing: at rest at the lift.
+fn apex(shape: &SwingShape) -> Kinematic {
+    Kinematic {
         p: shape.lift_m,
         v: 0.0,
         a: 0.0,
-    };
-    let z = if t_s < half_s {
-        let lift_off = SwingFoot::lifting_off(Pose2::default(), single_support_s, shape).z;
-        Quintic::new(lift_off, apex, half_s).at(t_s.max(0.0))
-    } else {
-        let ground = Kinematic {
-            p: 0.0,
-            v: -landing_speed(shape, half_s),
-            a: 0.0,
-        };
-        Quintic::new(apex, ground, half_s).at((t_s - half_s).min(half_s))
-    };
-    z.p.max(0.0)
+    }
+}
+
+/// The swing foot's vertical state at landing after a descent of `descent_s`: on the ground at
+/// the landing speed ([`landing_speed`]).
+fn touchdown(shape: &SwingShape, descent_s: f64) -> Kinematic {
+    Kinematic {
+        p: 0.0,
+        v: -landing_speed(shape, descent_s),
+        a: 0.0,
+    }
+}
+
+/// How far along a rest-to-rest quintic a point is at `tau` of its time (0…1): 10τ³ − 15τ⁴ + 6τ⁵,
+/// the horizontal path the feasibility check assumes for a swing (its peak acceleration is
+/// `feasibility`'s 10/√3 · d/T²).
+#[must_use]
+pub fn rest_to_rest_share(tau: f64) -> f64 {
+    tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 }
 
 #[cfg(test)]
