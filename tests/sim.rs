@@ -332,6 +332,19 @@ fn run(
     run_with(scenario, &options(stabilizer, save))
 }
 
+/// `scenario` with the CP controller on `config` instead of the shipped configuration.
+fn run_on(
+    config: &Config,
+    scenario: &capwalk::scenario::Scenario,
+) -> capwalk::app::summary::RunSummary {
+    capwalk::app::run::run_sim(
+        config,
+        scenario,
+        &options(capwalk::controller::Stabilizer::Cp, None),
+    )
+    .unwrap()
+}
+
 /// The default run options (shipped configuration, accurate physics, on the estimate).
 fn options(
     stabilizer: capwalk::controller::Stabilizer,
@@ -1206,12 +1219,7 @@ fn the_fall_mechanisms_of_sudden_driving_walk() {
     unbounded.feasibility.max_swing_speed = 0.0;
     unbounded.feasibility.max_swing_acceleration = 0.0;
     unbounded.step_adjustment.enabled = false;
-    let s = capwalk::app::run::run_sim(
-        &unbounded,
-        &scenario_file("fast-backward-steps.toml"),
-        &options(capwalk::controller::Stabilizer::Cp, None),
-    )
-    .unwrap();
+    let s = run_on(&unbounded, &scenario_file("fast-backward-steps.toml"));
     assert!(s.fall.is_some(), "fast-backward-steps walked unbounded");
 }
 
@@ -1255,12 +1263,7 @@ fn a_command_out_of_reach_is_shortened_to_what_the_legs_land() {
     );
     let mut unchecked = Config::default_config().unwrap();
     unchecked.feasibility.check_reach = false;
-    let s = capwalk::app::run::run_sim(
-        &unchecked,
-        &file,
-        &options(capwalk::controller::Stabilizer::Cp, None),
-    )
-    .unwrap();
+    let s = run_on(&unchecked, &file);
     assert!(s.ik_clamps > 0, "no IK clamp without the reach check");
 }
 
@@ -1278,23 +1281,13 @@ fn a_push_while_walking_is_caught_by_the_step() {
     assert_landings_within_1_cm(&s);
     let mut region = Config::default_config().unwrap();
     region.step_adjustment.enabled = true;
-    let s = capwalk::app::run::run_sim(
-        &region,
-        &file,
-        &options(capwalk::controller::Stabilizer::Cp, None),
-    )
-    .unwrap();
+    let s = run_on(&region, &file);
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
     assert!(s.adjusted_steps >= 1, "no step was adjusted");
     assert_landings_within_1_cm(&s);
     let mut sole = region;
     sole.step_adjustment.hold_within = capwalk::walking::step_adjustment::HoldWithin::Sole;
-    let s = capwalk::app::run::run_sim(
-        &sole,
-        &file,
-        &options(capwalk::controller::Stabilizer::Cp, None),
-    )
-    .unwrap();
+    let s = run_on(&sole, &file);
     assert!(
         s.fall.is_some(),
         "the push was caught counting on the whole sole"

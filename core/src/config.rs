@@ -125,9 +125,10 @@ pub struct FeasibilityConfig {
     pub max_swing_speed: f64,
     /// Largest peak horizontal acceleration of the swing foot's quintic, m/s² (0: no bound).
     pub max_swing_acceleration: f64,
-    /// Whether a plan's landing must be in the legs' reach (the IK's, with the torso over the
-    /// feet as around the touchdown): a step the legs cannot land is infeasible, and Algorithm 1
-    /// shortens it. false: the paper's checks alone (the IK clamps what it cannot reach).
+    /// Whether a plan's step must be in the legs' reach (the IK's, at the end of the swing and at
+    /// the next swing's lift-off, the torso over the plan's COM; `leg_reach::walker_reach`): a
+    /// step the legs cannot make is infeasible, and Algorithm 1 shortens it. false: the paper's
+    /// checks alone (the IK clamps what it cannot reach).
     pub check_reach: bool,
 }
 

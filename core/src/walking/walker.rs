@@ -307,9 +307,9 @@ impl Walker {
     }
 
     /// Checks every landing Algorithm 1 and its fallbacks plan for against the legs' `reach`
-    /// (`feasibility.check_reach`; [`super::feasibility::Infeasible::Reach`]): a command the legs cannot land is
-    /// shortened like one the region cannot hold. Without it (the paper) a landing out of reach
-    /// is planned as asked and the IK clamps it.
+    /// (`feasibility.check_reach`; [`super::feasibility::Infeasible::Reach`]): a command the legs
+    /// cannot land is shortened like one the region cannot hold. Without it (the paper) a landing
+    /// out of reach is planned as asked and the IK clamps it.
     pub fn check_reach(&mut self, reach: LegReach) {
         self.reach = Some(reach);
     }
