@@ -15,6 +15,7 @@ const CORE_LAYERS: &[&[&str]] = &[
     &["measurement"],
     &["estimation"],
     &["config"],
+    &["leg_reach"],
     &["controller"],
     &["ideal_lipm"],
 ];
