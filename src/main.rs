@@ -723,6 +723,18 @@ fn run_command(config: &Config, args: RunArgs) -> anyhow::Result<()> {
             1e3 * worst,
             1e3 * summary.com_estimate_error_rms_m,
         );
+        let tipped = match (summary.support_lifted_ticks, summary.support_lift_max_m) {
+            (Some(n), Some(h)) => format!(
+                "; tipped (a corner over {:.0} mm off the ground) in {n}, highest corner {:.1} mm",
+                1e3 * capwalk::app::metrics::SOLE_LIFTED_M,
+                1e3 * h
+            ),
+            _ => String::new(),
+        };
+        println!(
+            "support foot: an FSR at 0 in {} of {} single-support ticks{tipped}",
+            summary.support_unloaded_ticks, summary.single_support_ticks
+        );
         if let Some(l) = &live.loop_us {
             println!(
                 "real-time loop: period p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs, {} overruns in {} ticks",

@@ -154,9 +154,19 @@ pub struct FeetSample {
     /// Which support FSRs read 0 (on exact FSRs on the simulator), in the order of
     /// `capwalk_core::sensors::fsr_positions`.
     pub support_zero: [bool; 4],
+    /// How high the support sole's highest FSR ball is above the ground, m (simulator truth;
+    /// `None` on a robot).
+    pub support_lift_m: Option<f64>,
     /// The control period, s.
     pub dt_s: f64,
 }
+
+/// A support sole whose highest corner (FSR ball) is more than this above the ground has tipped,
+/// m: it has turned about an edge by some 0.6–0.9° (the FSR lines are 64 and 100 mm apart). A flat
+/// foot's corners stay within 0.3 mm of the ground in single support on the realistic simulator
+/// (the contacts' own give, and a corner unloading as the CoP reaches the FSR line), and a foot
+/// that a push tips lifts 2–5 mm (docs/decisions.md "Tipping").
+pub const SOLE_LIFTED_M: f64 = 0.001;
 
 /// Every figure the live session counts beyond [`Tracking`].
 #[derive(Debug, Clone, Default)]
@@ -166,6 +176,12 @@ pub struct RunMetrics {
     pub other_region: bool,
     pub nominal_in_region: u32,
     pub unloaded: u32,
+    /// Single-support ticks, but for touchdowns and lift-offs, with the support sole lifted
+    /// ([`SOLE_LIFTED_M`]; simulator truth), and its highest lift over those ticks, m.
+    pub lifted: u32,
+    pub lift_max_m: Option<f64>,
+    /// When the support sole first tipped, s.
+    pub first_lifted_s: Option<f64>,
     /// Tipping episodes: runs of consecutive single-support ticks with a support FSR at 0.
     pub tipping: Vec<TippingEpisode>,
     /// The tipping ticks by what lifted.
@@ -250,12 +266,24 @@ impl RunMetrics {
             || (descending && f.swing_height_m <= TOUCHDOWN_HEIGHT_M);
         let lifted = self.lifted_step == Some(f.step);
         let lifting_off = !lifted && f.elapsed_s <= 2.0 * f.dt_s + 1e-9;
-        let mut tipping = false;
-        if f.swing_loaded && lifting_off {
+        let excused = if f.swing_loaded && lifting_off {
             self.lift_off += 1;
+            true
         } else if f.swing_loaded && landing && lifted {
             self.touchdown += 1;
-        } else if f.support_zero.contains(&true) {
+            true
+        } else {
+            false
+        };
+        if !excused && let Some(h) = f.support_lift_m {
+            self.lift_max_m = Some(self.lift_max_m.map_or(h, |m| m.max(h)));
+            if h > SOLE_LIFTED_M {
+                self.lifted += 1;
+                self.first_lifted_s.get_or_insert(t_s);
+            }
+        }
+        let mut tipping = false;
+        if !excused && f.support_zero.contains(&true) {
             self.unloaded += 1;
             self.tipping_kinds.add(f.support_zero, descending);
             if !self.tipping_now {
@@ -316,23 +344,29 @@ mod tests {
     }
 
     #[test]
-    fn a_support_fsr_at_zero_is_tipping_unless_the_swing_foot_is_landing_or_lifting() {
+    fn a_support_fsr_at_zero_or_a_lifted_sole_counts_unless_the_swing_foot_is_landing_or_lifting() {
         let mut m = RunMetrics::default();
-        let feet = |elapsed_s, remaining_s, swing_loaded| FeetSample {
+        let feet = |elapsed_s, remaining_s, swing_loaded, lift_m| FeetSample {
             step: 3,
             elapsed_s,
             remaining_s,
             swing_height_m: 0.03,
             swing_loaded,
             support_zero: [true, false, false, true],
+            support_lift_m: Some(lift_m),
             dt_s: 0.005,
         };
-        m.observe_feet(0.0, &feet(0.0, 0.4, true)); // not yet lifted: lift-off
-        m.observe_feet(0.1, &feet(0.1, 0.3, false)); // lifted, unloaded swing: tipping
-        m.observe_feet(0.105, &feet(0.105, 0.295, false));
-        m.observe_feet(0.395, &feet(0.395, 0.005, true)); // landing
+        // Not yet lifted: lift-off, whatever the support sole does.
+        m.observe_feet(0.0, &feet(0.0, 0.4, true, 0.004));
+        // Lifted, unloaded swing: FSRs at 0 count; the sole flat, then 1.5 mm up.
+        m.observe_feet(0.1, &feet(0.1, 0.3, false, 0.0002));
+        m.observe_feet(0.105, &feet(0.105, 0.295, false, 0.0015));
+        // Landing: excused.
+        m.observe_feet(0.395, &feet(0.395, 0.005, true, 0.003));
         m.not_single_support();
         assert_eq!((m.lift_off, m.touchdown, m.unloaded), (1, 1, 2));
+        assert_eq!((m.lifted, m.lift_max_m), (1, Some(0.0015)));
+        assert_eq!(m.first_lifted_s, Some(0.105));
         assert_eq!(m.tipping.len(), 1);
         assert_eq!(m.tipping[0].ticks, 2);
         assert_eq!(m.tipping_kinds.onto_inner_edge, 2);

@@ -614,6 +614,11 @@ impl Session {
                         swing_height_m: out.feet[swing.index()].1,
                         swing_loaded,
                         support_zero: support_zero(&step.frame, step.truth.as_ref(), swing.other()),
+                        support_lift_m: step.truth.as_ref().map(|t| {
+                            t.fsr_ball_height_m[swing.other().index()]
+                                .into_iter()
+                                .fold(f64::NEG_INFINITY, f64::max)
+                        }),
                         dt_s: self.controller.dt_s(),
                     },
                 );
@@ -740,6 +745,9 @@ impl Session {
             region_is_the_robots: !m.other_region,
             nominal_zmp_in_region_share: share(m.nominal_in_region, t.single_support_ticks()),
             support_unloaded_ticks: m.unloaded,
+            support_lifted_ticks: m.lift_max_m.map(|_| m.lifted),
+            support_lift_max_m: m.lift_max_m,
+            first_lifted_s: m.first_lifted_s,
             tipping_kinds: m.tipping_kinds,
             zmp_misses: m.zmp_misses,
             zmp_in_robot_region_on_one_foot_share: zmp_share_on_one_foot(

@@ -16,6 +16,7 @@ use super::backends::BackendChoice;
 use super::live::{LiveOptions, run_live};
 use super::summary::{OutcomeCounts, RunError, RunSummary, TippingKinds, ZmpMisses};
 use crate::backend::sim::SimParams;
+use super::metrics::SOLE_LIFTED_M;
 use crate::config::Config;
 use crate::controller::RunChoices;
 use crate::input::random_drive::{DriveParams, DriveRange, RandomDrive};
@@ -87,8 +88,14 @@ pub struct DriveReport {
     pub zmp_in_region_share: f64,
     /// The same over the single-support ticks with the swing foot unloaded (on one foot).
     pub zmp_on_one_foot_share: f64,
-    /// Support-foot FSR at 0 in single support, but for touchdowns.
+    /// Support-foot FSR at 0 in single support, but for touchdowns (the CoP at the FSR lines).
     pub support_unloaded_ticks: u32,
+    /// Single-support ticks, but for touchdowns and lift-offs, with the support sole tipped (a
+    /// corner more than [`SOLE_LIFTED_M`] off the ground, simulator truth), the first of them, s,
+    /// and the highest corner over those ticks, m.
+    pub support_lifted_ticks: u32,
+    pub first_lifted_s: Option<f64>,
+    pub support_lift_max_m: f64,
     /// When the support foot first tipped, s.
     pub first_tipping_s: Option<f64>,
     /// The tipping ticks by what lifted.
@@ -126,6 +133,9 @@ impl DriveReport {
             zmp_in_region_share: s.zmp_in_region_share,
             zmp_on_one_foot_share: s.zmp_in_robot_region_on_one_foot_share,
             support_unloaded_ticks: s.support_unloaded_ticks,
+            support_lifted_ticks: s.support_lifted_ticks.unwrap_or(0),
+            first_lifted_s: s.first_lifted_s,
+            support_lift_max_m: s.support_lift_max_m.unwrap_or(0.0),
             first_tipping_s: s.tipping.first().map(|e| e.t_s),
             tipping_kinds: s.tipping_kinds,
             zmp_misses: s.zmp_misses,
@@ -163,11 +173,12 @@ impl DriveReport {
                 self.cp_error_max_t_s
             ));
         }
-        if self.support_unloaded_ticks > 0 {
+        if self.support_lifted_ticks > 0 {
             missed.push(format!(
-                "support foot tipping in {} ticks, first at {:.2} s",
-                self.support_unloaded_ticks,
-                self.first_tipping_s.unwrap_or(0.0)
+                "support sole tipped in {} ticks (up {:.1} mm), first at {:.2} s",
+                self.support_lifted_ticks,
+                1e3 * self.support_lift_max_m,
+                self.first_lifted_s.unwrap_or(0.0)
             ));
         }
         missed
@@ -258,9 +269,16 @@ pub struct StressReport {
     pub zmp_in_region_share: Spread,
     /// The same over the ticks with the swing foot unloaded (not a target: docs/decisions.md).
     pub zmp_on_one_foot_share: Spread,
-    /// Drives with a support-foot FSR at 0 outside touchdowns, and those ticks in all.
+    /// Drives with a support-foot FSR at 0 outside touchdowns, and those ticks in all (the CoP at
+    /// the FSR lines: not the tipping target).
     pub tipping_drives: u32,
     pub tipping_ticks: u32,
+    /// Drives in which the support sole tipped (a corner more than [`SOLE_LIFTED_M`] off the
+    /// ground outside touchdowns and lift-offs), those ticks in all, and each drive's highest
+    /// corner (the target: none tips).
+    pub lifted_drives: u32,
+    pub lifted_ticks: u32,
+    pub sole_lift_max_m: Spread,
     /// Those ticks by what lifted, over all drives.
     pub tipping_kinds: TippingKinds,
     /// The single-support ticks with the ZMP outside the robot's region, by why, over all drives.
@@ -488,6 +506,9 @@ fn report(
         zmp_on_one_foot_share: Spread::of_share(&figure(|d| d.zmp_on_one_foot_share)),
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
         tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
+        lifted_drives: ran.iter().filter(|d| d.support_lifted_ticks > 0).count() as u32,
+        lifted_ticks: ran.iter().map(|d| d.support_lifted_ticks).sum(),
+        sole_lift_max_m: Spread::of(&figure(|d| d.support_lift_max_m)),
         tipping_kinds,
         zmp_misses,
         landing_error_max_m: Spread::of(&figure(|d| d.landing_error_max_m)),
@@ -577,9 +598,22 @@ impl StressReport {
             "    on one foot (the swing foot unloaded; not the target): median {:.1} %",
             100.0 * self.zmp_on_one_foot_share.median
         );
+        let l = &self.sole_lift_max_m;
         let _ = writeln!(
             s,
-            "  support foot tipping (FSR at 0 but touchdowns): {} ticks in {} drives",
+            "  support sole tipped (a corner over {:.0} mm up): {} ticks in {} drives\n    its \
+             highest corner per drive: median {:.2} mm, p90 {:.2} mm, max {:.1} mm (seed {})",
+            1e3 * SOLE_LIFTED_M,
+            self.lifted_ticks,
+            self.lifted_drives,
+            1e3 * l.median,
+            1e3 * l.p90,
+            1e3 * l.worst,
+            l.worst_seed
+        );
+        let _ = writeln!(
+            s,
+            "  support FSR at 0 (the CoP at the FSR lines, but touchdowns): {} ticks in {} drives",
             self.tipping_ticks, self.tipping_drives
         );
         let k = &self.tipping_kinds;
@@ -706,10 +740,13 @@ mod tests {
             push_before_cp_max: None,
             zmp_in_region_share: 0.97,
             zmp_on_one_foot_share: 0.99,
-            support_unloaded_ticks: tipping,
-            first_tipping_s: (tipping > 0).then_some(3.21),
+            support_unloaded_ticks: 3 * tipping,
+            first_tipping_s: (tipping > 0).then_some(3.0),
+            support_lifted_ticks: tipping,
+            first_lifted_s: (tipping > 0).then_some(3.21),
+            support_lift_max_m: if tipping > 0 { 0.0024 } else { 0.0003 },
             tipping_kinds: TippingKinds {
-                one_corner: tipping,
+                one_corner: 3 * tipping,
                 ..TippingKinds::default()
             },
             zmp_misses: ZmpMisses::default(),
@@ -747,6 +784,10 @@ mod tests {
             vec![],
         );
         assert!(good.targets_met && good.missed.is_empty());
+        // FSRs at 0 with the sole flat on the ground (the CoP at the FSR lines) are no tipping.
+        let mut at_the_edge = drive(4, 0.02, 0);
+        at_the_edge.support_unloaded_ticks = 12;
+        assert!(at_the_edge.missed().is_empty());
         let mut fell = drive(3, 0.09, 7);
         fell.push_before_cp_max = Some(PushBefore {
             s_before: 0.42,
@@ -784,7 +825,7 @@ mod tests {
             "{text}"
         );
         assert!(
-            text.contains("support foot tipping in 7 ticks, first at 3.21 s"),
+            text.contains("support sole tipped in 7 ticks (up 2.4 mm), first at 3.21 s"),
             "{text}"
         );
         assert!(text.contains("--seed SEED --save-failures DIR"), "{text}");

@@ -233,9 +233,17 @@ pub struct RunSummary {
     /// Share of single-support ticks with the MWPG's nominal ZMP inside the scenario's region
     /// (the planning constraint of method.md §3.5).
     pub nominal_zmp_in_region_share: f64,
-    /// Single-support ticks on which an FSR of the support foot read 0 (the support foot
-    /// tipping), but for the touchdown ticks.
+    /// Single-support ticks on which an FSR of the support foot read 0 (the CoP within about
+    /// 2 mm of the FSR lines, where the sole can start to tip), but for the touchdown ticks.
     pub support_unloaded_ticks: u32,
+    /// Single-support ticks, but for the touchdown and lift-off ones, on which the support sole
+    /// had tipped: a corner more than `metrics::SOLE_LIFTED_M` (1 mm) off the ground (simulator
+    /// truth; `None` on a robot).
+    pub support_lifted_ticks: Option<u32>,
+    /// The support sole's highest corner above the ground over those ticks, m (simulator truth).
+    pub support_lift_max_m: Option<f64>,
+    /// When the support sole first tipped, s.
+    pub first_lifted_s: Option<f64>,
     /// Those ticks as episodes (runs of consecutive ticks), the first 32 of them.
     pub tipping: Vec<TippingEpisode>,
     /// Those ticks by what lifted.

@@ -303,6 +303,10 @@ pub struct GroundTruth {
     /// What exact FSRs would read, N: each foot's total at its centre of pressure split
     /// bilinearly onto the four sensors (see the module doc), before any sensor error.
     pub fsr_exact_n: [[f64; 4]; 2],
+    /// Height of each FSR ball's lowest point above the ground plane (z = 0), `[left, right] ×
+    /// 4`, m; negative while it sinks into the contact. A support sole tips when its corners rise
+    /// off the ground (`metrics::SOLE_LIFTED_M`), whatever its FSRs read.
+    pub fsr_ball_height_m: [[f64; 4]; 2],
     /// Vertical ground force on robot colliders other than the FSR balls (foot boxes, shins,
     /// hands…), period average, N: what the sensors do not see.
     pub unsensed_force_n: f64,
@@ -953,15 +957,18 @@ impl Simulator {
         let mut total = 0.0;
         let mut moment = [0.0; 2];
         let mut soles = [Isometry3::identity(); 2];
+        let mut fsr_ball_height_m = [[0.0; 4]; 2];
         for side in Side::BOTH {
             let ankle = pose_to_na(self.world.bodies[self.ankle[side.index()]].position());
             soles[side.index()] = ankle * Isometry3::translation(0.0, 0.0, self.sole_from_ankle_z);
             let row = fsr_force_n[side.index()].iter();
-            for (c, f) in self.fsr_local[side.index()].iter().zip(row) {
+            for (k, (c, f)) in self.fsr_local[side.index()].iter().zip(row).enumerate() {
                 let p = ankle * nalgebra::Point3::new(c[0], c[1], c[2]);
                 total += f;
                 moment[0] += f * p.x;
                 moment[1] += f * p.y;
+                // A ball's lowest point is its centre less the radius, however the foot turns.
+                fsr_ball_height_m[side.index()][k] = p.z - FSR_RADIUS_M;
             }
         }
         let fsr_exact_n = [0, 1].map(|s| bilinear_split(&self.fsr_local[s], &fsr_force_n[s]));
@@ -972,6 +979,7 @@ impl Simulator {
             world_from_torso: self.torso_pose(),
             fsr_force_n,
             unsensed_force_n: self.unsensed_impulse / self.period_s,
+            fsr_ball_height_m,
             zmp: (total > 1.0).then(|| [moment[0] / total, moment[1] / total]),
             joints: Joints::from_fn(|id| self.joint_angle(id)),
             soles,
