@@ -463,19 +463,28 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
     capwalk::scenario::Scenario::from_file(&path).unwrap()
 }
 
-/// Few support-foot FSRs at 0 in single support, and the ticks excused as an early touchdown (the
-/// swing foot loaded in its landing before the planned one, docs/decisions.md) few: landings
-/// at most 50 ms early on average. On the ideal simulator there were none; on the realistic one
-/// (backlash in the ankles: the sole rocks by ±10 arcmin) a corner unloads for a period or two
-/// now and then: 0 of 1106 single-support ticks on scenario 1, 8 of 801 on scenario 2, 50 of
-/// 1840 on the 8 cm steps, 44 of 1841 turning in place, 59 of 2754 on the slow steps of
-/// stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
+/// The support sole never tips (no corner more than 1 mm off the ground outside touchdowns and
+/// lift-offs, on the simulator's truth: `metrics::SOLE_LIFTED_M`); few support-foot FSRs at 0 in
+/// single support (the CoP within about 2 mm of the FSR lines), and the ticks excused as an early
+/// touchdown (the swing foot loaded in its landing before the planned one, docs/decisions.md)
+/// few: landings at most 50 ms early on average. On the realistic simulator (backlash in the
+/// ankles: the sole rocks by ±10 arcmin) a corner's FSR reads 0 for a period or two now and then
+/// while the sole stays within 0.5 mm of the ground: 6 of 1106 single-support ticks on scenario 1,
+/// 9 of 801 on scenario 2, 46 of 1840 on the 8 cm steps, 59 of 1841 turning in place, 50 of 2754
+/// on the slow steps of stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
 fn assert_no_tipping(s: &capwalk::app::summary::RunSummary) {
     assert_no_tipping_within(s, 0.03);
 }
 
 /// [`assert_no_tipping`] with the support-foot FSRs at 0 on at most `share` of single support.
 fn assert_no_tipping_within(s: &capwalk::app::summary::RunSummary, share: f64) {
+    assert_eq!(
+        s.support_lifted_ticks,
+        Some(0),
+        "{}: the support sole tipped (its highest corner {:?} m off the ground)",
+        s.scenario,
+        s.support_lift_max_m
+    );
     assert!(
         f64::from(s.support_unloaded_ticks) <= share * f64::from(s.single_support_ticks),
         "{}: support foot FSR at 0 in {} of {} single-support ticks",
@@ -828,7 +837,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     assert!(s.fall.is_none(), "fell: {:?}", s.fall);
     assert!(s.finished && s.steps >= 14);
     // The targets: CP error RMS below 1 cm and max below 3 cm; the support foot never
-    // tips (none of its FSRs at 0 in single support); the measured ZMP in the allowable region in
+    // tips (no corner of its sole off the ground in single support); the measured ZMP in the allowable region in
     // at least 95 % of single-support ticks; every foot lands within 1 cm of where the plan put it
     // (relative to the support foot); the COM estimate within 1 cm RMS of the truth. docs/simulator.md
     // has the figures.
@@ -1279,6 +1288,11 @@ fn a_push_while_walking_is_caught_by_the_step() {
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
     assert_eq!(s.adjusted_steps, 0);
     assert_landings_within_1_cm(&s);
+    // The heel roll is a tip on the simulator's truth: the sole's toe corners rise millimetres
+    // (15.6 mm on 2026-12-21), which the scenarios that are not pushed never do.
+    let lifted = s.support_lifted_ticks.unwrap_or(0);
+    let lift_max = s.support_lift_max_m.unwrap_or(0.0);
+    assert!(lifted >= 5 && lift_max > 0.005, "{lifted} ticks, {lift_max} m");
     let mut region = Config::default_config().unwrap();
     region.step_adjustment.enabled = true;
     let s = run_on(&region, &file);

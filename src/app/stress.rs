@@ -62,7 +62,7 @@ pub enum DriveEnd {
 /// moves the CP at once (by Tc·J/M) and the error peaks by the next landing or two.
 pub const PUSH_WINDOW_S: f64 = 1.0;
 
-/// A push some time before a drive's largest CP error.
+/// A push some time before a drive's largest CP error (or its first tipping).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PushBefore {
     /// How long before the largest CP error it came, s.
@@ -95,6 +95,8 @@ pub struct DriveReport {
     /// and the highest corner over those ticks, m.
     pub support_lifted_ticks: u32,
     pub first_lifted_s: Option<f64>,
+    /// The push that came within [`PUSH_WINDOW_S`] before the sole first tipped, if one did.
+    pub push_before_first_lift: Option<PushBefore>,
     pub support_lift_max_m: f64,
     /// When the support foot first tipped, s.
     pub first_tipping_s: Option<f64>,
@@ -113,14 +115,17 @@ pub struct DriveReport {
 
 impl DriveReport {
     fn new(seed: u64, end: DriveEnd, s: &RunSummary, drive: &RandomDrive) -> Self {
-        let t = s.cp_error_max_t_s;
-        let push_before_cp_max = drive
-            .last_push_before(t)
-            .filter(|&(at, _)| t - at <= PUSH_WINDOW_S)
-            .map(|(at, p)| PushBefore {
-                s_before: t - at,
-                impulse_ns: p[0].hypot(p[1]),
-            });
+        let push_before = |t: f64| {
+            drive
+                .last_push_before(t)
+                .filter(|&(at, _)| t - at <= PUSH_WINDOW_S)
+                .map(|(at, p)| PushBefore {
+                    s_before: t - at,
+                    impulse_ns: p[0].hypot(p[1]),
+                })
+        };
+        let push_before_cp_max = push_before(s.cp_error_max_t_s);
+        let push_before_first_lift = s.first_lifted_s.and_then(push_before);
         Self {
             seed,
             end,
@@ -135,6 +140,7 @@ impl DriveReport {
             support_unloaded_ticks: s.support_unloaded_ticks,
             support_lifted_ticks: s.support_lifted_ticks.unwrap_or(0),
             first_lifted_s: s.first_lifted_s,
+            push_before_first_lift,
             support_lift_max_m: s.support_lift_max_m.unwrap_or(0.0),
             first_tipping_s: s.tipping.first().map(|e| e.t_s),
             tipping_kinds: s.tipping_kinds,
@@ -174,8 +180,11 @@ impl DriveReport {
             ));
         }
         if self.support_lifted_ticks > 0 {
+            let after = self.push_before_first_lift.map_or(String::new(), |p| {
+                format!(", {:.2} s after a push", p.s_before)
+            });
             missed.push(format!(
-                "support sole tipped in {} ticks (up {:.1} mm), first at {:.2} s",
+                "sole tipped in {} ticks ({:.1} mm up) from {:.2} s{after}",
                 self.support_lifted_ticks,
                 1e3 * self.support_lift_max_m,
                 self.first_lifted_s.unwrap_or(0.0)
@@ -277,6 +286,8 @@ pub struct StressReport {
     /// ground outside touchdowns and lift-offs), those ticks in all, and each drive's highest
     /// corner (the target: none tips).
     pub lifted_drives: u32,
+    /// Of those, the drives whose sole first tipped within [`PUSH_WINDOW_S`] after a push.
+    pub lifted_after_push: u32,
     pub lifted_ticks: u32,
     pub sole_lift_max_m: Spread,
     /// Those ticks by what lifted, over all drives.
@@ -507,6 +518,10 @@ fn report(
         tipping_drives: ran.iter().filter(|d| d.support_unloaded_ticks > 0).count() as u32,
         tipping_ticks: ran.iter().map(|d| d.support_unloaded_ticks).sum(),
         lifted_drives: ran.iter().filter(|d| d.support_lifted_ticks > 0).count() as u32,
+        lifted_after_push: ran
+            .iter()
+            .filter(|d| d.push_before_first_lift.is_some())
+            .count() as u32,
         lifted_ticks: ran.iter().map(|d| d.support_lifted_ticks).sum(),
         sole_lift_max_m: Spread::of(&figure(|d| d.support_lift_max_m)),
         tipping_kinds,
@@ -601,11 +616,14 @@ impl StressReport {
         let l = &self.sole_lift_max_m;
         let _ = writeln!(
             s,
-            "  support sole tipped (a corner over {:.0} mm up): {} ticks in {} drives\n    its \
-             highest corner per drive: median {:.2} mm, p90 {:.2} mm, max {:.1} mm (seed {})",
+            "  support sole tipped (a corner over {:.0} mm up): {} ticks in {} drives,\n    {} of \
+             them first within {:.0} s after a push; the highest corner per drive:\n    median \
+             {:.2} mm, p90 {:.2} mm, max {:.1} mm (seed {})",
             1e3 * SOLE_LIFTED_M,
             self.lifted_ticks,
             self.lifted_drives,
+            self.lifted_after_push,
+            PUSH_WINDOW_S,
             1e3 * l.median,
             1e3 * l.p90,
             1e3 * l.worst,
@@ -744,6 +762,7 @@ mod tests {
             first_tipping_s: (tipping > 0).then_some(3.0),
             support_lifted_ticks: tipping,
             first_lifted_s: (tipping > 0).then_some(3.21),
+            push_before_first_lift: None,
             support_lift_max_m: if tipping > 0 { 0.0024 } else { 0.0003 },
             tipping_kinds: TippingKinds {
                 one_corner: 3 * tipping,
@@ -793,6 +812,10 @@ mod tests {
             s_before: 0.42,
             impulse_ns: 0.54,
         });
+        fell.push_before_first_lift = Some(PushBefore {
+            s_before: 0.3,
+            impulse_ns: 0.54,
+        });
         fell.end = DriveEnd::Fell {
             t_s: 4.5,
             reason: "torso tilted".into(),
@@ -825,7 +848,7 @@ mod tests {
             "{text}"
         );
         assert!(
-            text.contains("support sole tipped in 7 ticks (up 2.4 mm), first at 3.21 s"),
+            text.contains("sole tipped in 7 ticks (2.4 mm up) from 3.21 s, 0.30 s after a push"),
             "{text}"
         );
         assert!(text.contains("--seed SEED --save-failures DIR"), "{text}");
