@@ -101,7 +101,7 @@ fn limits(region: ZmpRegion) -> Limits {
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
         max_swing_acceleration_mps2: 0.0,
-        ..config().feasibility.limits(region)
+        ..config().feasibility.limits(region, ZmpRegion::PAPER)
     }
 }
 

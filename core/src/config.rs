@@ -130,14 +130,20 @@ pub struct FeasibilityConfig {
     /// step the legs cannot make is infeasible, and Algorithm 1 shortens it. false: the paper's
     /// checks alone (the IK clamps what it cannot reach).
     pub check_reach: bool,
+    /// How far inside the robot's allowable region (`[region]`) a manipulation's ZMP must stay per
+    /// second of single support it is held for, m/s (0: no margin, the paper's region alone).
+    pub hold_margin: f64,
 }
 
 impl FeasibilityConfig {
-    /// The feasibility check's limits (SI) in `region`, the allowable region a walk plans in.
+    /// The feasibility check's limits (SI) in `region`, the allowable region a walk plans in, on
+    /// a robot whose own region is `robot_region`.
     #[must_use]
-    pub fn limits(&self, region: ZmpRegion) -> Limits {
+    pub fn limits(&self, region: ZmpRegion, robot_region: ZmpRegion) -> Limits {
         Limits {
             region,
+            robot_region,
+            hold_margin_mps: self.hold_margin,
             t_min_s: self.t_min,
             t_max_s: self.t_max,
             t_max_of: self.t_max_of,
@@ -274,6 +280,7 @@ impl ControllerConfig {
             self.feasibility.max_swing_speed,
         )?;
         non_negative("feasibility.max_stretch", self.feasibility.max_stretch)?;
+        non_negative("feasibility.hold_margin", self.feasibility.hold_margin)?;
         non_negative(
             "feasibility.max_swing_acceleration",
             self.feasibility.max_swing_acceleration,

@@ -255,7 +255,7 @@ impl Controller {
         let lipm = Lipm::new(zc).ok_or(ControllerError::PostureUnreachable)?;
         let params = WalkerParams {
             lipm,
-            limits: config.feasibility.limits(setup.region),
+            limits: config.feasibility.limits(setup.region, config.region),
             stance_width_m: config.posture.stance_width,
             start_duration_s: config.gait.start_duration,
             stop_duration_s: config.gait.stop_duration,

@@ -55,6 +55,17 @@ impl ZmpRegion {
             && outward <= self.q_max + REGION_TOLERANCE_M
     }
 
+    /// The region with each border moved `margin_m` towards the foot origin, but not past it.
+    #[must_use]
+    pub fn shrunk(&self, margin_m: f64) -> ZmpRegion {
+        ZmpRegion {
+            p_min: (self.p_min + margin_m).min(0.0),
+            p_max: (self.p_max - margin_m).max(0.0),
+            q_min: (self.q_min + margin_m).min(0.0),
+            q_max: (self.q_max - margin_m).max(0.0),
+        }
+    }
+
     /// Whether the ZMP values a plan uses lie in the region, as `rule` counts them (method.md §3.5):
     /// [`FeasibilityRule::Safe`] checks every value used (P, Q and −Q, and −P for a sagittal step
     /// function); [`FeasibilityRule::Paper`] only the value each axis uses first (P and Q). The
@@ -201,6 +212,11 @@ pub struct Limits {
     /// Largest horizontal acceleration a plan may ask of the swing foot, m/s²: the peak of the
     /// rest-to-rest quintic over the distance, 10/√3 · d/T² ([`swing_in_time`]). 0: no bound.
     pub max_swing_acceleration_mps2: f64,
+    /// The robot's allowable region (config `[region]`, whatever region the walk plans in).
+    pub robot_region: ZmpRegion,
+    /// How far inside `robot_region` a plan's ZMP values must stay per second of the single
+    /// support they are held for, m/s ([`holds_with_margin`]). 0: no margin (the paper).
+    pub hold_margin_mps: f64,
 }
 
 impl Limits {
@@ -385,6 +401,8 @@ pub fn check(
         .contains_plan(situation.support(), &plan, limits.rule)
     {
         Err(Infeasible::Region)
+    } else if !holds_with_margin(limits, situation, &plan) {
+        Err(Infeasible::Region)
     } else if !landing_in_reach(lipm, situation, command, &desired, &plan) {
         Err(Infeasible::Reach)
     } else if !swing_in_time(limits, situation, command, &plan) {
@@ -392,6 +410,25 @@ pub fn check(
     } else {
         Ok(plan)
     }
+}
+
+/// Whether the plan's ZMP values, as `limits.rule` counts them, stay `hold_margin`·T inside the
+/// robot's region, T the single support left (not the paper's: a region check of its own).
+///
+/// A plan holds the ZMP at P, Q for the rest of the single support, and the CP feedback can only
+/// correct a CP error by moving the ZMP between there and the region's border. A CP error grows
+/// as e^{t/Tc} (method.md §3.3) while nothing corrects it, and what the model does not see (the
+/// legs' sag, the swing leg's momentum, the sole rolling) adds to it for as long as the step
+/// lasts: a plan near the border for a long single support leaves the feedback no room. Seen under
+/// random driving: a mid-step slow-down from 0.4 to 0.82 s stepping in place planned Q −0.86 cm
+/// for 0.6 s and the support foot rolled onto its inner edge (docs/stress.md "Holding margin").
+#[must_use]
+pub fn holds_with_margin(limits: &Limits, situation: &Situation, plan: &ZmpPlan) -> bool {
+    limits.hold_margin_mps <= 0.0
+        || limits
+            .robot_region
+            .shrunk(limits.hold_margin_mps * plan.duration_s)
+            .contains_plan(situation.support(), plan, limits.rule)
 }
 
 /// The plan for `command` if it is feasible ([`check`]).
