@@ -101,6 +101,8 @@ fn limits(region: ZmpRegion) -> Limits {
         // The region's tests: no bound on the swing foot's speed (tested on its own).
         max_swing_speed_mps: 0.0,
         max_swing_acceleration_mps2: 0.0,
+        // Nor a holding margin (tested on its own).
+        hold_margin_mps: 0.0,
         ..config().feasibility.limits(region, ZmpRegion::PAPER)
     }
 }
@@ -1754,4 +1756,52 @@ fn the_swing_preview_is_what_the_walker_then_does() {
         checked_paths > 500 && checked_landings >= 5,
         "{checked_paths} {checked_landings}"
     );
+}
+
+/// `feasibility.hold_margin` (random drive 176): stepping in place at 0.4 s, 0.225 s into a
+/// single support the stick asks for 0.82 s. Algorithm 1 can take it by holding the ZMP 0.86 cm
+/// inwards for the 0.6 s left, 0.64 cm inside the region's inner border: feasible in the paper's
+/// region, and the support foot rolled onto its inner edge. With a margin of 12 mm per second held
+/// (7.2 mm here) it is infeasible, while the same slow command planned from the start of a single
+/// support (the ZMP at the foot's centre) stays feasible.
+#[test]
+fn a_plan_near_the_border_for_long_is_infeasible_with_a_holding_margin() {
+    let lipm = lipm();
+    let paper = limits(ZmpRegion::PAPER);
+    let quick = Command::from_paper_units([0.4, 0.4, 0.4, 0.4, 0.0, 0.0, 7.4, 7.4, 0.0, 0.0]);
+    let slow = Command::from_paper_units([0.82, 0.82, 0.4, 0.4, 0.0, 0.0, 7.4, 7.4, 0.0, 0.0]);
+    let start = at_swing_start(&lipm, &quick, Side::Right);
+    let elapsed = 0.225;
+    let situation = Situation {
+        state: lipm.propagate_planar(start.state, [0.0, 0.0], elapsed),
+        elapsed_s: elapsed,
+        ..start
+    };
+    let plan = check(&lipm, &paper, &situation, &slow).expect("feasible in the paper's region");
+    let lateral = plan.lateral();
+    // The left foot supports: inward is −y, and the plan holds Q inwards for the time left.
+    let q = lateral.centre + lateral.amplitude;
+    assert!((-0.015..-0.005).contains(&q), "Q {q} m");
+    assert!(plan.duration_s > 0.5, "T {} s", plan.duration_s);
+    let margin = 0.015 + q;
+    let held = |mps: f64| Limits {
+        hold_margin_mps: mps,
+        ..paper
+    };
+    // A margin that stays under the room left is no bound; one over it is.
+    assert_eq!(
+        check(&lipm, &held(0.9 * margin / plan.duration_s), &situation, &slow),
+        Ok(plan)
+    );
+    assert_eq!(
+        check(&lipm, &held(0.012), &situation, &slow),
+        Err(Infeasible::Region)
+    );
+    let from_start = at_swing_start(&lipm, &slow, Side::Right);
+    assert!(check(&lipm, &held(0.012), &from_start, &slow).is_ok());
+    // The region shrinks towards the foot's centre and not past it.
+    let r = ZmpRegion::PAPER.shrunk(0.02);
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(near(r.p_min, -0.01) && near(r.p_max, 0.01), "{r:?}");
+    assert!(r.q_min == 0.0 && near(r.q_max, 0.005), "{r:?}");
 }
