@@ -352,7 +352,8 @@ pub enum Infeasible {
     /// The swing foot would have to move faster than `max_swing_speed` or accelerate harder
     /// than `max_swing_acceleration`.
     SwingSpeed,
-    /// A ZMP value the plan asks for lies outside the region.
+    /// A ZMP value the plan asks for lies outside the region, or less than the holding margin
+    /// inside the robot's ([`holds_with_margin`]).
     Region,
     /// The legs' IK does not reach the end of the swing or the next swing's lift-off
     /// ([`Situation::reach`]).
