@@ -16,7 +16,7 @@ except Exception:
     print("error"); sys.exit()
 fell = f'**fell** at {r["fall"][0]:.1f} s, ' if r["fall"] else ""
 print(f'{fell}{r["cp_error_rms_m"]*1e3:.1f} / {r["cp_error_max_m"]*1e3:.1f} mm, '
-      f'{r["zmp_in_robot_region_share"]*100:.0f} %, {r["support_unloaded_ticks"]} tip')
+      f'{r["zmp_in_robot_region_share"]*100:.1f} %, {r["support_unloaded_ticks"]} at 0, {r["support_lifted_ticks"]} tipped')
 PY
 }
 scenario=assets/scenarios/paper-1.toml

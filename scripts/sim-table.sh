@@ -27,7 +27,7 @@ for s in ["paper-1", "paper-2", "forward-8"]:
     fell = "**fell**, " if r["fall"] else ""
     land = max((l["error_m"] for l in r.get("landings", [])), default=0.0)
     cells.append(f'{fell}{r["cp_error_rms_m"]*1e3:.1f} / {r["cp_error_max_m"]*1e3:.1f} mm, '
-                 f'{r["zmp_in_robot_region_share"]*100:.0f} %, {r["support_unloaded_ticks"]} tip, '
+                 f'{r["zmp_in_robot_region_share"]*100:.1f} %, {r["support_unloaded_ticks"]} at 0, {r["support_lifted_ticks"]} tipped, '
                  f'land {land*1e3:.1f} mm')
 print(f"| {label} | " + " | ".join(cells) + " |")
 PY

@@ -367,46 +367,52 @@ fn run_with(
     capwalk::app::run::run_sim(&config, scenario, options).unwrap()
 }
 
-/// The calibration target: with the simulated torso COM 2 cm forward of the model's and
-/// the offset `calibrate` finds written into the configuration, scenario 1 meets its targets
-/// (CP error RMS < 10 mm, max < 30 mm, ZMP in the region ≥ 95 %). Measured: 9.5 / 27.8 mm, 97 %
-/// (9.5 / 32.1 mm, 96 % before; 2 cm back is the hard side, docs/simulator.md "`capwalk calibrate`").
+/// The calibration target: with the simulated torso COM 2 cm forward of the model's, or 2
+/// cm back, and the offset `calibrate` finds written into the configuration, scenario 1 meets its
+/// targets (CP error RMS < 10 mm, max < 30 mm, ZMP in the region ≥ 95 %, the support sole never
+/// tipped). Measured (`scripts/calibration-table.sh`, 2026-12-21): 8.6 / 24.7 mm, 97.0 % forward
+/// and 8.8 / 28.2 mm, 95.5 % back (before calibrating 8.6 / 27.6 mm, 97.3 % and 10.3 / 28.8 mm,
+/// 90.2 %; docs/simulator.md "`capwalk calibrate`").
 #[test]
 fn after_calibrating_a_displaced_torso_com_scenario_1_meets_its_targets() {
     use capwalk::app::backends::BackendChoice;
     let base = Config::default_config().unwrap();
-    let sim = SimParams {
-        mismatch: ModelMismatch {
-            torso_com_offset_m: [0.02, 0.0, 0.0],
-            ..ModelMismatch::default()
-        },
-        ..SimParams::default()
-    };
-    let c = capwalk::app::calibrate::calibrate(&base, &BackendChoice::Sim(sim), 2.0).unwrap();
-    let dir = std::env::temp_dir().join(format!("capwalk-cal-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("cal.toml");
-    capwalk::app::calibrate::write(&c, None, &file, false, "# test\n").unwrap();
-    // Never replaced without being asked.
-    let again = capwalk::app::calibrate::write(&c, None, &file, false, "");
-    assert!(again.unwrap_err().to_string().contains("--force"));
-    let config = Config::from_file(&file).unwrap();
-    assert_eq!(config.model.torso_com_offset[2], 0.0);
-    assert!((config.model.torso_com_offset[0] - c.offset_m[0]).abs() < 1e-4);
-    let options = capwalk::app::run::RunOptions {
-        sim,
-        ..options(capwalk::controller::Stabilizer::Cp, None)
-    };
-    let s = capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
-    std::fs::remove_dir_all(&dir).ok();
-    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
-    assert!(s.cp_error_rms_m < 0.01, "CP error RMS {}", s.cp_error_rms_m);
-    assert!(s.cp_error_max_m < 0.03, "CP error max {}", s.cp_error_max_m);
-    assert!(
-        s.zmp_in_region_share >= 0.95,
-        "ZMP {}",
-        s.zmp_in_region_share
-    );
+    for x in [0.02, -0.02] {
+        let sim = SimParams {
+            mismatch: ModelMismatch {
+                torso_com_offset_m: [x, 0.0, 0.0],
+                ..ModelMismatch::default()
+            },
+            ..SimParams::default()
+        };
+        let c = capwalk::app::calibrate::calibrate(&base, &BackendChoice::Sim(sim), 2.0).unwrap();
+        let dir = std::env::temp_dir().join(format!("capwalk-cal-{}-{x}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("cal.toml");
+        capwalk::app::calibrate::write(&c, None, &file, false, "# test\n").unwrap();
+        // Never replaced without being asked.
+        let again = capwalk::app::calibrate::write(&c, None, &file, false, "");
+        assert!(again.unwrap_err().to_string().contains("--force"));
+        let config = Config::from_file(&file).unwrap();
+        assert_eq!(config.model.torso_com_offset[2], 0.0);
+        assert!((config.model.torso_com_offset[0] - c.offset_m[0]).abs() < 1e-4);
+        let options = capwalk::app::run::RunOptions {
+            sim,
+            ..options(capwalk::controller::Stabilizer::Cp, None)
+        };
+        let s =
+            capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
+        std::fs::remove_dir_all(&dir).ok();
+        assert!(s.fall.is_none() && s.finished, "{x}: fell: {:?}", s.fall);
+        assert!(s.cp_error_rms_m < 0.01, "{x}: CP error RMS {}", s.cp_error_rms_m);
+        assert!(s.cp_error_max_m < 0.03, "{x}: CP error max {}", s.cp_error_max_m);
+        assert!(
+            s.zmp_in_region_share >= 0.95,
+            "{x}: ZMP {}",
+            s.zmp_in_region_share
+        );
+        assert_eq!(s.support_lifted_ticks, Some(0), "{x}: the sole tipped");
+    }
 }
 
 /// `--physics fast` (one 5 ms step per control period, 3 solver iterations) still walks scenario 1
