@@ -404,8 +404,16 @@ fn after_calibrating_a_displaced_torso_com_scenario_1_meets_its_targets() {
             capwalk::app::run::run_sim(&config, &scenario_file("paper-1.toml"), &options).unwrap();
         std::fs::remove_dir_all(&dir).ok();
         assert!(s.fall.is_none() && s.finished, "{x}: fell: {:?}", s.fall);
-        assert!(s.cp_error_rms_m < 0.01, "{x}: CP error RMS {}", s.cp_error_rms_m);
-        assert!(s.cp_error_max_m < 0.03, "{x}: CP error max {}", s.cp_error_max_m);
+        assert!(
+            s.cp_error_rms_m < 0.01,
+            "{x}: CP error RMS {}",
+            s.cp_error_rms_m
+        );
+        assert!(
+            s.cp_error_max_m < 0.03,
+            "{x}: CP error max {}",
+            s.cp_error_max_m
+        );
         assert!(
             s.zmp_in_region_share >= 0.95,
             "{x}: ZMP {}",
@@ -1298,7 +1306,10 @@ fn a_push_while_walking_is_caught_by_the_step() {
     // (15.6 mm on 2026-12-21), which the scenarios that are not pushed never do.
     let lifted = s.support_lifted_ticks.unwrap_or(0);
     let lift_max = s.support_lift_max_m.unwrap_or(0.0);
-    assert!(lifted >= 5 && lift_max > 0.005, "{lifted} ticks, {lift_max} m");
+    assert!(
+        lifted >= 5 && lift_max > 0.005,
+        "{lifted} ticks, {lift_max} m"
+    );
     let mut region = Config::default_config().unwrap();
     region.step_adjustment.enabled = true;
     let s = run_on(&region, &file);

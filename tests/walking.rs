@@ -1790,7 +1790,12 @@ fn a_plan_near_the_border_for_long_is_infeasible_with_a_holding_margin() {
     };
     // A margin that stays under the room left is no bound; one over it is.
     assert_eq!(
-        check(&lipm, &held(0.9 * margin / plan.duration_s), &situation, &slow),
+        check(
+            &lipm,
+            &held(0.9 * margin / plan.duration_s),
+            &situation,
+            &slow
+        ),
         Ok(plan)
     );
     assert_eq!(

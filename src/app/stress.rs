@@ -14,9 +14,9 @@ use serde::Serialize;
 
 use super::backends::BackendChoice;
 use super::live::{LiveOptions, run_live};
+use super::metrics::SOLE_LIFTED_M;
 use super::summary::{OutcomeCounts, RunError, RunSummary, TippingKinds, ZmpMisses};
 use crate::backend::sim::SimParams;
-use super::metrics::SOLE_LIFTED_M;
 use crate::config::Config;
 use crate::controller::RunChoices;
 use crate::input::random_drive::{DriveParams, DriveRange, RandomDrive};
