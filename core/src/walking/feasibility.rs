@@ -400,9 +400,8 @@ pub fn check(
     } else if !limits
         .region
         .contains_plan(situation.support(), &plan, limits.rule)
+        || !holds_with_margin(limits, situation, &plan)
     {
-        Err(Infeasible::Region)
-    } else if !holds_with_margin(limits, situation, &plan) {
         Err(Infeasible::Region)
     } else if !landing_in_reach(lipm, situation, command, &desired, &plan) {
         Err(Infeasible::Reach)
