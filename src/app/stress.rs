@@ -631,7 +631,7 @@ impl StressReport {
         );
         let _ = writeln!(
             s,
-            "  support FSR at 0 (the CoP at the FSR lines, but touchdowns): {} ticks in {} drives",
+            "  support FSR at 0 (the CoP at the FSR lines): {} ticks in {} drives",
             self.tipping_ticks, self.tipping_drives
         );
         let k = &self.tipping_kinds;
