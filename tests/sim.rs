@@ -899,13 +899,14 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
     let before = value_at(t_series, t_change - 0.005);
     let after = value_at(t_series, *t_change);
     // T of the plan in force: the 0.4 s single support, then, 0.2 s into it, the manipulated
-    // plan's 0.13 s remaining (method.md §3.4).
+    // plan's 0.134 s remaining (method.md §3.4; 0.130 s without the holding margin, `capwalk
+    // plan`'s figures in docs/plan.md).
     assert!(
-        (before - 0.4).abs() < 1e-3 && (after - 0.13).abs() < 2e-3,
+        (before - 0.4).abs() < 1e-3 && (after - 0.134).abs() < 2e-3,
         "T {before} → {after} ({text})"
     );
     let lambda = value_at(&r.series["plots/mwpg/lambda"], *t_change);
-    assert!((lambda - 0.845).abs() < 0.01, "λ {lambda}");
+    assert!((lambda - 0.811).abs() < 0.01, "λ {lambda}");
     assert_inspect_matches(&rrd, &s);
     // Cut short, it is called truncated; something else is not a recording.
     let bytes = std::fs::read(&rrd).unwrap();
