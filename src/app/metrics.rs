@@ -162,10 +162,11 @@ pub struct FeetSample {
 }
 
 /// A support sole whose highest corner (FSR ball) is more than this above the ground has tipped,
-/// m: it has turned about an edge by some 0.6–0.9° (the FSR lines are 64 and 100 mm apart). A flat
-/// foot's corners stay within 0.3 mm of the ground in single support on the realistic simulator
-/// (the contacts' own give, and a corner unloading as the CoP reaches the FSR line), and a foot
-/// that a push tips lifts 2–5 mm (docs/decisions.md "Tipping").
+/// m: it has turned about an edge by some 0.6–1.1° (the FSR lines are 92 mm apart fore and aft,
+/// 54 mm across). A flat foot's corners stay within 0.5 mm of the ground in single support on the
+/// realistic simulator's shipped scenarios (the contacts' own give, and a corner unloading as the
+/// CoP reaches the FSR line), and a foot that a push tips lifts them by millimetres (2–34 mm in
+/// the random drives; docs/decisions.md, "The support foot never tips").
 pub const SOLE_LIFTED_M: f64 = 0.001;
 
 /// Every figure the live session counts beyond [`Tracking`].
