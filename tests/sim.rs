@@ -886,6 +886,7 @@ fn paper_scenarios_walk_and_their_recordings_hold_the_whole_contract_that_inspec
         .copied()
         .chain(["world/com/true", "events"])
         .chain(capwalk::viz::paths::SOLE_TILT)
+        .chain(capwalk::viz::paths::SOLE_LIFT)
         .chain(links.iter().map(String::as_str))
     {
         assert!(r.timed.contains(p), "{p} has no data on sim_time");

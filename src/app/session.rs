@@ -614,11 +614,10 @@ impl Session {
                         swing_height_m: out.feet[swing.index()].1,
                         swing_loaded,
                         support_zero: support_zero(&step.frame, step.truth.as_ref(), swing.other()),
-                        support_lift_m: step.truth.as_ref().map(|t| {
-                            t.fsr_ball_height_m[swing.other().index()]
-                                .into_iter()
-                                .fold(f64::NEG_INFINITY, f64::max)
-                        }),
+                        support_lift_m: step
+                            .truth
+                            .as_ref()
+                            .map(|t| t.sole_lift_m()[swing.other().index()]),
                         dt_s: self.controller.dt_s(),
                     },
                 );
@@ -680,6 +679,7 @@ impl Session {
             measurement: &step.measured,
             links: Some(self.poses.as_slice()),
             true_com: step.truth_after.map(|t| t.com),
+            true_sole_lift: step.truth_after.map(|t| t.sole_lift_m()),
             loop_period_s,
             bus: self.backend.bus_stats(),
             command_change: changed.then_some([step.before, out.desired]),

@@ -318,6 +318,16 @@ pub struct GroundTruth {
     pub soles: [Isometry3<f64>; 2],
 }
 
+impl GroundTruth {
+    /// How high each sole's highest corner (its highest FSR ball's lowest point) is above the
+    /// ground, `[left, right]`, m.
+    #[must_use]
+    pub fn sole_lift_m(&self) -> [f64; 2] {
+        self.fsr_ball_height_m
+            .map(|balls| balls.into_iter().fold(f64::NEG_INFINITY, f64::max))
+    }
+}
+
 /// Where a servo's joint lives in the physics world: in a multibody, or an impulse joint (the
 /// shoulder pitch and head pan servos; see [`insert_robot`]).
 #[derive(Debug, Clone, Copy)]

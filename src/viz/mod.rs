@@ -107,6 +107,8 @@ pub struct Frame<'a> {
     pub links: Option<&'a [Isometry3<f64>]>,
     /// Simulator only: the true COM, world, m.
     pub true_com: Option<[f64; 3]>,
+    /// Simulator only: each sole's highest corner above the ground, m (left, right; the truth).
+    pub true_sole_lift: Option<[f64; 2]>,
     /// The desired command before and after this tick, if it changed ([`command_change`]).
     pub command_change: Option<[Command; 2]>,
     /// Live runs: the period of the real-time loop that ended this tick, s.

@@ -9,6 +9,8 @@
 //! Beside method.md §6 (all of which is logged):
 //! - [`PHASE`] — the walking phase as a number ([`phase_code`]), so that a recording alone tells
 //!   single support from double support (`inspect` needs it);
+//! - [`SOLE_LIFT`] — simulator only: each sole's highest corner above the ground, the truth
+//!   (`plots/feet/{left,right}/lift`, m; a support sole more than 1 mm up has tipped);
 //! - [`LOOP_PERIOD`] — the measured period of the real-time loop, ms (live runs only);
 //! - [`SOLE_TILT`] — the ankle damping's tilt of each commanded sole
 //!   (`plots/ankle/{left,right}/{roll,pitch}`, rad; `src/walking/ankle_damping.rs`);
@@ -93,6 +95,10 @@ pub const SOLE_TILT: [&str; 4] = [
     "plots/ankle/right/roll",
     "plots/ankle/right/pitch",
 ];
+/// Extension (simulator only): how high each sole's highest corner (the lowest point of its
+/// highest FSR ball) is above the ground, m, the truth; a support sole more than 1 mm up has
+/// tipped (`app::metrics::SOLE_LIFTED_M`). Left, right.
+pub const SOLE_LIFT: [&str; 2] = ["plots/feet/left/lift", "plots/feet/right/lift"];
 /// Extension: real-time loop period, ms.
 pub const LOOP_PERIOD: &str = "plots/loop/period_ms";
 pub const EVENTS: &str = "events";

@@ -144,10 +144,14 @@ pub(super) fn log_static_scene(
     for path in SCALAR_PATHS
         .iter()
         .chain(&paths::COMMAND)
+        .chain(&paths::SOLE_LIFT)
         .chain(&paths::BUS)
     {
-        // The last segment names the series; the ankle tilts say which foot.
-        let name = match path.strip_prefix("plots/ankle/") {
+        // The last segment names the series; the ankle tilts and sole lifts say which foot.
+        let name = match path
+            .strip_prefix("plots/ankle/")
+            .or_else(|| path.strip_prefix("plots/feet/"))
+        {
             Some(rest) => rest.replace('/', " "),
             None => path.rsplit('/').next().unwrap_or(path).to_owned(),
         };

@@ -64,6 +64,8 @@ pub(super) struct TickIds {
     points: PointIds,
     top: TopIds,
     loop_period: ColumnId,
+    /// In [`paths::SOLE_LIFT`] order.
+    sole_lift: [ColumnId; 2],
     /// In [`paths::BUS`] order.
     bus: [ColumnId; 7],
     /// In the model's link order.
@@ -104,6 +106,7 @@ impl TickIds {
             phase: scalar(paths::PHASE),
         };
         let loop_period = scalar(paths::LOOP_PERIOD);
+        let sole_lift = paths::SOLE_LIFT.map(&mut scalar);
         let bus = paths::BUS.map(&mut scalar);
         let mut point = |p: &str| c.add(p, Kind::Point3);
         let points = PointIds {
@@ -136,6 +139,7 @@ impl TickIds {
             points,
             top,
             loop_period,
+            sole_lift,
             bus,
             links,
         }
@@ -258,6 +262,11 @@ pub(super) fn fill(
     }
     if let Some(period) = frame.loop_period_s {
         c.scalar(ids.loop_period, t, tick, 1e3 * period);
+    }
+    if let Some(lift) = frame.true_sole_lift {
+        for (id, h) in ids.sole_lift.iter().zip(lift) {
+            c.scalar(*id, t, tick, h);
+        }
     }
     if let Some(b) = &frame.bus {
         log_bus(c, &ids.bus, t, tick, b);
