@@ -2,8 +2,9 @@
 //! above the top view and its legend. Middle: CP and ZMP per axis, reference/desired against
 //! measured, in the same colours in every panel (`scene::series_color`). Right: the MWPG
 //! parameters (lengths, times and λ apart), the CP error, the command in force (metres and
-//! radians apart) and the event log, with the most room. The loop period of live runs sits under
-//! the ZMP plots.
+//! radians apart) and the event log, with the most room. Under the ZMP plots: each sole's highest
+//! corner above the ground (simulator truth: the swing foot's height, and a support sole that
+//! tips) and the loop period of live runs.
 //!
 //! Two variants ([`Layout`]): a live viewer's plots show the last [`LIVE_WINDOW_S`] up to the
 //! newest tick; a recording's show the whole run. Both filter the event log to what a person
@@ -243,6 +244,11 @@ pub fn layout_messages(
         w.plot(
             "ZMP y (m): desired orange, measured red",
             "/plots/zmp/y",
+            &[],
+        )?,
+        w.plot(
+            "sole lift (m), simulator: left blue, right red",
+            "/plots/feet",
             &[],
         )?,
         w.plot("control loop period (ms), live runs", "/plots/loop", &[])?,
