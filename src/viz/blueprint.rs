@@ -366,9 +366,9 @@ mod tests {
     fn plots_follow_the_last_20_s_live_and_show_the_whole_run_under_review() {
         let (paths, live) = written(Layout::Live);
         let (_, review) = written(Layout::Review);
-        // Eleven plots, each with its range; the event log with its level filter.
-        assert_eq!(live.len(), 11, "{paths:?}");
-        assert_eq!(review.len(), 11);
+        // Twelve plots, each with its range; the event log with its level filter.
+        assert_eq!(live.len(), 12, "{paths:?}");
+        assert_eq!(review.len(), 12);
         assert!(
             review
                 .iter()
@@ -384,7 +384,7 @@ mod tests {
         // The time axis looks at the same range as the data: each plot has its TimeAxis.
         assert_eq!(
             paths.iter().filter(|p| p.ends_with("/TimeAxis")).count(),
-            11
+            12
         );
         assert_eq!(
             paths.iter().filter(|p| p.ends_with("/TextLogRows")).count(),
