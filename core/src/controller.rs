@@ -265,7 +265,6 @@ impl Controller {
             reference_zmp: config.gait.reference_zmp,
             late_change_s: config.gait.late_change_s,
             sole: sole_left,
-            robot_region: config.region,
             swing: config.swing_shape(),
             step_adjustment: config.step_adjustment,
         };

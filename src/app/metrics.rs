@@ -165,8 +165,8 @@ pub struct FeetSample {
 /// m: it has turned about an edge by some 0.6–1.1° (the FSR lines are 92 mm apart fore and aft,
 /// 54 mm across). A flat foot's corners stay within 0.5 mm of the ground in single support on the
 /// realistic simulator's shipped scenarios (the contacts' own give, and a corner unloading as the
-/// CoP reaches the FSR line), and a foot that a push tips lifts them by millimetres (2–34 mm in
-/// the random drives; docs/decisions.md, "The support foot never tips").
+/// CoP reaches the FSR line), and a sole that tips lifts them by millimetres (1–34 mm in the
+/// random drives that tip, most after a push; docs/decisions.md, "The support foot never tips").
 pub const SOLE_LIFTED_M: f64 = 0.001;
 
 /// Every figure the live session counts beyond [`Tracking`].

@@ -23,8 +23,8 @@ use super::desired_state::{DesiredStates, change_frame, double_support};
 use super::events::StepAdjustment;
 use super::events::{Events, Manipulation, ManipulationReason, Outcome, WalkEvent};
 use super::feasibility::{
-    Decision, Fallback, LegReach, Limits, PreviousCommand, Situation, ZmpRegion, blend_timing,
-    decide, feasible_plan, nearest_landing, plan_for, shorter_step,
+    Decision, Fallback, LegReach, Limits, PreviousCommand, Situation, blend_timing, decide,
+    feasible_plan, nearest_landing, plan_for, shorter_step,
 };
 use super::geometry::{Pose2, Rect};
 use super::lipm::{AxisState, Lipm, PlanarState};
@@ -78,8 +78,6 @@ pub struct WalkerParams {
     pub late_change_s: f64,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
-    /// The robot's allowable ZMP region (config `[region]`, whatever region a scenario plans in).
-    pub robot_region: ZmpRegion,
     /// Swing foot height at mid-swing and speed at landing.
     pub swing: SwingShape,
     /// Capture-point step adjustment ([`Walker::adjust_step`]).
@@ -1219,7 +1217,7 @@ impl Walker {
             *axis = [axis[0] + config.sole_margin, axis[1] - config.sole_margin];
         }
         if config.hold_within == HoldWithin::Region {
-            let region = &self.params.robot_region;
+            let region = &self.params.limits.robot_region;
             hold[0] = [region.p_min, region.p_max];
             // The inner edge: q_min, measured outward (method.md §3.5).
             let inner = support_side.outward() * region.q_min;
