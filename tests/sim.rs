@@ -483,7 +483,7 @@ fn scenario_file(name: &str) -> capwalk::scenario::Scenario {
 /// touchdown (the swing foot loaded in its landing before the planned one, docs/decisions.md)
 /// few: landings at most 50 ms early on average. On the realistic simulator (backlash in the
 /// ankles: the sole rocks by ±10 arcmin) a corner's FSR reads 0 for a period or two now and then
-/// while the sole stays within 0.5 mm of the ground: 6 of 1106 single-support ticks on scenario 1,
+/// while the sole stays within 0.5 mm of the ground: 9 of 1107 single-support ticks on scenario 1,
 /// 9 of 801 on scenario 2, 46 of 1840 on the 8 cm steps, 59 of 1841 turning in place, 50 of 2754
 /// on the slow steps of stretch-to-t-max (docs/simulator.md). Bound: 3 % of single support.
 fn assert_no_tipping(s: &capwalk::app::summary::RunSummary) {
