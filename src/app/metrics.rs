@@ -178,8 +178,9 @@ pub struct RunMetrics {
     pub nominal_in_region: u32,
     pub unloaded: u32,
     /// Single-support ticks, but for touchdowns and lift-offs, with the support sole lifted
-    /// ([`SOLE_LIFTED_M`]; simulator truth), and its highest lift over those ticks, m.
-    pub lifted: u32,
+    /// ([`SOLE_LIFTED_M`]; simulator truth, `None` without it), and its highest lift over those
+    /// ticks, m.
+    pub lifted: Option<u32>,
     pub lift_max_m: Option<f64>,
     /// When the support sole first tipped, s.
     pub first_lifted_s: Option<f64>,
@@ -278,8 +279,9 @@ impl RunMetrics {
         };
         if !excused && let Some(h) = f.support_lift_m {
             self.lift_max_m = Some(self.lift_max_m.map_or(h, |m| m.max(h)));
+            let lifted = self.lifted.get_or_insert(0);
             if h > SOLE_LIFTED_M {
-                self.lifted += 1;
+                *lifted += 1;
                 self.first_lifted_s.get_or_insert(t_s);
             }
         }
@@ -366,7 +368,7 @@ mod tests {
         m.observe_feet(0.395, &feet(0.395, 0.005, true, 0.003));
         m.not_single_support();
         assert_eq!((m.lift_off, m.touchdown, m.unloaded), (1, 1, 2));
-        assert_eq!((m.lifted, m.lift_max_m), (1, Some(0.0015)));
+        assert_eq!((m.lifted, m.lift_max_m), (Some(1), Some(0.0015)));
         assert_eq!(m.first_lifted_s, Some(0.105));
         assert_eq!(m.tipping.len(), 1);
         assert_eq!(m.tipping[0].ticks, 2);

@@ -745,7 +745,10 @@ impl Session {
             region_is_the_robots: !m.other_region,
             nominal_zmp_in_region_share: share(m.nominal_in_region, t.single_support_ticks()),
             support_unloaded_ticks: m.unloaded,
-            support_lifted_ticks: m.lift_max_m.map(|_| m.lifted),
+            // On the simulator a count even without a counted tick; on a robot none.
+            support_lifted_ticks: m
+                .lifted
+                .or(matches!(self.backend, AnyBackend::Simulated(_)).then_some(0)),
             support_lift_max_m: m.lift_max_m,
             first_lifted_s: m.first_lifted_s,
             tipping_kinds: m.tipping_kinds,
