@@ -147,6 +147,10 @@ struct StressArgs {
     /// `limits`, a script's (every field of the command anywhere in `[limits]`).
     #[arg(long, value_enum, default_value = "teleop")]
     commands: DriveCommands,
+    /// Size of the drives' pushes (0–3 per drive, any direction), uniform between MIN and MAX
+    /// N·s; default 0.2,0.4: up to half the smallest limit of the README's push table.
+    #[arg(long, value_name = "MIN,MAX", value_parser = push_range)]
+    push_impulse: Option<[f64; 2]>,
     /// Drives run at once (threads); default: the number of cores.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=64))]
     jobs: Option<u32>,
@@ -261,6 +265,19 @@ fn at_least_one(s: &str) -> Result<usize, String> {
 }
 
 /// A positive, finite number of seconds (clap value parser).
+/// `MIN,MAX` in N·s, for `stress --push-impulse` (the bounds are checked with the drive's).
+fn push_range(s: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [lo, hi] = parts.as_slice() else {
+        return Err(format!("must be MIN,MAX in N·s (e.g. 0.2,0.4), not {s}"));
+    };
+    let parse = |v: &str| {
+        v.parse::<f64>()
+            .map_err(|e| format!("{v} is not a number of N·s: {e}"))
+    };
+    Ok([parse(lo)?, parse(hi)?])
+}
+
 fn positive_seconds(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|e| format!("{e}"))?;
     if v.is_finite() && v > 0.0 {
@@ -786,6 +803,9 @@ fn stress_command(config: &Config, args: &StressArgs) -> anyhow::Result<()> {
     let params = capwalk::input::random_drive::DriveParams {
         duration_s: args.duration,
         range: args.commands.into(),
+        push_impulse_ns: args
+            .push_impulse
+            .unwrap_or(capwalk::input::random_drive::DEFAULT_PUSH_IMPULSE_NS),
         ..Default::default()
     };
     params.validate().map_err(anyhow::Error::msg)?;

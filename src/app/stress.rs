@@ -267,6 +267,8 @@ pub struct StressReport {
     pub stabilizer: String,
     /// Which commands the drives drew (`teleop` or `limits`).
     pub commands: DriveRange,
+    /// The pushes' size range, N·s ([`DriveParams::push_impulse_ns`]).
+    pub push_impulse_ns: [f64; 2],
     pub falls: u32,
     pub errors: u32,
     pub cp_error_rms_m: Spread,
@@ -498,6 +500,7 @@ fn report(
         reference: format!("{:?}", options.setup.reference).to_lowercase(),
         stabilizer: format!("{:?}", options.setup.stabilizer).to_lowercase(),
         commands: options.params.range,
+        push_impulse_ns: options.params.push_impulse_ns,
         falls: per_drive
             .iter()
             .filter(|d| matches!(d.end, DriveEnd::Fell { .. }))
@@ -568,6 +571,11 @@ impl StressReport {
             self.stabilizer,
             self.commands.name(),
             self.real_time_factor
+        );
+        let _ = writeln!(
+            s,
+            "  pushes of {:.2}–{:.2} N·s",
+            self.push_impulse_ns[0], self.push_impulse_ns[1]
         );
         let _ = writeln!(
             s,

@@ -55,6 +55,14 @@ impl DriveRange {
     }
 }
 
+/// The size of the drives' pushes, N·s: up to half the smallest limit of the README's push table
+/// (the largest push survived while stepping in place, 0.8 N·s towards the swing foot on the
+/// realistic simulator, `scripts/push-table.sh`), as issue 11 asks ("pushes of about half the
+/// README's limits"). Until 2026-12-22 it was 0.2–0.6 N·s, half the smallest limit of the ideal
+/// simulator's table (1.2 N·s); `capwalk stress --push-impulse 0.2,0.6` still draws those
+/// (docs/stress.md "Push sizes").
+pub const DEFAULT_PUSH_IMPULSE_NS: [f64; 2] = [0.2, 0.4];
+
 /// What a randomized drive may do. SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriveParams {
@@ -75,14 +83,14 @@ pub struct DriveParams {
 
 impl Default for DriveParams {
     /// 30 s drives, a change every 0.3–3 s, 80 % of them in the middle of a single support,
-    /// 0–3 pushes of 0.2–0.6 N·s (half the smallest push limit of docs/stepping.md's push table).
+    /// 0–3 pushes of [`DEFAULT_PUSH_IMPULSE_NS`].
     fn default() -> Self {
         Self {
             duration_s: 30.0,
             change_every_s: [0.3, 3.0],
             mid_ss_share: 0.8,
             pushes: [0, 3],
-            push_impulse_ns: [0.2, 0.6],
+            push_impulse_ns: DEFAULT_PUSH_IMPULSE_NS,
             range: DriveRange::Teleop,
         }
     }
