@@ -86,6 +86,45 @@ pub struct Config {
     pub servo: crate::backend::mx28::ServoConfig,
     /// The real robot's bus: ramp, timeouts, retries, fault thresholds.
     pub robot: crate::backend::robot::RobotConfig,
+    /// The estimator's settings (absent from a file: the defaults).
+    #[serde(default)]
+    pub estimation: EstimationConfig,
+}
+
+/// `[estimation]`: what the estimator (core/src/estimation) is configured by.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimationConfig {
+    /// Time constant of the kinematic tilt correction, s (0 = off): the torso's roll and pitch
+    /// over a flat support foot from the legs' kinematics correct the IMU's
+    /// ([`crate::estimation::EstimatorParams::kinematic_tilt_time_constant_s`]). Used only
+    /// where the encoders are measured (the simulator), never on a robot whose bus reports the
+    /// goals sent.
+    pub kinematic_tilt_s: f64,
+}
+
+impl Default for EstimationConfig {
+    fn default() -> Self {
+        Self {
+            kinematic_tilt_s: 0.0,
+        }
+    }
+}
+
+impl EstimationConfig {
+    /// The estimator's parameters on a backend whose encoders are (`true`) or are not measured
+    /// angles.
+    #[must_use]
+    pub fn params(&self, encoders_measured: bool) -> crate::estimation::EstimatorParams {
+        crate::estimation::EstimatorParams {
+            kinematic_tilt_time_constant_s: if encoders_measured {
+                self.kinematic_tilt_s
+            } else {
+                0.0
+            },
+            ..Default::default()
+        }
+    }
 }
 
 impl Config {
@@ -187,6 +226,13 @@ impl Config {
         self.gamepad.validate()?;
         self.servo.validate()?;
         self.robot.validate()?;
+        let tilt = self.estimation.kinematic_tilt_s;
+        if !(tilt.is_finite() && (0.0..=1.0).contains(&tilt)) {
+            return Err((
+                "estimation.kinematic_tilt_s",
+                format!("must be between 0 and 1 s (0 = off), is {tilt}"),
+            ));
+        }
         Ok(())
     }
 }

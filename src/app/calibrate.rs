@@ -29,7 +29,7 @@ use super::summary::RunError;
 use crate::Side;
 use crate::config::{Config, MAX_TORSO_COM_OFFSET_M};
 use crate::controller::{Controller, RunChoices};
-use crate::estimation::{Estimator, EstimatorParams};
+use crate::estimation::Estimator;
 use crate::model::RobotModel;
 use crate::sensors::fsr_positions;
 use crate::walking::lipm::GRAVITY;
@@ -104,8 +104,9 @@ pub fn calibrate(
     backend
         .prepare(&controller.output().joints)
         .map_err(RunError::from)?;
-    let mut estimator = Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())
-        .map_err(RunError::from)?;
+    let params = config.estimation.params(backend.encoders_measured());
+    let mut estimator =
+        Estimator::new(&model, controller.lipm().tc(), params).map_err(RunError::from)?;
     stand_still(backend, &controller, &mut estimator, SETTLE_TICKS)?;
     let weight_n = model.total_mass() * GRAVITY;
     let ticks = (duration_s / controller.dt_s()).round().max(1.0) as u32;

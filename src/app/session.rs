@@ -17,7 +17,7 @@ use crate::backend::{AnyBackend, Backend, GroundTruth, Severity};
 use crate::config::Config;
 use crate::controller::{Controller, Measurement, RunChoices, TickOutput, WalkRequest};
 use crate::estimation::com::ground_pose;
-use crate::estimation::{Estimate, Estimator, EstimatorParams, GyroCalibration};
+use crate::estimation::{Estimate, Estimator, GyroCalibration};
 use crate::input::{Action, Input, Intent, PollContext};
 use crate::model::{Joints, LinkPoses, RobotModel};
 use crate::viz::records::{EventRecord, HoldReason};
@@ -178,8 +178,10 @@ impl Session {
         let controller = Controller::new(config, setup)?;
         let model = controller.model().clone();
         backend.common_mut().prepare(&controller.output().joints)?;
-        let mut estimator =
-            Estimator::new(&model, controller.lipm().tc(), EstimatorParams::default())?;
+        let params = config
+            .estimation
+            .params(backend.common().encoders_measured());
+        let mut estimator = Estimator::new(&model, controller.lipm().tc(), params)?;
         let estimate = stand_still(backend.common_mut(), &controller, &mut estimator, 100)?;
         Ok(Self {
             config: *config,

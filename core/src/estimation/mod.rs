@@ -103,12 +103,24 @@ pub struct EstimatorParams {
     pub contact_on_n: f64,
     /// A loaded foot becomes unloaded when its load falls below this, N (0 ≤ off ≤ on).
     pub contact_off_n: f64,
+    /// Time constant of the kinematic tilt correction, s (≥ 0; 0 = off, the IMU's tilt alone).
+    /// While a loaded foot's four FSRs all read (the sole flat on the ground), the legs' forward
+    /// kinematics give the torso's roll and pitch over that foot exactly (the encoders measure
+    /// the joints); the IMU's complementary filter is pulled towards them with this time
+    /// constant, and the correction is held while no foot is flat (a tipping sole, a heel strike,
+    /// flight). Walking, the accelerometer sees the body's sway (1–2 m/s² sideways) as tilt: 1° of
+    /// roll moves the COM estimate 4 mm at the DARwIn-OP's 0.25 m. Only where the encoders are
+    /// measured angles ([`crate::controller`]'s backends say): on a backend that reports the goals
+    /// sent as the encoders the kinematics would report the commanded posture. docs/stress.md
+    /// "The tilt from the legs".
+    pub kinematic_tilt_time_constant_s: f64,
 }
 
 impl Default for EstimatorParams {
     /// τ 0.5 s, gate 2.5 m/s², no gyro bias, velocity τ 30 ms with the LIPM prediction trusted
     /// within ±20 % of the mean load, 2 m/s, ZMP from 2 N, contact on at 3 N and off below 1.5 N
-    /// (the DARwIn-OP weighs 28.7 N). docs/simulator.md has what the prediction and τ changed.
+    /// (the DARwIn-OP weighs 28.7 N), no kinematic tilt correction. docs/simulator.md has what
+    /// the prediction and τ changed.
     fn default() -> Self {
         Self {
             attitude_time_constant_s: 0.5,
@@ -120,6 +132,7 @@ impl Default for EstimatorParams {
             zmp_min_load_n: 2.0,
             contact_on_n: 3.0,
             contact_off_n: 1.5,
+            kinematic_tilt_time_constant_s: 0.0,
         }
     }
 }
@@ -292,6 +305,9 @@ pub struct Estimator {
     torso_yaw: f64,
     support: Support,
     estimate: Estimate,
+    /// The kinematic tilt correction added to the IMU's roll and pitch, rad
+    /// ([`EstimatorParams::kinematic_tilt_time_constant_s`]).
+    tilt_correction: [f64; 2],
 }
 
 impl Estimator {
@@ -325,6 +341,7 @@ impl Estimator {
             torso_yaw: 0.0,
             support: Support::Never,
             estimate: Estimate::initial(),
+            tilt_correction: [0.0; 2],
         })
     }
 
@@ -365,6 +382,7 @@ impl Estimator {
         self.torso_yaw = 0.0;
         self.support = Support::Never;
         self.estimate = Estimate::initial();
+        self.tilt_correction = [0.0; 2];
     }
 
     /// One estimation step: `frame` read now, `footholds` the world poses of the feet on the
@@ -453,6 +471,12 @@ impl Estimator {
                 [1.0, 1.0]
             } else {
                 anchor_weights(loaded, forces.load_n, p.contact_off_n)
+            };
+            let tilt = if airborne {
+                tilt
+            } else {
+                let flat = [0, 1].map(|i| weights[i] > 0.0 && frame.fsr[i].iter().all(|&f| f > 0));
+                self.corrected_tilt(&tilt, &torso_from_sole, weights, flat, dt)
             };
             let per_foot = [0, 1]
                 .map(|i| world_from_torso_on_foot(&tilt, &torso_from_sole[i], &self.footholds[i]));
@@ -567,6 +591,43 @@ impl Estimator {
     /// The LIPM's COM acceleration `(x − p)/Tc²` from the last estimate's COM and ZMP
     /// (horizontal, m/s²), weighted by the trust [`EstimatorParams::prediction_load_band`] gives it
     /// at that estimate's load; zero without a ZMP.
+    /// The IMU's `tilt` with the kinematic correction
+    /// ([`EstimatorParams::kinematic_tilt_time_constant_s`]): the correction follows the roll
+    /// and pitch of the torso over the `flat` feet (blended by `weights`) minus the IMU's, with
+    /// that time constant, and is held while no foot is flat. Off (0) it is the IMU's tilt.
+    fn corrected_tilt(
+        &mut self,
+        tilt: &UnitQuaternion<f64>,
+        torso_from_sole: &[Isometry3<f64>; 2],
+        weights: [f64; 2],
+        flat: [bool; 2],
+        dt: f64,
+    ) -> UnitQuaternion<f64> {
+        let tau = self.params.kinematic_tilt_time_constant_s;
+        if tau <= 0.0 {
+            return *tilt;
+        }
+        let (roll, pitch, _) = tilt.euler_angles();
+        let sum: f64 = (0..2).filter(|&i| flat[i]).map(|i| weights[i]).sum();
+        if sum > 0.0 {
+            let mut kinematic = [0.0; 2];
+            for i in (0..2).filter(|&i| flat[i]) {
+                // The torso's orientation over a flat sole with no yaw: R_tilt = Ry(pitch)·Rx(roll).
+                let (r, p, _) = torso_from_sole[i].rotation.inverse().euler_angles();
+                kinematic[0] += weights[i] / sum * r;
+                kinematic[1] += weights[i] / sum * p;
+            }
+            let k = dt / (tau + dt);
+            self.tilt_correction[0] += k * (kinematic[0] - roll - self.tilt_correction[0]);
+            self.tilt_correction[1] += k * (kinematic[1] - pitch - self.tilt_correction[1]);
+        }
+        UnitQuaternion::from_euler_angles(
+            roll + self.tilt_correction[0],
+            pitch + self.tilt_correction[1],
+            0.0,
+        )
+    }
+
     fn lipm_acceleration(&self, last: &Estimate) -> Vector3<f64> {
         let band = self.params.prediction_load_band;
         let Some(zmp) = last.zmp else {
@@ -628,6 +689,12 @@ fn check_params(p: &EstimatorParams) -> Result<(), EstimationError> {
     for b in p.gyro_bias_rad_s {
         check("gyro_bias_rad_s", b, true, "must be finite")?;
     }
+    check(
+        "kinematic_tilt_time_constant_s",
+        p.kinematic_tilt_time_constant_s,
+        (0.0..=1.0).contains(&p.kinematic_tilt_time_constant_s),
+        "must be between 0 and 1 s",
+    )?;
     check(
         "velocity_time_constant_s",
         p.velocity_time_constant_s,
