@@ -674,3 +674,40 @@ fn the_true_com_is_world_from_torso_times_com_in_torso() {
     let c = truth.world_from_torso * Point3::from(m.com(&poses));
     assert!((c.coords - truth.com).norm() < 1e-12);
 }
+
+/// The accelerometer reads 2° of roll that is not there (walking, the body's sway is taken for
+/// tilt): the IMU alone moves the COM estimate by millimetres. The kinematic tilt correction
+/// takes it out while a sole is flat (its four FSRs read), and holds, here at zero, while none is.
+#[test]
+fn the_kinematic_tilt_corrects_a_lying_accelerometer_over_a_flat_sole() {
+    let truth = standing(3.0 * DEG, -4.0 * DEG);
+    let mut f = frame(&truth, [0.5 * weight(); 2], [[0.0; 2]; 2]);
+    let g = truth.world_from_torso.rotation.inverse() * Vector3::new(0.0, 0.0, GRAVITY);
+    let lie = UnitQuaternion::from_euler_angles(2.0 * DEG, 0.0, 0.0);
+    f.accel = accel_to_counts(lie * g);
+    let run = |tau: f64, frame: &SensorFrame| {
+        let params = EstimatorParams {
+            kinematic_tilt_time_constant_s: tau,
+            ..EstimatorParams::default()
+        };
+        let mut est = Estimator::new(&model(), TC, params).unwrap();
+        for _ in 0..1000 {
+            est.update(frame, &truth.footholds(), DT);
+        }
+        err3(est.estimate().com, truth.com)
+    };
+    let imu_only = run(0.0, &f);
+    assert!(imu_only > 4e-3, "the IMU alone: {:.2} mm", imu_only * 1e3);
+    let corrected = run(0.03, &f);
+    assert!(corrected < 1e-3, "corrected: {:.2} mm", corrected * 1e3);
+    // No sole flat (a sensor of each foot reads 0): nothing to correct from.
+    let mut tipped = f;
+    tipped.fsr[0][0] = 0;
+    tipped.fsr[1][0] = 0;
+    assert!((run(0.03, &tipped) - run(0.0, &tipped)).abs() < 1e-9);
+    let bad = EstimatorParams {
+        kinematic_tilt_time_constant_s: -0.1,
+        ..EstimatorParams::default()
+    };
+    assert!(Estimator::new(&model(), TC, bad).is_err());
+}
