@@ -104,9 +104,10 @@ pub struct EstimationConfig {
 }
 
 impl Default for EstimationConfig {
+    /// The shipped default's: the kinematic tilt correction at 0.03 s.
     fn default() -> Self {
         Self {
-            kinematic_tilt_s: 0.0,
+            kinematic_tilt_s: 0.03,
         }
     }
 }
