@@ -1360,13 +1360,13 @@ fn seeded_random_drives_do_not_make_it_fall() {
     // the reference was fixed the same kind of drives had CP errors of 136 mm (median) and fell
     // in 4 of 24.
     for d in &report.per_drive {
-        // On the realistic simulator: CP RMS 11.4–12.8 mm, max to 65 mm, ZMP in the region 87 %
-        // (step adjustment off). With it on (the default) seed 9000's max is 82 mm: while a step
-        // catches a 0.55 N·s push, the CP runs ahead of the reference, which keeps the commanded
-        // landing (docs/stepping.md).
-        assert!(d.cp_error_rms_m < 0.015, "{}", report.to_text());
-        assert!(d.cp_error_max_m < 0.09, "{}", report.to_text());
-        assert!(d.zmp_in_region_share > 0.8, "{}", report.to_text());
+        // On the realistic simulator with the kinematic tilt correction and pushes of 0.2–0.4
+        // N·s (2026-12-22): CP RMS 6.4–9.2 mm, max 22–43 mm, ZMP in the region 90.5–95.0 %, no
+        // sole tipping (before them: 11.4–12.8 mm, max to 65 mm, 87 %).
+        assert!(d.cp_error_rms_m < 0.012, "{}", report.to_text());
+        assert!(d.cp_error_max_m < 0.06, "{}", report.to_text());
+        assert!(d.zmp_in_region_share > 0.85, "{}", report.to_text());
+        assert_eq!(d.support_lifted_ticks, 0, "{}", report.to_text());
     }
 }
 
