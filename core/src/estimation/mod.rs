@@ -19,7 +19,9 @@
 //!    each foot and the whole-body COM in the torso frame;
 //! 2. FSR loads per foot; a foot is *loaded* with hysteresis ([`EstimatorParams::contact_on_n`],
 //!    [`EstimatorParams::contact_off_n`]);
-//! 3. roll and pitch from the IMU ([`attitude`]); yaw is not observable from the IMU;
+//! 3. roll and pitch from the IMU ([`attitude`]), pulled towards the legs' kinematics over a flat
+//!    loaded sole where the encoders are measured
+//!    ([`EstimatorParams::kinematic_tilt_time_constant_s`]); yaw is not observable from the IMU;
 //! 4. the world frame is the frame of the footstep plan: each loaded foot is taken flat on the
 //!    ground at its foothold, which with the IMU tilt fixes the torso's world pose, yaw included
 //!    ([`com::world_from_torso_on_foot`]). With both feet loaded the two torso poses are blended
@@ -110,7 +112,7 @@ pub struct EstimatorParams {
     /// constant, and the correction is held while no foot is flat (a tipping sole, a heel strike,
     /// flight). Walking, the accelerometer sees the body's sway (1–2 m/s² sideways) as tilt: 1° of
     /// roll moves the COM estimate 4 mm at the DARwIn-OP's 0.25 m. Only where the encoders are
-    /// measured angles ([`crate::controller`]'s backends say): on a backend that reports the goals
+    /// measured angles (the app's `Backend::encoders_measured`): on a backend that reports the goals
     /// sent as the encoders the kinematics would report the commanded posture. docs/stress.md
     /// "The tilt from the legs".
     pub kinematic_tilt_time_constant_s: f64,
@@ -588,9 +590,6 @@ impl Estimator {
         &self.estimate
     }
 
-    /// The LIPM's COM acceleration `(x − p)/Tc²` from the last estimate's COM and ZMP
-    /// (horizontal, m/s²), weighted by the trust [`EstimatorParams::prediction_load_band`] gives it
-    /// at that estimate's load; zero without a ZMP.
     /// The IMU's `tilt` with the kinematic correction
     /// ([`EstimatorParams::kinematic_tilt_time_constant_s`]): the correction follows the roll
     /// and pitch of the torso over the `flat` feet (blended by `weights`) minus the IMU's, with
@@ -628,6 +627,9 @@ impl Estimator {
         )
     }
 
+    /// The LIPM's COM acceleration `(x − p)/Tc²` from the last estimate's COM and ZMP
+    /// (horizontal, m/s²), weighted by the trust [`EstimatorParams::prediction_load_band`] gives it
+    /// at that estimate's load; zero without a ZMP.
     fn lipm_acceleration(&self, last: &Estimate) -> Vector3<f64> {
         let band = self.params.prediction_load_band;
         let Some(zmp) = last.zmp else {
