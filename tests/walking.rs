@@ -1631,8 +1631,45 @@ fn a_late_change_waits_for_the_next_step_and_an_early_one_applies_at_once() {
     // (late_change_s, single support left when the change comes) → (manipulated at once,
     // applied by the next step's start).
     let run = |late_change_s: f64, remaining_s: f64| -> (bool, bool) {
+        late_change(late_change_s, 0.0, 0.4, remaining_s)
+    };
+    assert_eq!(run(0.2, 0.3), (true, true), "early: at once");
+    assert_eq!(run(0.2, 0.1), (false, true), "late: at the next step");
+    assert_eq!(run(0.0, 0.1), (true, true), "0: at once");
+    // `gait.late_change_share`: in a 0.8 s single support 0.25 s left is late at 0.35 (0.28 s),
+    // not at 0 (0.15 s alone); a 0.4 s step is as `late_change_s` has it (0.14 s < 0.15 s).
+    assert_eq!(
+        late_change(0.15, 0.35, 0.8, 0.25),
+        (false, true),
+        "slow step: waits"
+    );
+    assert_eq!(
+        late_change(0.15, 0.0, 0.8, 0.25),
+        (true, true),
+        "share 0: at once"
+    );
+    assert_eq!(
+        late_change(0.15, 0.35, 0.4, 0.16),
+        (true, true),
+        "0.4 s step: at once"
+    );
+    assert_eq!(
+        late_change(0.15, 0.35, 0.4, 0.12),
+        (false, true),
+        "0.4 s step: waits"
+    );
+}
+
+/// Walks the default controller at single supports of `t_ss` s into the first single support,
+/// to `remaining_s` before its end, then asks for 4 cm steps: whether the change was manipulated
+/// at once, and whether the next step's start applied it.
+fn late_change(late_change_s: f64, share: f64, t_ss: f64, remaining_s: f64) -> (bool, bool) {
+    {
         let mut config = config();
         config.gait.late_change_s = late_change_s;
+        config.gait.late_change_share = share;
+        config.gait.initial_command[0] = t_ss;
+        config.gait.initial_command[1] = t_ss;
         let (mut c, walk) = walking_controller(&config);
         let mut forward = walk;
         forward.command.placement.forward = [0.04, 0.04];
@@ -1661,10 +1698,7 @@ fn a_late_change_waits_for_the_next_step_and_an_early_one_applies_at_once() {
         }
         let next = c.output().applied.placement.forward[0] > 1e-6;
         (now, next)
-    };
-    assert_eq!(run(0.2, 0.3), (true, true), "early: at once");
-    assert_eq!(run(0.2, 0.1), (false, true), "late: at the next step");
-    assert_eq!(run(0.0, 0.1), (true, true), "0: at once");
+    }
 }
 
 /// Step timing in long single supports (`step_adjustment.timing_long_s`): with the CP pushed

@@ -192,6 +192,11 @@ pub struct GaitConfig {
     /// the next step's start, where Algorithm 1 plans it from the beginning of a step; 0: at
     /// once, as the paper has it. s.
     pub late_change_s: f64,
+    /// A change also waits when less than this share of its single support is left (the whole
+    /// single support's duration; 0: `late_change_s` alone). In slow steps the last tenths of a
+    /// second are more than `late_change_s`: a reversal there sends the swing foot up to 13 cm back
+    /// in 0.2 s and it touches down early (docs/stress.md "Late changes in slow steps").
+    pub late_change_share: f64,
     /// The command while none is given: `[T_lss, T_rss, T_lds, T_rds, F_l, F_r, S_l, S_r, θ_l, θ_r]`
     /// in s, m and rad.
     pub initial_command: [f64; 10],
@@ -298,6 +303,9 @@ impl ControllerConfig {
             return Err(("gait.lift_height", "must be at most 0.1 m".into()));
         }
         non_negative("gait.late_change_s", self.gait.late_change_s)?;
+        if !(0.0..=0.5).contains(&self.gait.late_change_share) {
+            return Err(("gait.late_change_share", "must be between 0 and 0.5".into()));
+        }
         if self.gait.late_change_s > 0.5 {
             return Err(("gait.late_change_s", "must be at most 0.5 s".into()));
         }

@@ -264,6 +264,7 @@ impl Controller {
             reference_anchor: config.gait.reference_anchor,
             reference_zmp: config.gait.reference_zmp,
             late_change_s: config.gait.late_change_s,
+            late_change_share: config.gait.late_change_share,
             sole: sole_left,
             swing: config.swing_shape(),
             step_adjustment: config.step_adjustment,

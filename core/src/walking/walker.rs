@@ -76,6 +76,9 @@ pub struct WalkerParams {
     /// A change with less single support left than this waits for the next step's start, s
     /// (`gait.late_change_s`; 0: at once).
     pub late_change_s: f64,
+    /// A change with less than this share of its single support left waits too
+    /// (`gait.late_change_share`; 0: `late_change_s` alone).
+    pub late_change_share: f64,
     /// The left sole's rectangle in its foot frame (the right one is its mirror image), m.
     pub sole: Rect,
     /// Swing foot height at mid-swing and speed at landing.
@@ -702,13 +705,22 @@ impl Walker {
             Phase::Standing if walk => self.begin_start(events),
             Phase::Starting { .. } if !walk && changed => self.begin_stop_now(events),
             // A late change waits: the next single support's start plans it (`desired` holds it).
-            Phase::Single { .. }
-                if changed && self.phase_remaining_s() >= self.params.late_change_s =>
+            Phase::Single { elapsed, .. }
+                if changed && self.phase_remaining_s() >= self.late_change_limit_s(elapsed) =>
             {
                 self.manipulate(ManipulationReason::CommandChange, events);
             }
             _ => {}
         }
+    }
+
+    /// How much single support must be left for a change to apply at once, s: `late_change_s`, or
+    /// `late_change_share` of the whole single support (`elapsed_s` of it gone) if that is more.
+    fn late_change_limit_s(&self, elapsed_s: f64) -> f64 {
+        let whole = elapsed_s + self.phase_remaining_s();
+        self.params
+            .late_change_s
+            .max(self.params.late_change_share * whole)
     }
 
     /// Advances the nominal trajectory by `dt_s`, through any phase boundaries on the way.
