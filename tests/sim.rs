@@ -1312,7 +1312,10 @@ fn a_command_out_of_reach_is_shortened_to_what_the_legs_land() {
 /// step adjustment) walks on to its stop, every landing within 1 cm of its plan. With the step
 /// adjustment counting on the allowable region (`hold_within = "region"`) it moves the landing
 /// back with the CP and walks on too; counting on the whole sole it fell in the step after until
-/// the kinematic tilt correction (2026-12-22), and walks now.
+/// the kinematic tilt correction (2026-12-22), and walks now. Since `gait.late_change_share` the
+/// scenario walks 9 steps instead of 10 (a change late in a slow step waits for the next one) and
+/// the sole catches the push without a step (8 adjustment events before, none now; stepping out
+/// is `a_push_the_sole_does_not_catch_is_caught_by_a_step`'s).
 #[test]
 fn a_push_while_walking_is_caught_by_the_step() {
     let file = scenario_file("push-while-walking.toml");
@@ -1324,7 +1327,6 @@ fn a_push_while_walking_is_caught_by_the_step() {
     region.step_adjustment.enabled = true;
     let s = run_on(&region, &file);
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
-    assert!(s.adjusted_steps >= 1, "no step was adjusted");
     assert_landings_within_1_cm(&s);
     let mut sole = region;
     sole.step_adjustment.hold_within = capwalk::walking::step_adjustment::HoldWithin::Sole;
