@@ -328,6 +328,12 @@ impl ControllerConfig {
         positive("zmp_control.leak_time_s", self.zmp_control.leak_time_s)?;
         non_negative("zmp_control.kf_per_kg", self.zmp_control.kf_per_kg)?;
         non_negative("zmp_control.bound_m", self.zmp_control.bound_m)?;
+        if !(0.0..=0.02).contains(&self.zmp_control.clip_margin_m) {
+            return Err((
+                "zmp_control.clip_margin_m",
+                "must be between 0 and 0.02 m".into(),
+            ));
+        }
         if !(self.zmp_control.cp_horizon_s >= self.control.dt
             && self.zmp_control.cp_horizon_s <= 1.0)
         {

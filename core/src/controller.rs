@@ -195,6 +195,8 @@ pub struct Controller {
     /// Torso origin above the soles in the walking posture, m (the step adjustment's IK check).
     torso_height_m: f64,
     cp_horizon_s: f64,
+    /// `zmp_control.clip_margin_m`: how far inside the soles the desired ZMP is clipped, m.
+    clip_margin_m: f64,
     torso_guess: Vector3<f64>,
     clipping: bool,
     ik_clamped: [bool; 2],
@@ -303,6 +305,7 @@ impl Controller {
             stabilizer: setup.stabilizer,
             torso_height_m: config.posture.torso_height,
             cp_horizon_s: config.zmp_control.cp_horizon_s.max(config.control.dt),
+            clip_margin_m: config.zmp_control.clip_margin_m,
             torso_guess,
             clipping: false,
             ik_clamped: [false; 2],
@@ -493,7 +496,7 @@ impl Controller {
             horizon - self.dt_s,
         );
         let raw = desired_zmp(ahead, cp_measured, tc, horizon);
-        let polygon = self.walker.support_polygon();
+        let polygon = self.walker.support_polygon_within(self.clip_margin_m);
         let clipped = polygon.clip(raw);
         let by = ((clipped[0] - raw[0]).powi(2) + (clipped[1] - raw[1]).powi(2)).sqrt();
         let is_clipping = by > 1e-9;

@@ -53,6 +53,11 @@ pub struct ZmpControlGains {
     pub bound_m: f64,
     /// CP tracking horizon h, s (≥ ΔT; ΔT is the paper's deadbeat law).
     pub cp_horizon_s: f64,
+    /// The desired ZMP is clipped to the support polygon of the soles shrunk by this much on
+    /// every side, m (≥ 0; 0: the soles' own, the paper's). The soles stand on their FSR bumps,
+    /// 5–6 mm inside their edges: a desired ZMP out there is one no contact can give, and the ZMP
+    /// and CoP controllers pushing for it roll the sole onto that edge.
+    pub clip_margin_m: f64,
 }
 
 /// What the correction did this period.
@@ -166,6 +171,7 @@ mod tests {
             leak_time_s: 1.0,
             bound_m: 0.02,
             cp_horizon_s: 0.05,
+            clip_margin_m: 0.0,
         };
         let mut c = ZmpController::new(gains, 2.9, 0.23);
         let out = c.update([0.01, -0.01], 0.005);
@@ -179,6 +185,7 @@ mod tests {
             leak_time_s: 0.3,
             bound_m: 0.01,
             cp_horizon_s: 0.05,
+            clip_margin_m: 0.0,
         };
         let mut c = ZmpController::new(gains, 2.9, 0.23);
         let mut bounded = false;

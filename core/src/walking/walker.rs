@@ -534,6 +534,13 @@ impl Walker {
     /// The support polygon now (world): the support sole, or the hull of both.
     #[must_use]
     pub fn support_polygon(&self) -> ConvexPolygon {
+        self.support_polygon_within(0.0)
+    }
+
+    /// [`Walker::support_polygon`] with each sole shrunk by `margin_m` on every side (m, ≥ 0;
+    /// at most half the sole's width).
+    #[must_use]
+    pub fn support_polygon_within(&self, margin_m: f64) -> ConvexPolygon {
         let mut pts = [[0.0; 2]; 8];
         let mut n = 0;
         for side in Side::BOTH {
@@ -541,7 +548,17 @@ impl Walker {
                 continue;
             }
             let pose = self.feet[side.index()];
-            for c in self.params.sole_of(side).corners() {
+            let sole = self.params.sole_of(side);
+            let m = margin_m
+                .max(0.0)
+                .min(0.5 * (sole.x_max - sole.x_min).min(sole.y_max - sole.y_min));
+            let shrunk = Rect {
+                x_min: sole.x_min + m,
+                x_max: sole.x_max - m,
+                y_min: sole.y_min + m,
+                y_max: sole.y_max - m,
+            };
+            for c in shrunk.corners() {
                 pts[n] = pose.transform_point(c);
                 n += 1;
             }
