@@ -54,9 +54,9 @@ pub struct ZmpControlGains {
     /// CP tracking horizon h, s (≥ ΔT; ΔT is the paper's deadbeat law).
     pub cp_horizon_s: f64,
     /// The desired ZMP is clipped to the support polygon of the soles shrunk by this much on
-    /// every side, m (≥ 0; 0: the soles' own, the default and the paper's). The soles stand on their FSR bumps,
-    /// 5–6 mm inside their edges: a desired ZMP out there is one no contact can give, and the ZMP
-    /// and CoP controllers pushing for it roll the sole onto that edge.
+    /// every side, m (≥ 0; 0: the soles' own, the default and the paper's). The soles stand on
+    /// their FSR bumps, 5–6 mm inside their edges: a desired ZMP out there is one no contact can
+    /// give, and the ZMP and CoP controllers pushing for it roll the sole onto that edge.
     pub clip_margin_m: f64,
 }
 

@@ -109,6 +109,20 @@ impl Rect {
         ]
     }
 
+    /// The rectangle with `margin_m` taken off every side (m; clamped to `[0, half the shorter
+    /// side]`, so the result is never inverted).
+    #[must_use]
+    pub fn shrunk(&self, margin_m: f64) -> Rect {
+        let half = 0.5 * (self.x_max - self.x_min).min(self.y_max - self.y_min);
+        let m = margin_m.max(0.0).min(half.max(0.0));
+        Rect {
+            x_min: self.x_min + m,
+            x_max: self.x_max - m,
+            y_min: self.y_min + m,
+            y_max: self.y_max - m,
+        }
+    }
+
     /// Whether `p` lies inside or on the border (with `tol_m` slack).
     #[must_use]
     pub fn contains(&self, p: [f64; 2], tol_m: f64) -> bool {
@@ -122,6 +136,23 @@ impl Rect {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_shrunk_rect_loses_the_margin_on_every_side_and_never_inverts() {
+        let r = Rect {
+            x_min: -0.05,
+            x_max: 0.05,
+            y_min: -0.02,
+            y_max: 0.03,
+        };
+        let s = r.shrunk(0.01);
+        assert!((s.x_min + 0.04).abs() < 1e-12 && (s.x_max - 0.04).abs() < 1e-12);
+        assert!((s.y_min + 0.01).abs() < 1e-12 && (s.y_max - 0.02).abs() < 1e-12);
+        assert_eq!(r.shrunk(0.0), r);
+        assert_eq!(r.shrunk(-1.0), r);
+        let thin = r.shrunk(1.0);
+        assert!((thin.y_min - thin.y_max).abs() < 1e-12 && thin.x_min < thin.x_max);
+    }
 
     #[test]
     fn compose_and_inverse_round_trip() {

@@ -537,8 +537,8 @@ impl Walker {
         self.support_polygon_within(0.0)
     }
 
-    /// [`Walker::support_polygon`] with each sole shrunk by `margin_m` on every side (m, ≥ 0;
-    /// at most half the sole's width).
+    /// [`Walker::support_polygon`] with each sole shrunk by `margin_m` on every side
+    /// ([`Rect::shrunk`], m).
     #[must_use]
     pub fn support_polygon_within(&self, margin_m: f64) -> ConvexPolygon {
         let mut pts = [[0.0; 2]; 8];
@@ -548,17 +548,7 @@ impl Walker {
                 continue;
             }
             let pose = self.feet[side.index()];
-            let sole = self.params.sole_of(side);
-            let m = margin_m
-                .max(0.0)
-                .min(0.5 * (sole.x_max - sole.x_min).min(sole.y_max - sole.y_min));
-            let shrunk = Rect {
-                x_min: sole.x_min + m,
-                x_max: sole.x_max - m,
-                y_min: sole.y_min + m,
-                y_max: sole.y_max - m,
-            };
-            for c in shrunk.corners() {
+            for c in self.params.sole_of(side).shrunk(margin_m).corners() {
                 pts[n] = pose.transform_point(c);
                 n += 1;
             }
