@@ -108,6 +108,8 @@ pub struct DriveReport {
     pub landing_error_max_m: f64,
     pub outcomes: OutcomeCounts,
     pub ik_clamps: u32,
+    /// Steps whose landing the step adjustment moved (or retimed).
+    pub adjusted_steps: u32,
     pub zmp_clips: u32,
     pub torso_tilt_max_rad: f64,
     pub command_changes: u32,
@@ -148,6 +150,7 @@ impl DriveReport {
             landing_error_max_m: s.landings.iter().map(|l| l.error_m).fold(0.0, f64::max),
             outcomes: s.outcomes,
             ik_clamps: s.ik_clamps,
+            adjusted_steps: s.adjusted_steps,
             zmp_clips: s.zmp_clips,
             torso_tilt_max_rad: s.torso_tilt_max_rad,
             command_changes: s.command_changes,
@@ -301,6 +304,9 @@ pub struct StressReport {
     pub outcomes: OutcomeCounts,
     pub ik_clamps: u32,
     pub ik_clamp_drives: u32,
+    /// Steps the step adjustment moved or retimed, and in how many drives.
+    pub adjusted_steps: u32,
+    pub adjusted_drives: u32,
     pub zmp_clips: u32,
     /// Simulated seconds per wall-clock second, all drives together.
     pub real_time_factor: f64,
@@ -534,6 +540,8 @@ fn report(
         outcomes,
         ik_clamps: ran.iter().map(|d| d.ik_clamps).sum(),
         ik_clamp_drives: ran.iter().filter(|d| d.ik_clamps > 0).count() as u32,
+        adjusted_steps: ran.iter().map(|d| d.adjusted_steps).sum(),
+        adjusted_drives: ran.iter().filter(|d| d.adjusted_steps > 0).count() as u32,
         zmp_clips: ran.iter().map(|d| d.zmp_clips).sum(),
         real_time_factor: simulated / wall_s.max(1e-9),
         targets_met,
@@ -698,6 +706,11 @@ impl StressReport {
             "  IK clamps: {} in {} drives; desired ZMP clipped {} times",
             self.ik_clamps, self.ik_clamp_drives, self.zmp_clips
         );
+        let _ = writeln!(
+            s,
+            "  step adjustment: {} steps moved or retimed in {} drives",
+            self.adjusted_steps, self.adjusted_drives
+        );
         let t = &TARGETS;
         let _ = writeln!(
             s,
@@ -780,6 +793,7 @@ mod tests {
             landing_error_max_m: 0.006,
             outcomes: OutcomeCounts::default(),
             ik_clamps: 0,
+            adjusted_steps: 0,
             zmp_clips: 0,
             torso_tilt_max_rad: 0.1,
             command_changes: 20,
