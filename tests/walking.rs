@@ -1452,6 +1452,55 @@ fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right
     assert!(x.z < -0.005 && y.z > 0.005, "sole x {x:?}, y {y:?}");
 }
 
+/// `zmp_control.clip_margin_m`: with the measured CP far outside the support sole, the desired ZMP
+/// is clipped to the sole's edge at 0 (the default and the paper's) and to the sole shrunk by the
+/// margin on every side otherwise; the ZMP controller then pushes for the clipped one.
+#[test]
+fn the_desired_zmp_is_clipped_the_margin_inside_the_sole() {
+    // The desired ZMP's farthest forward and outward over 10 ticks, support foot frame, m.
+    let outermost = |margin: f64| -> [f64; 2] {
+        let mut c = config();
+        c.zmp_control.clip_margin_m = margin;
+        let (mut controller, walk) = walking_controller(&c);
+        let mut ticks = 0;
+        while controller.output().phase != PhaseKind::SingleSupport {
+            let m = controller.ideal_measurement();
+            controller.tick(&walk, &m);
+            ticks += 1;
+            assert!(ticks < 1000, "no single support");
+        }
+        let support = controller.output().swing.unwrap().other();
+        let mut far = [f64::NEG_INFINITY; 2];
+        for _ in 0..10 {
+            // The CP 10 cm ahead of and 10 cm outward of the support foot: no sole holds it.
+            let pose = controller.output().footholds[support.index()];
+            let mut m = controller.ideal_measurement();
+            m.cp = pose.transform_point([0.1, 0.1 * support.outward()]);
+            controller.tick(&walk, &m);
+            let out = controller.output();
+            assert_eq!(out.phase, PhaseKind::SingleSupport);
+            assert!(out.zmp_clipped);
+            let local = pose.inverse_transform_point(out.desired_zmp);
+            far = [far[0].max(local[0]), far[1].max(support.outward() * local[1])];
+        }
+        far
+    };
+    let at_edge = outermost(0.0);
+    let inside = outermost(0.01);
+    // The sole (darwin-op.md §1.6): 105 mm long, its toe 51 mm ahead of the ankle; 66 mm wide,
+    // its outer edge 44 mm outboard.
+    assert!(
+        (0.045..0.06).contains(&at_edge[0]) && (0.035..0.05).contains(&at_edge[1]),
+        "{at_edge:?} is not the sole's toe and outer edge"
+    );
+    for i in 0..2 {
+        assert!(
+            (inside[i] - (at_edge[i] - 0.01)).abs() < 1e-9,
+            "{inside:?} is not 1 cm inside {at_edge:?}"
+        );
+    }
+}
+
 /// Steps in place on the ideal measurement; from 0.1 s into step 4's single support to its end
 /// the measured CP is `offset` (world, m) off the nominal one (a push the sole cannot hold).
 /// Returns the step adjustments, the commanded and adjusted landing of step 4 and where it landed.
