@@ -581,19 +581,20 @@ fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
     assert!(none.fall.is_some(), "the bare MWPG survived a 0.7 N·s push");
 }
 
-/// Issue 13: a push towards the swing foot harder than the sole alone catches (0.9 N·s with the
-/// step adjustment off, the default, 1.1 N·s with it on: `scripts/push-table.sh`, 2026-12-22) is
-/// caught by stepping out; without a push no step is adjusted. The fall without the step is a
-/// tip on the simulator's truth first: the sole's corners rise millimetres, which the scenarios
-/// that are not pushed never do (`assert_no_tipping`), so the measure can fire.
+/// Issue 13: a push towards the swing foot harder than the sole alone catches (0.7 N·s with the
+/// step adjustment off, 1.0 N·s with it on, the default: `scripts/push-table.sh
+/// [--step-adjustment off]`, 2026-12-22) is caught by stepping out; without a push no step is
+/// adjusted. The fall without the step is a tip on the simulator's truth first: the sole's corners
+/// rise millimetres, which the scenarios that are not pushed never do (`assert_no_tipping`), so
+/// the measure can fire.
 #[test]
 fn a_push_the_sole_does_not_catch_is_caught_by_a_step() {
     let scenario =
         stepping_in_place_with_a_push("step = 4\ninto_single_support = 0.1", [0.0, 1.0], 8);
-    let off = Config::default_config().unwrap();
-    assert!(!off.step_adjustment.enabled, "off by default");
-    let mut on = off;
-    on.step_adjustment.enabled = true;
+    let on = Config::default_config().unwrap();
+    assert!(on.step_adjustment.enabled, "on by default");
+    let mut off = on;
+    off.step_adjustment.enabled = false;
     let dir = std::env::temp_dir().join(format!("capwalk-step-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let rrd = dir.join("step.rrd");
@@ -1308,30 +1309,40 @@ fn a_command_out_of_reach_is_shortened_to_what_the_legs_land() {
 }
 
 /// The fall of a push while walking (issue 11, random drive 193): 0.53 N·s backwards and towards
-/// the swing foot into a slow forward step rolls the support foot onto its heel. The default (no
-/// step adjustment) walks on to its stop, every landing within 1 cm of its plan. With the step
-/// adjustment counting on the allowable region (`hold_within = "region"`) it moves the landing
-/// back with the CP and walks on too; counting on the whole sole it fell in the step after until
-/// the kinematic tilt correction (2026-12-22), and walks now. Since `gait.late_change_share` the
-/// scenario walks 9 steps instead of 10 (a change late in a slow step waits for the next one) and
-/// the sole catches the push without a step (8 adjustment events before, none now; stepping out
-/// is `a_push_the_sole_does_not_catch_is_caught_by_a_step`'s).
+/// the swing foot into a slow forward step rolls the support foot onto its heel. The default walks
+/// on to its stop, every landing within 1 cm of its plan; so do the step adjustment off and the
+/// step adjustment counting on the allowable region (`hold_within = "region"`). Counting on the
+/// whole sole (now the sole less 8 mm, the default) it fell in the step after until the kinematic
+/// tilt correction (2026-12-22). Since `gait.late_change_share` the scenario walks 9 steps instead
+/// of 10 (a change late in a slow step waits for the next one) and the sole catches the push
+/// without a step (8 adjustment events before, none now; stepping out is
+/// `a_push_the_sole_does_not_catch_is_caught_by_a_step`'s).
 #[test]
 fn a_push_while_walking_is_caught_by_the_step() {
+    use capwalk::walking::step_adjustment::HoldWithin;
     let file = scenario_file("push-while-walking.toml");
     let s = run(&file, capwalk::controller::Stabilizer::Cp, None);
     assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
     assert_eq!(s.adjusted_steps, 0);
     assert_landings_within_1_cm(&s);
-    let mut region = Config::default_config().unwrap();
-    region.step_adjustment.enabled = true;
-    let s = run_on(&region, &file);
-    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
-    assert_landings_within_1_cm(&s);
-    let mut sole = region;
-    sole.step_adjustment.hold_within = capwalk::walking::step_adjustment::HoldWithin::Sole;
-    let s = run_on(&sole, &file);
-    assert!(s.fall.is_none() && s.finished, "fell: {:?}", s.fall);
+    let default = Config::default_config().unwrap();
+    assert_eq!(default.step_adjustment.hold_within, HoldWithin::Sole);
+    for (name, config) in [
+        ("off", {
+            let mut c = default;
+            c.step_adjustment.enabled = false;
+            c
+        }),
+        ("region", {
+            let mut c = default;
+            c.step_adjustment.hold_within = HoldWithin::Region;
+            c
+        }),
+    ] {
+        let s = run_on(&config, &file);
+        assert!(s.fall.is_none() && s.finished, "{name} fell: {:?}", s.fall);
+        assert_landings_within_1_cm(&s);
+    }
 }
 
 /// Seeded random gamepad-like drives (`capwalk stress`'s generator: mid-step changes, reversals,

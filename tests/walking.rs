@@ -1207,6 +1207,17 @@ fn malformed_scenarios_fail_with_file_line_and_reason() {
 }
 
 /// A controller of the shipped configuration and the request to walk its initial command.
+/// Walks `controller` on the ideal measurement into its first single support.
+fn into_first_single_support(controller: &mut Controller, walk: &WalkRequest) {
+    let mut ticks = 0;
+    while controller.output().phase != PhaseKind::SingleSupport {
+        let m = controller.ideal_measurement();
+        controller.tick(walk, &m);
+        ticks += 1;
+        assert!(ticks < 1000, "no single support");
+    }
+}
+
 fn walking_controller(config: &Config) -> (Controller, WalkRequest) {
     let controller = Controller::new(config, &RunChoices::from_config(config)).unwrap();
     let walk = WalkRequest {
@@ -1407,14 +1418,7 @@ fn turning_from_stepping_in_place_is_feasible() {
 #[test]
 fn a_cop_behind_and_left_of_the_desired_zmp_tilts_the_support_sole_toe_and_right_edge_down() {
     let (mut controller, walk) = walking_controller(&config());
-    // Walk on the ideal measurement into the first single support.
-    let mut ticks = 0;
-    while controller.output().phase != PhaseKind::SingleSupport {
-        let m = controller.ideal_measurement();
-        controller.tick(&walk, &m);
-        ticks += 1;
-        assert!(ticks < 1000, "no single support");
-    }
+    into_first_single_support(&mut controller, &walk);
     let swing = controller.output().swing.unwrap();
     let support = swing.other();
     let model = controller.model().clone();
@@ -1462,13 +1466,7 @@ fn the_desired_zmp_is_clipped_the_margin_inside_the_sole() {
         let mut c = config();
         c.zmp_control.clip_margin_m = margin;
         let (mut controller, walk) = walking_controller(&c);
-        let mut ticks = 0;
-        while controller.output().phase != PhaseKind::SingleSupport {
-            let m = controller.ideal_measurement();
-            controller.tick(&walk, &m);
-            ticks += 1;
-            assert!(ticks < 1000, "no single support");
-        }
+        into_first_single_support(&mut controller, &walk);
         let support = controller.output().swing.unwrap().other();
         let mut far = [f64::NEG_INFINITY; 2];
         for _ in 0..10 {
@@ -1481,7 +1479,10 @@ fn the_desired_zmp_is_clipped_the_margin_inside_the_sole() {
             assert_eq!(out.phase, PhaseKind::SingleSupport);
             assert!(out.zmp_clipped);
             let local = pose.inverse_transform_point(out.desired_zmp);
-            far = [far[0].max(local[0]), far[1].max(support.outward() * local[1])];
+            far = [
+                far[0].max(local[0]),
+                far[1].max(support.outward() * local[1]),
+            ];
         }
         far
     };
@@ -1751,8 +1752,9 @@ fn late_change(late_change_s: f64, share: f64, t_ss: f64, remaining_s: f64) -> (
 }
 
 /// Step timing in long single supports (`step_adjustment.timing_long_s`): with the CP pushed
-/// 5 cm back 0.3 s into a 0.84 s single support, the swing foot lands sooner than planned; with
-/// 0 (and `timing` off) it lands when planned, as it does in a 0.4 s single support either way.
+/// 7 cm back 0.3 s into a 0.84 s single support (2.5 cm past the heel's hold, the sole less 8 mm),
+/// the swing foot lands sooner than planned; with 0 (and `timing` off) it lands when planned, as
+/// it does in a 0.4 s single support either way.
 #[test]
 fn a_push_in_a_long_single_support_lands_sooner() {
     // How long step 4's single support lasted.
@@ -1775,7 +1777,7 @@ fn a_push_in_a_long_single_support_lands_sooner() {
             if out.step == 4 && out.phase == PhaseKind::SingleSupport {
                 start.get_or_insert(out.t_s);
                 if out.phase_elapsed_s >= 0.3 {
-                    m.cp[0] -= 0.05;
+                    m.cp[0] -= 0.07;
                 }
             }
             let out = controller.tick(&request, &m);

@@ -462,8 +462,18 @@ impl Controller {
         self.walker
             .request(request.walk, &request.command, &mut events);
         // Step adjustment is feedback: with `--stabilizer none` nothing measured reaches the
-        // walker (the bare MWPG).
-        if let (Some(swing), Stabilizer::Cp) = (self.walker.swing(), self.stabilizer) {
+        // walker (the bare MWPG). Nor while no foot reads a load (no ZMP: a push has put the robot
+        // on a sole's rim) or the swing foot bears more than the support foot: the landing would
+        // move a foot the robot may stand on, for a CP measured over a foot that is not there.
+        let load = |side: Side| measurement.feet[side.index()].map_or(0.0, |f| f.load_n);
+        let support_off = measurement.zmp.is_none()
+            || self
+                .walker
+                .swing()
+                .is_some_and(|swing| load(swing) > load(swing.other()));
+        if let (Some(swing), Stabilizer::Cp, false) =
+            (self.walker.swing(), self.stabilizer, support_off)
+        {
             let (model, height, pitch) = (self.body.model(), self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {
                 leg_reach::landing_reachable(model, height, pitch, swing, support, landing)
