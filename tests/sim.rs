@@ -565,8 +565,9 @@ fn a_hard_push_is_a_fall_and_the_recording_is_flushed() {
 
 /// method.md/issue: a push the CP controller survives and the open-loop MWPG does not. Measured
 /// (docs/simulator.md, `scripts/push-table.sh`): sideways towards the swing foot, during step
-/// 4's single support, on the realistic simulator the CP controller survives 0.9 N·s, the bare
-/// MWPG 0.5 (on the ideal one 2.2 and 2.0).
+/// 4's single support, on the realistic simulator the CP controller survives 1.0 N·s (0.7 with the
+/// step adjustment off), the bare MWPG 0.5 (on the ideal one 2.2 and 2.0, before the clip inside
+/// the sole).
 #[test]
 fn the_cp_controller_survives_a_push_the_bare_mwpg_does_not() {
     let scenario =

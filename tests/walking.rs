@@ -1502,20 +1502,31 @@ fn the_desired_zmp_is_clipped_the_margin_inside_the_sole() {
     }
 }
 
-/// Steps in place on the ideal measurement; from 0.1 s into step 4's single support to its end
-/// the measured CP is `offset` (world, m) off the nominal one (a push the sole cannot hold).
-/// Returns the step adjustments, the commanded and adjusted landing of step 4 and where it landed.
-fn pushed_step(
-    enabled: bool,
-    offset: [f64; 2],
-) -> (
+/// What [`pushed_step`] saw: the step adjustments, step 4's commanded and adjusted landing, and
+/// where it landed.
+type PushedStep = (
     Vec<capwalk::walking::events::StepAdjustment>,
     Option<(
         capwalk::walking::geometry::Pose2,
         capwalk::walking::geometry::Pose2,
     )>,
     Option<capwalk::walking::geometry::Pose2>,
-) {
+);
+
+/// Steps in place on the ideal measurement; from 0.1 s into step 4's single support to its end
+/// the measured CP is `offset` (world, m) off the nominal one (a push the sole cannot hold).
+/// Returns the step adjustments, the commanded and adjusted landing of step 4 and where it landed.
+fn pushed_step(enabled: bool, offset: [f64; 2]) -> PushedStep {
+    pushed_step_measured(enabled, offset, |_, _| {})
+}
+
+/// [`pushed_step`] with `measured` also changing the measurement (given the swing side) while
+/// the CP is off.
+fn pushed_step_measured(
+    enabled: bool,
+    offset: [f64; 2],
+    measured: impl Fn(&mut capwalk::controller::Measurement, Side),
+) -> PushedStep {
     let mut c = config();
     c.step_adjustment.enabled = enabled;
     let mut controller = Controller::new(&c, &RunChoices::from_config(&c)).unwrap();
@@ -1529,6 +1540,9 @@ fn pushed_step(
         let out = controller.output();
         if out.step == 4 && out.phase == PhaseKind::SingleSupport && out.phase_elapsed_s >= 0.1 {
             m.cp = [m.cp[0] + offset[0], m.cp[1] + offset[1]];
+            if let Some(swing) = out.swing {
+                measured(&mut m, swing);
+            }
         }
         let out = controller.tick(&request, &m);
         for e in out.events.iter() {
@@ -1548,6 +1562,32 @@ fn pushed_step(
         }
     }
     (adjustments, targets, landed)
+}
+
+/// No step is adjusted while the robot does not stand on the support foot: the swing foot bearing
+/// more of it, or no foot reading a load (no measured ZMP). With the load on the support foot the
+/// same CP error moves the landing.
+#[test]
+fn no_step_is_adjusted_while_the_support_foot_does_not_bear_the_robot() {
+    use capwalk::controller::FootPressure;
+    let loaded = FootPressure {
+        cop: [0.0, 0.0],
+        load_n: 28.0,
+    };
+    let offset = [0.0, 0.06];
+    let on_support = pushed_step_measured(true, offset, |m, swing| {
+        m.feet[swing.other().index()] = Some(loaded);
+    });
+    assert!(
+        !on_support.0.is_empty(),
+        "no adjustment on the support foot"
+    );
+    let on_swing = pushed_step_measured(true, offset, |m, swing| {
+        m.feet[swing.index()] = Some(loaded);
+    });
+    assert!(on_swing.0.is_empty(), "adjusted on the swing foot");
+    let on_nothing = pushed_step_measured(true, offset, |m, _| m.zmp = None);
+    assert!(on_nothing.0.is_empty(), "adjusted with no foot loaded");
 }
 
 #[test]
@@ -1678,36 +1718,25 @@ fn the_rest_of_a_plan_continues_it_exactly() {
 /// 0 (the paper preset) the late one applies at once too.
 #[test]
 fn a_late_change_waits_for_the_next_step_and_an_early_one_applies_at_once() {
-    // (late_change_s, single support left when the change comes) → (manipulated at once,
-    // applied by the next step's start).
-    let run = |late_change_s: f64, remaining_s: f64| -> (bool, bool) {
-        late_change(late_change_s, 0.0, 0.4, remaining_s)
-    };
-    assert_eq!(run(0.2, 0.3), (true, true), "early: at once");
-    assert_eq!(run(0.2, 0.1), (false, true), "late: at the next step");
-    assert_eq!(run(0.0, 0.1), (true, true), "0: at once");
-    // `gait.late_change_share`: in a 0.8 s single support 0.25 s left is late at 0.35 (0.28 s),
-    // not at 0 (0.15 s alone); a 0.4 s step is as `late_change_s` has it (0.14 s < 0.15 s).
-    assert_eq!(
-        late_change(0.15, 0.35, 0.8, 0.25),
-        (false, true),
-        "slow step: waits"
-    );
-    assert_eq!(
-        late_change(0.15, 0.0, 0.8, 0.25),
-        (true, true),
-        "share 0: at once"
-    );
-    assert_eq!(
-        late_change(0.15, 0.35, 0.4, 0.16),
-        (true, true),
-        "0.4 s step: at once"
-    );
-    assert_eq!(
-        late_change(0.15, 0.35, 0.4, 0.12),
-        (false, true),
-        "0.4 s step: waits"
-    );
+    // (late_change_s, late_change_share, single support, single support left when the change
+    // comes) → (manipulated at once, applied by the next step's start). `gait.late_change_share`:
+    // in a 0.8 s single support 0.25 s left is late at 0.35 (0.28 s), not at 0 (0.15 s alone); a
+    // 0.4 s step is as `late_change_s` has it (0.14 s < 0.15 s).
+    for (late_s, share, t_ss, remaining_s, expected, case) in [
+        (0.2, 0.0, 0.4, 0.3, (true, true), "early: at once"),
+        (0.2, 0.0, 0.4, 0.1, (false, true), "late: at the next step"),
+        (0.0, 0.0, 0.4, 0.1, (true, true), "0: at once"),
+        (0.15, 0.35, 0.8, 0.25, (false, true), "slow step: waits"),
+        (0.15, 0.0, 0.8, 0.25, (true, true), "share 0: at once"),
+        (0.15, 0.35, 0.4, 0.16, (true, true), "0.4 s step: at once"),
+        (0.15, 0.35, 0.4, 0.12, (false, true), "0.4 s step: waits"),
+    ] {
+        assert_eq!(
+            late_change(late_s, share, t_ss, remaining_s),
+            expected,
+            "{case}"
+        );
+    }
 }
 
 /// Walks the default controller at single supports of `t_ss` s into the first single support,

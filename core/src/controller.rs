@@ -43,6 +43,15 @@ pub use crate::walking::command::WalkRequest;
 /// Samples of the reference-CP curve over the current phase in each output.
 pub const REFERENCE_CURVE_SAMPLES: usize = 24;
 
+/// Whether the robot stands on the support foot of a `swing` step: some foot reads a load (a ZMP
+/// is measured) and the swing foot bears no more than the support foot. Otherwise (a push has put
+/// the robot on a sole's rim or onto the other foot) a step adjustment would move a foot the robot
+/// may stand on, for a CP measured over a foot that is not there.
+fn stands_on_support(measurement: &Measurement, swing: Side) -> bool {
+    let load = |side: Side| measurement.feet[side.index()].map_or(0.0, |f| f.load_n);
+    measurement.zmp.is_some() && load(swing) <= load(swing.other())
+}
+
 /// Why a controller could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
@@ -462,17 +471,9 @@ impl Controller {
         self.walker
             .request(request.walk, &request.command, &mut events);
         // Step adjustment is feedback: with `--stabilizer none` nothing measured reaches the
-        // walker (the bare MWPG). Nor while no foot reads a load (no ZMP: a push has put the robot
-        // on a sole's rim) or the swing foot bears more than the support foot: the landing would
-        // move a foot the robot may stand on, for a CP measured over a foot that is not there.
-        let load = |side: Side| measurement.feet[side.index()].map_or(0.0, |f| f.load_n);
-        let support_off = measurement.zmp.is_none()
-            || self
-                .walker
-                .swing()
-                .is_some_and(|swing| load(swing) > load(swing.other()));
-        if let (Some(swing), Stabilizer::Cp, false) =
-            (self.walker.swing(), self.stabilizer, support_off)
+        // walker (the bare MWPG). Nor while the robot does not stand on the support foot.
+        if let (Some(swing), Stabilizer::Cp) = (self.walker.swing(), self.stabilizer)
+            && stands_on_support(measurement, swing)
         {
             let (model, height, pitch) = (self.body.model(), self.torso_height_m, self.torso_pitch);
             let mut reachable = |support: Pose2, landing: Pose2| {

@@ -58,8 +58,8 @@ impl DriveRange {
 /// The size of the drives' pushes, N·s: about half the smallest limit of the README's push table
 /// (the largest push survived while stepping in place, `scripts/push-table.sh`), as issue 11 asks
 /// ("pushes of about half the README's limits"): half of 0.8 N·s towards the swing foot on the
-/// realistic simulator when it was set, 44 % of the 0.9 N·s since the kinematic tilt correction
-/// (2026-12-22). Until 2026-12-22 it was 0.2–0.6 N·s, half the smallest limit of the ideal
+/// realistic simulator when it was set, 44 % of the 0.9 N·s after the kinematic tilt correction,
+/// 40 % of the 1.0 N·s since the step adjustment counts on what the sole holds flat (2026-12-22). Until 2026-12-22 it was 0.2–0.6 N·s, half the smallest limit of the ideal
 /// simulator's table (1.2 N·s); `capwalk stress --push-impulse 0.2,0.6` still draws those
 /// (docs/stress.md "Push sizes").
 pub const DEFAULT_PUSH_IMPULSE_NS: [f64; 2] = [0.2, 0.4];
